@@ -1,0 +1,55 @@
+// splinerl command-line entry point: allocator and thread set-up, then the subcommand.
+#include <malloc.h>
+
+#include <cstdio>
+#include <exception>
+#include <iostream>
+#include <memory>
+
+#include "command.h"
+#include "splinerl/common/runtime.h"
+
+namespace splinerl::cli {
+GlobalOptions& global_options() {
+  static GlobalOptions g;
+  return g;
+}
+std::vector<Command>& commands() {
+  static std::vector<Command> c;
+  return c;
+}
+}  // namespace splinerl::cli
+
+int main(int argc, char** argv) {
+  // LibTorch's per-step temporaries would otherwise be mmapped and unmapped every step.
+  splinerl::configure_allocator();
+
+  CLI::App app{"splinerl: distributional reinforcement learning with monotonic splines"};
+  app.require_subcommand(1);
+  auto& g = splinerl::cli::global_options();
+  app.add_option("--threads", g.threads, "LibTorch intra-op threads")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.fallthrough();
+
+  std::function<int()> action;
+  auto& cmds = splinerl::cli::commands();
+  std::sort(cmds.begin(), cmds.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
+  for (auto& c : cmds) {
+    CLI::App* sub = app.add_subcommand(c.name, c.description);
+    auto run = std::make_shared<std::function<int()>>(c.setup(*sub));
+    sub->callback([&action, run] { action = *run; });
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  splinerl::set_threads(g.threads);
+  try {
+    return action ? action() : 0;
+  } catch (const std::exception& e) {
+    std::cerr << "splinerl: error: " << e.what() << "\n";
+    return 1;
+  }
+}

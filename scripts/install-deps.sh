@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Installs every dependency of splinerl from Debian packages. Idempotent: when all
+# packages are already present it runs no apt command and returns in about a second.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake ninja-build ccache pkg-config git
+  libtorch-dev libopenblas0-openmp libopenblas-openmp-dev
+  libmujoco-dev libqhull-dev
+  libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libfmt-dev
+  googletest libgtest-dev libgmock-dev libbenchmark-dev
+  python3-matplotlib python3-numpy
+  libosmesa6-dev ffmpeg
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "install-deps: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+else
+  echo "install-deps: all ${#PACKAGES[@]} packages already installed"
+fi
+
+# Debian's default BLAS alternative may be the reference implementation, which makes
+# LibTorch's matrix products ~10x slower here. Point the alternatives at OpenBLAS.
+arch=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || echo x86_64-linux-gnu)
+for lib in libblas.so.3 liblapack.so.3; do
+  target=$(update-alternatives --list "${lib}-${arch}" 2>/dev/null | grep -m1 openblas-openmp || true)
+  if [ -n "$target" ]; then
+    current=$(readlink -f "/usr/lib/${arch}/${lib}" || true)
+    if [ "$current" != "$(readlink -f "$target")" ]; then
+      echo "install-deps: selecting $target for ${lib}"
+      $SUDO update-alternatives --set "${lib}-${arch}" "$target" >/dev/null
+    fi
+  fi
+done

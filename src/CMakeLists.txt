@@ -1,0 +1,21 @@
+# splinerl_envs: environments, no torch (envs stand apart; DESIGN.md).
+file(GLOB_RECURSE SPLINERL_ENV_SOURCES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/envs/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
+add_library(splinerl_envs STATIC ${SPLINERL_ENV_SOURCES})
+target_include_directories(splinerl_envs PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_compile_options(splinerl_envs PRIVATE ${SPLINERL_WARNINGS})
+target_compile_definitions(splinerl_envs PUBLIC SPLINERL_MODEL_DIR="${PROJECT_SOURCE_DIR}/models")
+target_link_libraries(splinerl_envs PUBLIC mujoco::mujoco fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+
+# splinerl_core: everything that needs tensors.
+set(SPLINERL_TORCH_DIRS distributions losses heads nets agents replay train experiments config)
+set(SPLINERL_CORE_SOURCES)
+foreach(dir ${SPLINERL_TORCH_DIRS})
+  file(GLOB_RECURSE _s CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  list(APPEND SPLINERL_CORE_SOURCES ${_s})
+endforeach()
+add_library(splinerl_core STATIC ${SPLINERL_CORE_SOURCES})
+target_include_directories(splinerl_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_compile_options(splinerl_core PRIVATE ${SPLINERL_WARNINGS})
+target_link_libraries(splinerl_core PUBLIC splinerl_envs tomlplusplus::tomlplusplus)
+splinerl_use_torch(splinerl_core)

@@ -1,0 +1,32 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test executable per folder under tests/. Labels: unit (fast, default suite),
+# integration (runs the CLI; default suite), slow (left out of the default suite).
+function(splinerl_test_dir dir label uses_torch)
+  file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  if(NOT _src)
+    return()
+  endif()
+  set(target test_${dir})
+  add_executable(${target} ${_src})
+  target_compile_options(${target} PRIVATE ${SPLINERL_WARNINGS})
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${target} PRIVATE
+      SPLINERL_BINARY="${PROJECT_BINARY_DIR}/splinerl"
+      SPLINERL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  if(uses_torch)
+    target_link_libraries(${target} PRIVATE splinerl_core GTest::gtest GTest::gtest_main)
+    splinerl_use_torch(${target})
+  else()
+    target_link_libraries(${target} PRIVATE splinerl_envs GTest::gtest GTest::gtest_main)
+  endif()
+  gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST PROPERTIES LABELS ${label}
+                       DISCOVERY_TIMEOUT 60)
+endfunction()
+
+splinerl_test_dir(envs unit OFF)         # CartPole, Windy Gridworld, gridworld analytics
+splinerl_test_dir(mujoco unit OFF)       # the MuJoCo tasks and noise wrapper
+splinerl_test_dir(core unit ON)          # spline, losses, heads, agents, config
+splinerl_test_dir(cli integration ON)    # the splinerl binary, end to end
+splinerl_test_dir(slow slow ON)          # learning tests; not in the default suite

@@ -3,6 +3,7 @@
 
 #include "splinerl/envs/cartpole.h"
 #include "splinerl/envs/registry_entries.h"
+#include "splinerl/envs/windy_gridworld.h"
 
 namespace splinerl::envs {
 
@@ -18,6 +19,20 @@ void append_classic_envs(std::vector<RegistryEntry>& out) {
     e.info.default_options = cartpole_default_options();
     e.make = [](const EnvOptions& o) -> std::unique_ptr<Env> {
       return std::make_unique<CartPole>(cartpole_options(o));
+    };
+    out.push_back(std::move(e));
+  }
+  {
+    RegistryEntry e;
+    e.info.name = "WindyGridworld";
+    e.info.observation_size = 2;
+    e.info.action_space = WindyGridworld().action_space();
+    e.info.summary =
+        "Stochastic Windy Gridworld (Section 3.3): Sutton & Barto's 7x10 grid; with "
+        "probability random_prob a move goes in a uniformly random direction without wind";
+    e.info.default_options = windy_gridworld_default_options();
+    e.make = [](const EnvOptions& o) -> std::unique_ptr<Env> {
+      return std::make_unique<WindyGridworld>(windy_gridworld_options(o));
     };
     out.push_back(std::move(e));
   }

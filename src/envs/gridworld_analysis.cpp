@@ -297,11 +297,14 @@ double bellman_optimality_residual(const std::vector<double>& values, double ran
   return worst;
 }
 
-int min_steps_to_goal(GridCell s, double random_prob) {
-  check_prob("min_steps_to_goal", random_prob);
-  if (!in_grid(s)) bad("min_steps_to_goal", "cell is off the grid");
-  // Bellman-Ford on the support graph: dist(s) = 1 + min over reachable next cells.
-  constexpr int kInf = std::numeric_limits<int>::max() / 2;
+namespace {
+
+constexpr int kUnreachable = std::numeric_limits<int>::max() / 2;
+
+// Fewest steps to the goal from every cell over the support of the model (Bellman-Ford:
+// dist(s) = 1 + min over next cells of positive probability); kUnreachable if none.
+std::vector<int> min_steps_all(double random_prob) {
+  constexpr int kInf = kUnreachable;
   std::vector<int> dist(kNumCells, kInf);
   dist[cell_index(kGoal)] = 0;
   for (bool changed = true; changed;) {
@@ -319,8 +322,16 @@ int min_steps_to_goal(GridCell s, double random_prob) {
       }
     }
   }
-  const int d = dist[cell_index(s)];
-  return d >= kInf ? -1 : d;
+  return dist;
+}
+
+}  // namespace
+
+int min_steps_to_goal(GridCell s, double random_prob) {
+  check_prob("min_steps_to_goal", random_prob);
+  if (!in_grid(s)) bad("min_steps_to_goal", "cell is off the grid");
+  const int d = min_steps_all(random_prob)[cell_index(s)];
+  return d >= kUnreachable ? -1 : d;
 }
 
 double best_possible_return(GridCell s, double random_prob) {
@@ -335,11 +346,12 @@ PolicyIterationResult policy_iteration(double random_prob, int max_iterations) {
   // Start: the shortest-path policy of the deterministic windy dynamics.
   PolicyIterationResult r;
   r.policy.assign(kNumCells, 0);
+  const std::vector<int> dist = min_steps_all(0.0);
   for (int s = 0; s < kNumCells; ++s) {
     int best = -1, best_d = 0;
     for (int a = 0; a < kNumActions; ++a) {
-      const int d = min_steps_to_goal(move(cell_at(s), a, true), 0.0);
-      if (d >= 0 && (best < 0 || d < best_d)) {
+      const int d = dist[cell_index(move(cell_at(s), a, true))];
+      if (d < kUnreachable && (best < 0 || d < best_d)) {
         best = a;
         best_d = d;
       }

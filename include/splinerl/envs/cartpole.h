@@ -20,7 +20,7 @@
 // displacement of the same size as the initial state's spread around upright). With
 // probability 1 - neighbour_prob the classic deterministic next state is kept; with
 // neighbour_prob = 0 the task is exactly classic cart-pole. Every step draws one uniform
-// to decide (and four more when it moves), so the random stream does not depend on p.
+// to decide, and four more when it moves.
 //
 // Observation: (x, x_dot, theta, theta_dot) as doubles, unscaled.
 // Random numbers: one std::mt19937_64 per env, uniforms from its top 53 bits (portable);

@@ -1,0 +1,95 @@
+// Monotonic rational-quadratic spline quantile functions (paper Section 3.1-3.2).
+//
+// A quantile function F^{-1}: [0, 1] -> R is parameterized, for every element of a batch
+// of any shape [...], by unconstrained logits:
+//   width_logits      [..., K]    -> bin widths    w = m_w + (1 - K m_w) softmax(.)  (Eq. 12)
+//   height_logits     [..., K]    -> bin heights   h = m_h + (1 - K m_h) softmax(.)
+//   derivative_logits [..., K-1]  -> inner-knot derivatives d_k = m_d + softplus(.)
+//   log_scale (alpha) [...]       -> total height exp(alpha)                         (Eq. 13)
+//   shift (beta)      [...]       -> q_0 = beta
+// Knots: tau_0 = 0, tau_k = sum_{i<=k} w_i, tau_K = 1 exactly; q_k = exp(alpha) *
+// sum_{i<=k} h_i + beta, q_0 = beta, q_K = exp(alpha) + beta exactly. Inside bin k the
+// quantile function is Gregory & Delbourgo's rational quadratic (Eq. 11).
+//
+// Derivatives are parameterized in the normalized unit square, as in neural spline flows:
+// the spline is built on [0,1]x[0,1] from (w, h, d) and then mapped affinely,
+// q(tau) = exp(alpha) f(tau) + beta, so the knot derivatives reported in `d` (and the
+// slopes) are exp(alpha) times the normalized ones. This keeps the shape of the
+// function independent of its scale.
+//
+// The endpoint derivatives d_0 = d_K are fixed (Section 3.1: "a small fixed positive
+// value"); see SplineOptions::boundary_derivative.
+//
+// Evaluation is fused: one forward kernel and one analytic backward kernel over the whole
+// batch (parallel over rows with at::parallel_for), so the cost is a handful of tensor
+// allocations rather than dozens of small ops. Float32 and float64 are supported; the
+// arithmetic is carried out in double inside the kernel.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <optional>
+
+namespace splinerl::distributions {
+
+struct SplineOptions {
+  // Smallest normalized bin width; widths are m_w + (1 - K m_w) softmax. Must satisfy
+  // 0 < m_w and K m_w < 1. Keeps every bin non-degenerate so Eq. 11 never divides by 0.
+  double min_bin_width = 1e-3;
+  // Smallest normalized bin height; 0 < m_h and K m_h < 1. Keeps the function strictly
+  // increasing.
+  double min_bin_height = 1e-3;
+  // Added to softplus(derivative logit) for the K-1 inner knots; >= 0.
+  double min_derivative = 1e-3;
+  // Fixed normalized derivative d_0 = d_K at tau = 0 and tau = 1; > 0. The paper fixes
+  // these to "a small fixed positive value" (Section 3.1). A small end slope lets the
+  // quantile function flatten at its extremes, which is what bounded returns (CartPole's
+  // at most ~100, the gridworld's at most minus the shortest path) look like; a slope of
+  // 1 (the average slope) would instead extrapolate the tails linearly.
+  double boundary_derivative = 1e-3;
+  // The mean and CVaR integrate every whole bin in closed form (Eq. 11 is a rational
+  // function whose integral is elementary: an atanh or atan term; see spline.cpp). The
+  // one bin that the CVaR level cuts is integrated by Gauss-Legendre with this many
+  // nodes: 32 nodes reach ~1e-7 of the scale on the steepest bins random logits give,
+  // and double rounding on ordinary ones (tests/core/test_spline.cpp). 1..64.
+  int quadrature_order = 32;
+
+  // Raises c10::Error naming the field when an option is out of range for K bins.
+  void validate(int64_t num_bins) const;
+};
+
+// Which integrals to compute besides the quantiles and knots.
+struct SplineQuery {
+  bool mean = true;                  // the exact mean (skip it in training passes)
+  std::optional<double> cvar_alpha;  // lower-tail CVaR at this level in (0, 1]
+};
+
+struct SplineQuantiles {
+  torch::Tensor quantiles;  // [..., N] F^{-1}(tau) (Eq. 11), differentiable
+  torch::Tensor slopes;     // [..., N] dF^{-1}/dtau at tau; not differentiable
+  torch::Tensor mean;       // [...]    integral of F^{-1} over [0, 1] (exact), differentiable;
+                            //          undefined when SplineQuery::mean is false
+  torch::Tensor cvar;       // [...]    (1/a) integral over [0, a]; undefined unless asked
+  torch::Tensor x;          // [..., K+1] knot fractions tau_k, differentiable
+  torch::Tensor y;          // [..., K+1] knot values q_k, differentiable
+  torch::Tensor d;          // [..., K+1] knot derivatives dq/dtau, differentiable
+};
+
+// Evaluates the spline quantile function.
+//   tau: query fractions in [0, 1], broadcastable to [..., N] (e.g. [N] shared by the
+//        whole batch, or [..., N]); may be empty (N = 0) when only the mean is needed.
+//   query: whether to compute the mean, and the CVaR level (lower tail, a in (0, 1]).
+// Every tensor must be a CPU float32 or float64 tensor of one dtype. Bad ranks, shapes,
+// dtypes, K < 1, tau outside [0, 1] and NaN or infinite logits raise c10::Error naming
+// the argument.
+SplineQuantiles spline_quantiles(const torch::Tensor& width_logits,
+                                 const torch::Tensor& height_logits,
+                                 const torch::Tensor& derivative_logits,
+                                 const torch::Tensor& log_scale, const torch::Tensor& shift,
+                                 const torch::Tensor& tau, const SplineOptions& options = {},
+                                 const SplineQuery& query = {});
+
+// Gauss-Legendre nodes and weights on [0, 1] (weights sum to 1), order 1..64.
+void gauss_legendre_unit(int order, std::vector<double>& nodes, std::vector<double>& weights);
+
+}  // namespace splinerl::distributions

@@ -1,0 +1,418 @@
+// Tests of the rational-quadratic spline quantile function (Eq. 10-13).
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <functional>
+#include <vector>
+
+#include "splinerl/distributions/spline.h"
+
+namespace sd = splinerl::distributions;
+using torch::Tensor;
+
+namespace {
+
+struct Inputs {
+  Tensor wl, hl, dl, a, b;
+};
+
+Inputs random_inputs(std::vector<int64_t> batch, int64_t K, torch::Dtype dt, double spread = 2.0) {
+  auto o = torch::TensorOptions().dtype(dt);
+  auto with = [&](int64_t last) {
+    auto s = batch;
+    s.push_back(last);
+    return s;
+  };
+  Inputs in;
+  in.wl = torch::randn(with(K), o) * spread;
+  in.hl = torch::randn(with(K), o) * spread;
+  in.dl = torch::randn(with(K - 1), o) * spread;
+  in.a = torch::randn(batch, o);
+  in.b = torch::randn(batch, o) * 3;
+  return in;
+}
+
+sd::SplineQuantiles eval(const Inputs& in, const Tensor& tau, const sd::SplineOptions& o = {},
+                         std::optional<double> cvar = std::nullopt) {
+  return sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, o, {true, cvar});
+}
+
+// Direct scalar implementation of Eq. 11-13, written independently of the library: the
+// knots are built with plain loops, the bin is found by a linear scan, and Eq. 11 is used
+// in the paper's form with un-normalized y and d.
+double reference_quantile(const std::vector<double>& wl, const std::vector<double>& hl,
+                          const std::vector<double>& dl, double alpha, double beta, double tau,
+                          const sd::SplineOptions& o) {
+  const size_t K = wl.size();
+  auto softmax = [](const std::vector<double>& v) {
+    double m = -INFINITY;
+    for (double x : v) m = std::max(m, x);
+    std::vector<double> e(v.size());
+    double s = 0;
+    for (size_t i = 0; i < v.size(); ++i) s += (e[i] = std::exp(v[i] - m));
+    for (auto& x : e) x /= s;
+    return e;
+  };
+  auto sw = softmax(wl), sh = softmax(hl);
+  const double scale = std::exp(alpha);
+  std::vector<double> x(K + 1), y(K + 1), d(K + 1);
+  x[0] = 0;
+  y[0] = beta;
+  double cx = 0, cy = 0;
+  for (size_t k = 1; k <= K; ++k) {
+    cx += o.min_bin_width + (1 - K * o.min_bin_width) * sw[k - 1];
+    cy += o.min_bin_height + (1 - K * o.min_bin_height) * sh[k - 1];
+    x[k] = (k == K) ? 1.0 : cx;
+    y[k] = scale * ((k == K) ? 1.0 : cy) + beta;
+  }
+  d[0] = d[K] = scale * o.boundary_derivative;
+  for (size_t k = 1; k < K; ++k) d[k] = scale * (o.min_derivative + std::log1p(std::exp(dl[k - 1])));
+  size_t k = 0;
+  while (k + 1 < K && tau >= x[k + 1]) ++k;
+  const double g = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
+  const double h = (tau - x[k]) / (x[k + 1] - x[k]);
+  return y[k] + (y[k + 1] - y[k]) * (g * h * h + d[k] * h * (1 - h)) /
+                    (g + (d[k + 1] + d[k] - 2 * g) * h * (1 - h));
+}
+
+std::vector<double> to_vec(const Tensor& t) {
+  Tensor c = t.to(torch::kFloat64).contiguous();
+  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
+}
+
+// Central finite differences of the scalar `f` with respect to every element of `x`
+// (modified in place and restored). Uses only forward evaluations.
+Tensor finite_difference(const std::function<double()>& f, Tensor x, double eps = 1e-6) {
+  Tensor g = torch::zeros_like(x);
+  auto xa = x.accessor<double, 1>();
+  for (int64_t i = 0; i < x.numel(); ++i) {
+    const double orig = xa[i];
+    xa[i] = orig + eps;
+    const double fp = f();
+    xa[i] = orig - eps;
+    const double fm = f();
+    xa[i] = orig;
+    g[i] = (fp - fm) / (2 * eps);
+  }
+  return g;
+}
+
+// Largest relative disagreement between an analytic and a numeric gradient.
+double gradient_error(const Tensor& analytic, const Tensor& numeric) {
+  return ((analytic - numeric).abs() / (numeric.abs() + 1e-6)).max().item<double>();
+}
+
+}  // namespace
+
+TEST(Spline, MonotoneOnDenseGridForManySeeds) {
+  Tensor tau = torch::linspace(0, 1, 1000, torch::kFloat64);
+  for (int seed = 0; seed < 50; ++seed) {
+    torch::manual_seed(seed);
+    auto in = random_inputs({4}, 2 + seed % 20, torch::kFloat64, 3.0);
+    auto r = eval(in, tau);
+    Tensor diff = r.quantiles.diff(1, -1);
+    EXPECT_GE(diff.min().item<double>(), 0.0) << "seed " << seed;
+    // Every bin's height is above the minimum here, so the function strictly increases.
+    EXPECT_GT(diff.min().item<double>(), 0.0) << "seed " << seed;
+    EXPECT_TRUE((r.slopes > 0).all().item<bool>()) << "seed " << seed;
+  }
+}
+
+TEST(Spline, InterpolatesKnotsExactlyAndEndpoints) {
+  torch::manual_seed(1);
+  auto in = random_inputs({3}, 7, torch::kFloat64, 1.0);
+  auto r0 = eval(in, torch::tensor({0.5}, torch::kFloat64));
+  for (int64_t m = 0; m < 3; ++m) {
+    Tensor x = r0.x[m];
+    EXPECT_EQ(x[0].item<double>(), 0.0);
+    EXPECT_EQ(x[-1].item<double>(), 1.0);
+    // Query exactly at the knots: values equal y_k.
+    auto rm = sd::spline_quantiles(in.wl[m], in.hl[m], in.dl[m], in.a[m], in.b[m], x);
+    auto diff = (rm.quantiles - r0.y[m]).abs().max().item<double>();
+    EXPECT_LT(diff, 1e-12) << "row " << m;
+    EXPECT_DOUBLE_EQ(r0.y[m][0].item<double>(), in.b[m].item<double>());
+    EXPECT_NEAR(r0.y[m][-1].item<double>(), std::exp(in.a[m].item<double>()) + in.b[m].item<double>(),
+                1e-12);
+    // The reported slope at each knot equals d_k, and so does a central difference
+    // taken inside the domain.
+    EXPECT_LT((rm.slopes - r0.d[m]).abs().max().item<double>(), 1e-9 * (1 + r0.d[m].abs().max().item<double>()));
+    for (int64_t k = 1; k < 7; ++k) {
+      // The second derivative jumps at a knot (the spline is C1, not C2), so the central
+      // difference errs by O(h): take h tiny relative to both neighbouring bins.
+      const double xk = x[k].item<double>();
+      const double h = 1e-7 * std::min(xk - x[k - 1].item<double>(), x[k + 1].item<double>() - xk);
+      auto pm = sd::spline_quantiles(in.wl[m], in.hl[m], in.dl[m], in.a[m], in.b[m],
+                                     torch::tensor({xk - h, xk + h}, torch::kFloat64));
+      const double fd = (pm.quantiles[1].item<double>() - pm.quantiles[0].item<double>()) / (2 * h);
+      EXPECT_NEAR(fd, r0.d[m][k].item<double>(), 1e-4 * (1 + std::abs(fd))) << "knot " << k;
+    }
+  }
+}
+
+TEST(Spline, AgreesWithScalarEquation11) {
+  sd::SplineOptions o;
+  o.min_bin_width = 0.01;
+  o.min_bin_height = 0.02;
+  o.min_derivative = 0.05;
+  o.boundary_derivative = 0.3;
+  for (int seed = 0; seed < 20; ++seed) {
+    torch::manual_seed(100 + seed);
+    const int64_t K = 1 + seed;
+    auto in = random_inputs({5}, K, torch::kFloat64);
+    Tensor tau = torch::rand({5, 33}, torch::kFloat64);
+    tau.index_put_({torch::indexing::Slice(), 0}, 0.0);
+    tau.index_put_({torch::indexing::Slice(), 1}, 1.0);
+    auto r = eval(in, tau, o);
+    for (int64_t m = 0; m < 5; ++m) {
+      auto wl = to_vec(in.wl[m]), hl = to_vec(in.hl[m]), dl = to_vec(in.dl[m]);
+      for (int64_t n = 0; n < 33; ++n) {
+        const double ref = reference_quantile(wl, hl, dl, in.a[m].item<double>(), in.b[m].item<double>(),
+                                              tau[m][n].item<double>(), o);
+        EXPECT_NEAR(r.quantiles[m][n].item<double>(), ref, 1e-10 * (1 + std::abs(ref)))
+            << "seed " << seed << " m " << m << " n " << n;
+      }
+    }
+  }
+}
+
+TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
+  torch::manual_seed(7);
+  const int64_t K = 5;
+  auto in = random_inputs({2}, K, torch::kFloat64);
+  Tensor tau = torch::rand({2, 6}, torch::kFloat64);
+  // Fixed random weights make every output contribute to one scalar.
+  Tensor wq = torch::randn({2, 6}, torch::kFloat64), wm = torch::randn({2}, torch::kFloat64),
+         wc = torch::randn({2}, torch::kFloat64), wy = torch::randn({2, K + 1}, torch::kFloat64),
+         wd = torch::randn({2, K + 1}, torch::kFloat64), wx = torch::randn({2, K + 1}, torch::kFloat64);
+  const double alpha = 0.37;
+  auto objective = [&](const sd::SplineQuantiles& r) {
+    return (r.quantiles * wq).sum() + (r.mean * wm).sum() + (r.cvar * wc).sum() + (r.y * wy).sum() +
+           (r.d * wd).sum() + (r.x * wx).sum();
+  };
+  std::vector<Tensor*> inputs = {&in.wl, &in.hl, &in.dl, &in.a, &in.b, &tau};
+  const char* names[] = {"width_logits", "height_logits", "derivative_logits", "log_scale", "shift", "tau"};
+  for (auto* t : inputs) t->requires_grad_(true);
+  auto r = sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, {}, {true, alpha});
+  // Guard: the analytic gradient comes from the spline's own backward kernel, not from
+  // autograd re-deriving the forward.
+  ASSERT_TRUE(r.quantiles.grad_fn());
+  std::string chain;
+  for (auto* node = r.quantiles.grad_fn().get(); node;
+       node = node->next_edges().empty() ? nullptr : node->next_edges()[0].function.get()) {
+    chain += node->name() + " ";
+  }
+  EXPECT_NE(chain.find("SplineFunction"), std::string::npos) << chain;
+  objective(r).backward();
+  torch::NoGradGuard ng;
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    Tensor flat = inputs[i]->detach().clone().reshape({-1});
+    auto f = [&]() {
+      std::vector<Tensor> cur;
+      for (size_t j = 0; j < inputs.size(); ++j) cur.push_back(inputs[j]->detach());
+      cur[i] = flat.view(inputs[i]->sizes());
+      auto rr = sd::spline_quantiles(cur[0], cur[1], cur[2], cur[3], cur[4], cur[5], {}, {true, alpha});
+      return objective(rr).item<double>();
+    };
+    Tensor numeric = finite_difference(f, flat);
+    Tensor analytic = inputs[i]->grad().reshape({-1});
+    EXPECT_LT(gradient_error(analytic, numeric), 1e-4) << names[i] << "\nanalytic " << analytic
+                                                       << "\nnumeric " << numeric;
+    // Guard: the check is able to fail. A gradient off by 1% in one entry is caught.
+    Tensor wrong = analytic.clone();
+    wrong[0] = wrong[0] * 1.01 + 1e-3;
+    EXPECT_GT(gradient_error(wrong, numeric), 1e-4) << names[i];
+  }
+}
+
+TEST(Spline, ExtremeLogitsGiveFiniteValuesAndGradients) {
+  const int64_t K = 8;
+  auto o64 = torch::kFloat64;
+  std::vector<std::pair<std::string, Inputs>> cases;
+  for (double mag : {1e4, -1e4}) {
+    Inputs in;
+    in.wl = torch::full({2, K}, mag, o64);
+    in.hl = torch::full({2, K}, -mag, o64);
+    in.dl = torch::full({2, K - 1}, mag, o64);
+    in.a = torch::full({2}, 5.0, o64);
+    in.b = torch::zeros({2}, o64);
+    cases.push_back({"constant " + std::to_string(mag), in});
+  }
+  {
+    Inputs in;  // one-hot bins: one huge logit each, alternating signs of derivatives
+    in.wl = torch::zeros({2, K}, o64);
+    in.wl.index_put_({torch::indexing::Slice(), 3}, 1e4);
+    in.hl = torch::zeros({2, K}, o64);
+    in.hl.index_put_({torch::indexing::Slice(), 6}, 1e4);
+    in.dl = torch::tensor({1e4, -1e4, 1e4, -1e4, 1e4, -1e4, 1e4}, o64).repeat({2, 1});
+    in.a = torch::tensor({-20.0, 20.0}, o64);
+    in.b = torch::tensor({1e3, -1e3}, o64);
+    cases.push_back({"one-hot", in});
+  }
+  {
+    Inputs in;  // minimum-width bins everywhere but one
+    in.wl = torch::full({2, K}, -1e4, o64);
+    in.wl.index_put_({torch::indexing::Slice(), 0}, 1e4);
+    in.hl = torch::full({2, K}, 1e4, o64);
+    in.hl.index_put_({torch::indexing::Slice(), 0}, -1e4);
+    in.dl = torch::full({2, K - 1}, -1e4, o64);
+    in.a = torch::zeros({2}, o64);
+    in.b = torch::zeros({2}, o64);
+    cases.push_back({"min-width", in});
+  }
+  Tensor tau = torch::linspace(0, 1, 257, o64);
+  for (auto dt : {torch::kFloat64, torch::kFloat32}) {
+    for (auto& [name, in0] : cases) {
+      auto leaf = [&](const Tensor& t) { return t.detach().to(dt).clone().requires_grad_(); };
+      Inputs in{leaf(in0.wl), leaf(in0.hl), leaf(in0.dl), leaf(in0.a), leaf(in0.b)};
+      auto r = eval(in, tau.to(dt), {}, 0.25);
+      for (auto& t : {r.quantiles, r.slopes, r.mean, r.cvar, r.x, r.y, r.d}) {
+        EXPECT_TRUE(torch::isfinite(t).all().item<bool>()) << name;
+      }
+      EXPECT_GE(r.quantiles.diff(1, -1).min().item<double>(), 0.0) << name;
+      (r.quantiles.sum() + r.mean.sum() + r.cvar.sum()).backward();
+      for (auto* t : {&in.wl, &in.hl, &in.dl, &in.a, &in.b}) {
+        EXPECT_TRUE(torch::isfinite(t->grad()).all().item<bool>()) << name;
+      }
+    }
+  }
+}
+
+TEST(Spline, MeanAndCvarMatchDenseRiemannSums) {
+  for (int seed = 0; seed < 10; ++seed) {
+    torch::manual_seed(300 + seed);
+    auto in = random_inputs({3}, 4 + 3 * seed, torch::kFloat64, 2.5);
+    const int64_t n = 200000;
+    Tensor mid = (torch::arange(n, torch::kFloat64) + 0.5) / n;  // midpoint rule
+    for (double alpha : {0.05, 0.3, 0.77, 1.0}) {
+      auto r = eval(in, mid * alpha, {}, alpha);
+      Tensor riemann = r.quantiles.mean(-1);
+      EXPECT_LT((r.cvar - riemann).abs().max().item<double>(), 1e-6) << "seed " << seed << " alpha " << alpha;
+      if (alpha == 1.0) {
+        EXPECT_LT((r.mean - riemann).abs().max().item<double>(), 1e-6);
+        EXPECT_LT((r.cvar - r.mean).abs().max().item<double>(), 1e-12);
+      }
+    }
+  }
+}
+
+TEST(Spline, BatchedEqualsPerElementAndBroadcastsTau) {
+  torch::manual_seed(11);
+  auto in = random_inputs({3, 2}, 6, torch::kFloat64);
+  Tensor tau = torch::rand({3, 2, 9}, torch::kFloat64);
+  auto r = eval(in, tau, {}, 0.4);
+  for (int64_t i = 0; i < 3; ++i) {
+    for (int64_t j = 0; j < 2; ++j) {
+      auto e = sd::spline_quantiles(in.wl[i][j], in.hl[i][j], in.dl[i][j], in.a[i][j], in.b[i][j],
+                                    tau[i][j], {}, {true, 0.4});
+      EXPECT_TRUE(torch::equal(e.quantiles, r.quantiles[i][j]));
+      EXPECT_TRUE(torch::equal(e.mean, r.mean[i][j]));
+      EXPECT_TRUE(torch::equal(e.cvar, r.cvar[i][j]));
+      EXPECT_TRUE(torch::equal(e.y, r.y[i][j]));
+    }
+  }
+  // A shared [N] tau equals the same tau expanded over the batch; so does [2, N].
+  Tensor shared = torch::rand({9}, torch::kFloat64);
+  auto a = eval(in, shared), b = eval(in, shared.expand({3, 2, 9}).contiguous()),
+       c = eval(in, shared.expand({2, 9}).contiguous());
+  EXPECT_TRUE(torch::equal(a.quantiles, b.quantiles));
+  EXPECT_TRUE(torch::equal(a.quantiles, c.quantiles));
+  // Empty tau: the mean alone.
+  auto m = eval(in, torch::empty({0}, torch::kFloat64));
+  EXPECT_EQ(m.quantiles.size(-1), 0);
+  EXPECT_TRUE(torch::equal(m.mean, a.mean));
+}
+
+TEST(Spline, Float32AgreesWithFloat64) {
+  torch::manual_seed(5);
+  auto in = random_inputs({16}, 8, torch::kFloat64);
+  Tensor tau = torch::rand({16, 12}, torch::kFloat64);
+  auto r64 = eval(in, tau, {}, 0.1);
+  Inputs f{in.wl.to(torch::kFloat32), in.hl.to(torch::kFloat32), in.dl.to(torch::kFloat32),
+           in.a.to(torch::kFloat32), in.b.to(torch::kFloat32)};
+  auto r32 = eval(f, tau.to(torch::kFloat32), {}, 0.1);
+  EXPECT_EQ(r32.quantiles.scalar_type(), torch::kFloat32);
+  EXPECT_LT((r32.quantiles.to(torch::kFloat64) - r64.quantiles).abs().max().item<double>(), 1e-4);
+  EXPECT_LT((r32.mean.to(torch::kFloat64) - r64.mean).abs().max().item<double>(), 1e-4);
+}
+
+TEST(Spline, GaussLegendreIntegratesPolynomialsExactly) {
+  std::vector<double> x, w;
+  for (int order : {1, 2, 5, 8, 16, 64}) {
+    sd::gauss_legendre_unit(order, x, w);
+    for (int p = 0; p < 2 * order; ++p) {
+      double s = 0;
+      for (int i = 0; i < order; ++i) s += w[i] * std::pow(x[i], p);
+      EXPECT_NEAR(s, 1.0 / (p + 1), 1e-13) << "order " << order << " power " << p;
+    }
+  }
+}
+
+TEST(Spline, InvalidInputsRaiseNamingTheArgument) {
+  auto d = torch::kFloat64;
+  auto ok = random_inputs({2}, 4, d);
+  Tensor tau = torch::rand({5}, d);
+  struct Case {
+    std::string expect;
+    std::function<void()> call;
+  };
+  auto call = [&](Inputs in, Tensor t, sd::SplineOptions o = {}, std::optional<double> cv = std::nullopt) {
+    return [=] { sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, t, o, {true, cv}); };
+  };
+  auto with = [&](std::function<void(Inputs&)> edit) {
+    Inputs in{ok.wl.clone(), ok.hl.clone(), ok.dl.clone(), ok.a.clone(), ok.b.clone()};
+    edit(in);
+    return in;
+  };
+  sd::SplineOptions too_wide;
+  too_wide.min_bin_width = 0.25;  // 4 * 0.25 = 1
+  sd::SplineOptions zero_h;
+  zero_h.min_bin_height = 0.0;
+  sd::SplineOptions neg_d;
+  neg_d.min_derivative = -1;
+  sd::SplineOptions zero_bd;
+  zero_bd.boundary_derivative = 0;
+  sd::SplineOptions bad_order;
+  bad_order.quadrature_order = 0;
+  std::vector<Case> cases = {
+      {"height_logits", call(with([](Inputs& i) { i.hl = i.hl.narrow(-1, 0, 3); }), tau)},
+      {"derivative_logits", call(with([](Inputs& i) { i.dl = torch::zeros({2, 4}, torch::kFloat64); }), tau)},
+      {"log_scale", call(with([](Inputs& i) { i.a = torch::zeros({3}, torch::kFloat64); }), tau)},
+      {"shift", call(with([](Inputs& i) { i.b = torch::zeros({2, 1}, torch::kFloat64); }), tau)},
+      {"K >= 1", call(with([](Inputs& i) {
+         i.wl = torch::zeros({2, 0}, torch::kFloat64);
+         i.hl = i.wl;
+       }), tau)},
+      {"width_logits", call(with([](Inputs& i) { i.wl = torch::zeros({}, torch::kFloat64); }), tau)},
+      {"tau", call(ok, torch::tensor({0.5, 1.5}, d))},
+      {"tau", call(ok, torch::tensor({-1e-9}, d))},
+      {"tau", call(ok, torch::tensor({std::nan("")}, d))},
+      {"tau", call(ok, torch::rand({3, 5}, d))},
+      {"tau", call(ok, torch::tensor(0.5, d))},
+      {"width_logits", call(with([](Inputs& i) { i.wl[0][1] = std::nan(""); }), tau)},
+      {"height_logits", call(with([](Inputs& i) { i.hl[1][0] = INFINITY; }), tau)},
+      {"derivative_logits", call(with([](Inputs& i) { i.dl[1][2] = -INFINITY; }), tau)},
+      {"log_scale", call(with([](Inputs& i) { i.a[0] = std::nan(""); }), tau)},
+      {"shift", call(with([](Inputs& i) { i.b[1] = INFINITY; }), tau)},
+      {"dtype", call(with([](Inputs& i) { i.hl = i.hl.to(torch::kFloat32); }), tau)},
+      {"float32 or float64", call(with([](Inputs& i) {
+         i.wl = i.wl.to(torch::kInt64);
+       }), tau)},
+      {"min_bin_width", call(ok, tau, too_wide)},
+      {"min_bin_height", call(ok, tau, zero_h)},
+      {"min_derivative", call(ok, tau, neg_d)},
+      {"boundary_derivative", call(ok, tau, zero_bd)},
+      {"quadrature_order", call(ok, tau, bad_order)},
+      {"cvar_alpha", call(ok, tau, {}, 0.0)},
+      {"cvar_alpha", call(ok, tau, {}, 1.5)},
+  };
+  for (auto& c : cases) {
+    try {
+      c.call();
+      ADD_FAILURE() << "no error for case expecting '" << c.expect << "'";
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(c.expect), std::string::npos)
+          << "expected '" << c.expect << "' in: " << e.what_without_backtrace();
+    }
+  }
+}

@@ -1,0 +1,62 @@
+// splinerl train: trains an agent from a TOML config into a run directory.
+#include <iostream>
+
+#include "command.h"
+#include "splinerl/config/config.h"
+#include "splinerl/train/trainer.h"
+
+namespace {
+
+struct TrainArgs {
+  std::string config, out;
+  int64_t seed = -1, episodes = -1, steps = -1;
+  std::vector<std::string> sets;
+  bool resume = false, quiet = false;
+};
+
+splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config", [](CLI::App& sub) {
+  auto a = std::make_shared<TrainArgs>();
+  sub.add_option("--config", a->config, "TOML config (a preset in configs/); not needed with --resume");
+  sub.add_option("--seed", a->seed, "Run seed (overrides run.seed)")->check(CLI::NonNegativeNumber);
+  auto* ep = sub.add_option("--episodes", a->episodes, "Episodes to train (overrides run.episodes)")
+                 ->check(CLI::PositiveNumber);
+  sub.add_option("--steps", a->steps, "Env steps to train (overrides run.steps)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(ep);
+  sub.add_option("--set", a->sets, "Override a config value: section.key=value (repeatable)");
+  sub.add_option("--out", a->out, "Run directory (default runs/<env>-<head>-seed<seed>)");
+  sub.add_flag("--resume", a->resume, "Continue the run in --out from its latest checkpoint");
+  sub.add_flag("--quiet", a->quiet, "No progress output");
+  return [a]() -> int {
+    using namespace splinerl;
+    std::vector<std::string> sets = a->sets;
+    if (a->seed >= 0) sets.push_back("run.seed=" + std::to_string(a->seed));
+    if (a->episodes > 0) sets.push_back("run.episodes=" + std::to_string(a->episodes));
+    if (a->episodes > 0) sets.push_back("run.steps=0");
+    if (a->steps > 0) sets.push_back("run.steps=" + std::to_string(a->steps));
+    config::RunConfig cfg;
+    if (a->resume) {
+      if (a->out.empty()) throw std::runtime_error("--resume needs --out DIR (the run to continue)");
+      cfg = config::parse_config("", sets, "command line");
+      if (a->episodes <= 0 && a->steps <= 0) {
+        throw std::runtime_error("--resume needs --episodes or --steps: the total the run should reach");
+      }
+    } else {
+      if (a->config.empty()) throw std::runtime_error("--config FILE is required (see configs/)");
+      cfg = config::load_config(a->config, sets);
+    }
+    std::string out = a->out;
+    if (out.empty()) out = "runs/" + cfg.run.env + "-" + cfg.head.kind + "-seed" + std::to_string(cfg.run.seed);
+    train::TrainOptions opt;
+    opt.out_dir = out;
+    opt.resume = a->resume;
+    opt.quiet = a->quiet;
+    auto s = train::train(cfg, opt);
+    std::cout << "run " << out << ": " << s.episodes << " episodes, " << s.total_steps << " steps, final running score "
+              << s.final_running_score << ", best " << s.best_running_score << ", " << s.updates_per_second
+              << " updates/s\n";
+    return 0;
+  };
+}});
+
+}  // namespace

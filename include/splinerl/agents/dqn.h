@@ -1,0 +1,94 @@
+// DQN for every return-distribution head (paper Section 4.1, Appendix A.2 and B): an MLP
+// feature extractor, a head, a target network, a uniform replay buffer. The update asks
+// the head for its samples, its mean and its loss; it never asks which head it has.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "splinerl/heads/head.h"
+#include "splinerl/nets/mlp.h"
+#include "splinerl/replay/replay.h"
+
+namespace splinerl::agents {
+
+struct DqnConfig {
+  double gamma = 0.99;                     // discount factor (Table 2)
+  double lr = 1e-3;                        // Adam learning rate (Table 2)
+  double adam_eps = 1e-8;                  // Adam epsilon
+  int64_t batch_size = 32;                 // minibatch size (Table 2)
+  int64_t replay_capacity = 100000;        // transitions kept
+  int64_t learning_starts = 1000;          // env steps before the first update
+  int64_t train_every = 1;                 // env steps per update
+  int64_t target_update_interval = 100;    // updates between hard target copies
+  double max_grad_norm = 0.0;              // gradient-norm clip; 0 = off
+  std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
+};
+
+// Features + head, the unit copied into the target network.
+class QNetworkImpl : public torch::nn::Module {
+ public:
+  QNetworkImpl(int64_t obs_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
+               const heads::HeadConfig& head);
+  torch::Tensor features(const torch::Tensor& obs) { return body->forward(obs); }
+  nets::Mlp body{nullptr};
+  heads::Head head;
+};
+TORCH_MODULE(QNetwork);
+
+struct UpdateStats {
+  double loss = 0.0;
+  double auxiliary_loss = 0.0;
+};
+
+class DqnAgent {
+ public:
+  DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
+           int64_t num_actions, uint64_t seed);
+
+  // Epsilon-greedy on the head's mean (exploration draws from the agent's own RNG).
+  int64_t act(const std::vector<double>& obs, double epsilon);
+  int64_t greedy(const std::vector<double>& obs);
+  // Stores a transition; `terminated` (not truncated) stops bootstrapping.
+  void observe(const std::vector<double>& obs, int64_t action, double reward,
+               const std::vector<double>& next_obs, bool terminated);
+  // True once enough transitions were stored for updates to start.
+  bool ready() const;
+  // One gradient step on a sampled minibatch (and the target copy when due).
+  UpdateStats update();
+
+  // Quantile functions of every action at fractions taus [T] for a batch of observations
+  // [B, obs_dim] -> [B, A, T]; and the means [B, A].
+  torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor& taus);
+  torch::Tensor q_values(const torch::Tensor& obs);
+
+  void save(torch::serialize::OutputArchive& archive) const;
+  void load(torch::serialize::InputArchive& archive);
+  void save_policy(torch::serialize::OutputArchive& archive) const;  // online network only
+  void load_policy(torch::serialize::InputArchive& archive);
+
+  int64_t updates() const { return updates_; }
+  int64_t num_actions() const { return num_actions_; }
+  const DqnConfig& config() const { return config_; }
+
+ private:
+  torch::Tensor obs_tensor(const std::vector<double>& obs) const;
+
+  DqnConfig config_;
+  int64_t obs_dim_, num_actions_;
+  QNetwork online_{nullptr}, target_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+  std::unique_ptr<torch::optim::RMSprop> aux_optimizer_;  // only when the head has one
+  replay::ReplayBuffer replay_;
+  std::mt19937_64 explore_rng_;
+  int64_t updates_ = 0;
+};
+
+// Derives independent seeds for a run's random streams from its one seed (SplitMix64).
+uint64_t derive_seed(uint64_t seed, uint64_t stream);
+
+}  // namespace splinerl::agents

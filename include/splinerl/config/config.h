@@ -1,0 +1,62 @@
+// Run configuration: TOML file -> typed, validated structs. Unknown keys, wrong types and
+// out-of-range values raise ConfigError naming the key (section.key) and what is allowed.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "splinerl/agents/dqn.h"
+#include "splinerl/heads/head.h"
+
+namespace splinerl::config {
+
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct RunSection {
+  std::string env = "CartPole";        // task name (splinerl envs lists them)
+  std::string agent = "dqn";           // dqn (ddpg and sac follow)
+  uint64_t seed = 0;                   // derives every RNG of the run
+  int64_t episodes = 800;              // stop after this many episodes (Table 2) ...
+  int64_t steps = 0;                   // ... or after this many env steps when > 0
+  int64_t checkpoint_interval = 50;    // episodes between checkpoints (and one at the end)
+  int64_t log_interval = 10;           // episodes between progress lines when not a terminal
+  double running_score_decay = 0.99;   // Eq. 19
+};
+
+struct ExplorationSection {
+  std::string schedule = "linear";     // linear: minus `decay` per env step; halving: halve
+                                       // every `halve_every_episodes` episodes
+  double epsilon_start = 0.3;          // A.2
+  double epsilon_min = 0.1;            // A.2
+  double decay = 0.00005;              // A.2: per step (linear)
+  int64_t halve_every_episodes = 2000; // A.1 (halving)
+  double eval_epsilon = 0.0;           // epsilon of `splinerl eval`
+};
+
+struct RunConfig {
+  RunSection run;
+  std::map<std::string, double> env;   // options of the task (validated by the task)
+  agents::DqnConfig agent;
+  ExplorationSection exploration;
+  heads::HeadConfig head;
+};
+
+// Parses TOML text. `overrides` are "section.key=value" strings (value in TOML syntax;
+// a bare word is taken as a string) applied before validation.
+RunConfig parse_config(const std::string& toml_text, const std::vector<std::string>& overrides = {},
+                       const std::string& source = "config");
+RunConfig load_config(const std::string& path, const std::vector<std::string>& overrides = {});
+// The resolved configuration as TOML (every key, defaults included); parse_config of it
+// gives the same RunConfig.
+std::string to_toml(const RunConfig& config);
+
+// Epsilon after `steps` env steps and `episodes` finished episodes.
+double epsilon_at(const ExplorationSection& e, int64_t steps, int64_t episodes);
+
+}  // namespace splinerl::config

@@ -1,0 +1,105 @@
+// Return-distribution heads: modules from features to a return distribution for every
+// action, independent of the agent that uses them (DESIGN.md). An agent asks a head for
+// samples at its training fractions, for its mean, and for its loss; it never asks which
+// head it has. For a continuous-control critic, features embed (state, action) and the
+// head is built with num_actions = 1.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "splinerl/distributions/spline.h"
+
+namespace splinerl::heads {
+
+// How a head chooses the fractions at which it is trained (Appendix B, Appendix C).
+enum class Fractions {
+  Uniform,   // fixed midpoints tau_hat_i = (i + 0.5) / N                 (QR, NC-QR, SPL)
+  Random,    // tau ~ U[0, 1], drawn anew for every row and pass          (IQN, NDQFN, SPL-rnd)
+  Proposed,  // proposed by a fraction network trained by its own loss    (FQF)
+};
+
+struct HeadConfig {
+  std::string kind = "spl";         // expected | qr | iqn | fqf | ncqr | mm | ndqfn | spl
+  int num_quantiles = 8;            // N: quantiles (or samples, MM) per action in the loss
+  int num_bins = 8;                 // K: spline bins (spl) or linear pieces (ndqfn)
+  std::string fractions = "default";  // uniform | random | default (the head's own, above)
+  double huber_kappa = 1.0;         // eta of Eq. 7
+  int embedding_dim = 64;           // cosine embedding size (iqn, fqf)
+  int mean_fractions = 32;          // iqn: midpoint fractions used to estimate the mean
+  double fraction_lr = 2.5e-9;      // fqf: RMSProp learning rate of the fraction network (A.2)
+  distributions::SplineOptions spline;  // spl: minimum width/height/derivative, end slopes
+};
+
+// A batch of return distributions for every action, as quantile values (or samples).
+struct ReturnSamples {
+  torch::Tensor values;     // [B, A, N]
+  torch::Tensor taus;       // [B, N] or [1, N]: fractions of `values` (undefined for mm, expected)
+  torch::Tensor mean;       // [B, A] expected return; defined when asked for
+  torch::Tensor fractions;  // fqf only: [B, N+1] proposed fractions, with gradient
+};
+
+enum class Pass {
+  Train,   // samples at training fractions, with gradient; no mean
+  Target,  // samples at training fractions and the mean (for choosing a*)
+  Act,     // the mean only
+};
+
+class HeadImpl : public torch::nn::Module {
+ public:
+  HeadImpl(const HeadConfig& config, int64_t feature_dim, int64_t num_actions)
+      : config_(config), feature_dim_(feature_dim), num_actions_(num_actions) {}
+  ~HeadImpl() override = default;
+
+  // features [B, F] -> the head's distribution for every action.
+  virtual ReturnSamples forward(const torch::Tensor& features, Pass pass) = 0;
+  // Per-sample loss [B] between the taken action's samples `pred` [B, N] (taken from a
+  // Train pass, with that pass's `taus`) and target samples [B, M] (constants).
+  virtual torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor& taus,
+                             const torch::Tensor& target) const;
+  // Quantile function of every action at fractions `taus` [T] -> [B, A, T], for studies
+  // and plots. Heads with a discrete set of quantiles return their step function.
+  virtual torch::Tensor quantile_function(const torch::Tensor& features, const torch::Tensor& taus) = 0;
+
+  // A second network with its own optimizer (FQF's fraction proposal). Heads without
+  // one return no parameters and a zero loss.
+  virtual std::vector<torch::Tensor> auxiliary_parameters() { return {}; }
+  virtual double auxiliary_lr() const { return 0.0; }
+  // Loss of the auxiliary network for the taken actions [B], given the Train pass.
+  virtual torch::Tensor auxiliary_loss(const torch::Tensor& features, const torch::Tensor& actions,
+                                       const ReturnSamples& train_pass);
+  // Parameters trained by the main optimizer (all but the auxiliary ones).
+  std::vector<torch::Tensor> main_parameters();
+
+  const HeadConfig& config() const { return config_; }
+  int64_t num_actions() const { return num_actions_; }
+  int64_t feature_dim() const { return feature_dim_; }
+
+ protected:
+  HeadConfig config_;
+  int64_t feature_dim_;
+  int64_t num_actions_;
+};
+
+using Head = std::shared_ptr<HeadImpl>;
+
+// Builds a head by config.kind; raises std::invalid_argument naming the bad field.
+Head make_head(const HeadConfig& config, int64_t feature_dim, int64_t num_actions);
+// The head kinds make_head knows, in a stable order.
+const std::vector<std::string>& head_kinds();
+// Resolves config.fractions ("default" -> the head's own regime); raises on a regime the
+// head cannot use (qr and ncqr output a fixed set of quantiles, so only uniform).
+Fractions resolve_fractions(const HeadConfig& config);
+
+// Helpers shared by heads.
+torch::Tensor uniform_taus(int64_t n, torch::TensorOptions options);   // [n] midpoints
+// Training fractions for a batch of B rows: [1, N] midpoints or [B, N] uniform draws.
+torch::Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::TensorOptions options);
+// The quantile function of N equally weighted quantiles values [B, A, N] (QR, NC-QR, MM)
+// at query fractions q [T]: value i on [i/N, (i+1)/N).
+torch::Tensor step_quantile_function(const torch::Tensor& values, const torch::Tensor& q);
+
+}  // namespace splinerl::heads

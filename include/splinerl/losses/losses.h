@@ -1,0 +1,34 @@
+// Distributional losses as pure functions (paper Section 2.1-2.2, Appendix B).
+// Each returns a per-sample loss [B]; callers average over the batch.
+#pragma once
+
+#include <torch/torch.h>
+
+namespace splinerl::losses {
+
+// Quantile Huber loss, Eq. 6-7:  sum_i (1/M) sum_j |tau_i - 1{delta_ij < 0}| L_kappa(delta_ij),
+// delta_ij = target_j - pred_i.
+//   pred   [B, N]  quantile values at fractions `taus`
+//   taus   [B, N] or [1, N] or [N]  fractions in [0, 1] (no gradient flows into them)
+//   target [B, M]  target samples (treated as constants)
+//   kappa  > 0: the Huber threshold eta of Eq. 7.
+torch::Tensor quantile_huber(const torch::Tensor& pred, const torch::Tensor& taus,
+                             const torch::Tensor& target, double kappa = 1.0);
+
+// Squared MMD of Eq. 9 with the unrectified kernel k(x, y) = -|x - y| (Section 4):
+//   (1/N^2) sum k(p_i, p_j) + (1/M^2) sum k(t_i, t_j) - (2/NM) sum k(p_i, t_j).
+//   pred [B, N], target [B, M] (constants).
+torch::Tensor mmd_unrectified(const torch::Tensor& pred, const torch::Tensor& target);
+
+// Huber loss on scalar values (plain DQN): pred [B, 1] or [B], target same.
+torch::Tensor huber(const torch::Tensor& pred, const torch::Tensor& target, double kappa = 1.0);
+
+// FQF fraction loss (Yang et al. 2019; paper Algorithm 2 line 14). `fractions` [B, N+1]
+// (tau_0 = 0 ... tau_N = 1, with gradient into the proposal network), `values_at_hats`
+// [B, N] = Z(tau_hat_i), `values_at_inner` [B, N-1] = Z(tau_i) for i = 1..N-1, both
+// constants. Returns sum_i dW1/dtau_i * tau_i, whose gradient is the W1 gradient
+//   dW1/dtau_i = 2 Z(tau_i) - Z(tau_hat_i) - Z(tau_hat_{i-1}).
+torch::Tensor fqf_fraction(const torch::Tensor& fractions, const torch::Tensor& values_at_hats,
+                           const torch::Tensor& values_at_inner);
+
+}  // namespace splinerl::losses

@@ -1,0 +1,48 @@
+// The training loop and what a run leaves on disk (DESIGN.md "Data that flows through it"):
+//   DIR/config.toml      the resolved configuration
+//   DIR/episodes.csv     episode,steps,return,running_score,epsilon,total_steps,updates,loss,wall_s
+//   DIR/summary.json     final and best running score, wall time, updates per second, ...
+//   DIR/checkpoints/latest.pt  everything needed to continue exactly (written atomically)
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "splinerl/config/config.h"
+
+namespace splinerl::train {
+
+struct TrainOptions {
+  std::string out_dir;     // run directory
+  bool resume = false;     // continue the run in out_dir from its latest checkpoint
+  int progress = -1;       // 1: progress bar, 0: periodic lines, -1: bar when stdout is a tty
+  bool quiet = false;      // no progress output at all
+};
+
+struct TrainSummary {
+  int64_t episodes = 0;
+  int64_t total_steps = 0;
+  int64_t updates = 0;
+  double final_running_score = 0.0;
+  double best_running_score = 0.0;
+  double wall_seconds = 0.0;
+  double updates_per_second = 0.0;
+  double steps_per_second = 0.0;
+};
+
+// Trains per `config` (on resume, the run directory's own config.toml is used, with
+// run.episodes / run.steps taken from `config` so a run can be extended). Raises
+// std::runtime_error with a clear message on a bad run directory or checkpoint; never
+// overwrites an existing run unless resuming it.
+TrainSummary train(const config::RunConfig& config, const TrainOptions& options);
+
+struct EvalResult {
+  int64_t episodes = 0;
+  double mean_return = 0.0;
+  double std_return = 0.0;
+};
+// Runs the policy saved in a run directory for `episodes` episodes (epsilon from
+// exploration.eval_epsilon, 0 = greedy) on env seeds independent of training.
+EvalResult evaluate(const std::string& run_dir, int64_t episodes);
+
+}  // namespace splinerl::train

@@ -1,0 +1,203 @@
+#include "splinerl/agents/dqn.h"
+
+#include <sstream>
+#include <stdexcept>
+
+namespace splinerl::agents {
+
+using torch::Tensor;
+
+uint64_t derive_seed(uint64_t seed, uint64_t stream) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ULL * (stream + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+QNetworkImpl::QNetworkImpl(int64_t obs_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
+                           const heads::HeadConfig& head_config) {
+  body = register_module("body", nets::Mlp(obs_dim, hidden));
+  head = register_module("head", heads::make_head(head_config, body->output_dim(), num_actions));
+}
+
+namespace {
+void check_config(const DqnConfig& c) {
+  auto fail = [](const std::string& m) { throw std::invalid_argument(m); };
+  if (!(c.gamma >= 0 && c.gamma <= 1)) fail("agent.gamma must be in [0, 1]");
+  if (!(c.lr > 0)) fail("agent.lr must be > 0");
+  if (!(c.adam_eps > 0)) fail("agent.adam_eps must be > 0");
+  if (c.batch_size < 1) fail("agent.batch_size must be >= 1");
+  if (c.learning_starts < 1) fail("agent.learning_starts must be >= 1");
+  if (c.train_every < 1) fail("agent.train_every must be >= 1");
+  if (c.target_update_interval < 1) fail("agent.target_update_interval must be >= 1");
+  if (!(c.max_grad_norm >= 0)) fail("agent.max_grad_norm must be >= 0");
+}
+}  // namespace
+
+DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
+                   int64_t num_actions, uint64_t seed)
+    : config_((check_config(config), config)),
+      obs_dim_(obs_dim),
+      num_actions_(num_actions),
+      replay_(config.replay_capacity, obs_dim, 1, derive_seed(seed, 1)),
+      explore_rng_(derive_seed(seed, 2)) {
+  torch::manual_seed(derive_seed(seed, 3));
+  online_ = QNetwork(obs_dim, num_actions, config.hidden, head);
+  target_ = QNetwork(obs_dim, num_actions, config.hidden, head);
+  nets::hard_update(*target_, *online_);
+  for (auto& p : target_->parameters()) p.set_requires_grad(false);
+  // The body and the head's main parameters go to Adam; an auxiliary network (FQF's
+  // fraction proposal) gets its own RMSProp (Appendix A.2).
+  std::vector<Tensor> main = online_->body->parameters();
+  for (auto& p : online_->head->main_parameters()) main.push_back(p);
+  optimizer_ = std::make_unique<torch::optim::Adam>(main, torch::optim::AdamOptions(config.lr).eps(config.adam_eps));
+  auto aux = online_->head->auxiliary_parameters();
+  if (!aux.empty()) {
+    aux_optimizer_ = std::make_unique<torch::optim::RMSprop>(aux, torch::optim::RMSpropOptions(online_->head->auxiliary_lr()));
+  }
+}
+
+Tensor DqnAgent::obs_tensor(const std::vector<double>& obs) const {
+  TORCH_CHECK(static_cast<int64_t>(obs.size()) == obs_dim_, "observation has ", obs.size(),
+              " elements, the agent expects ", obs_dim_);
+  Tensor t = torch::empty({1, obs_dim_}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  for (int64_t i = 0; i < obs_dim_; ++i) p[i] = static_cast<float>(obs[i]);
+  return t;
+}
+
+int64_t DqnAgent::greedy(const std::vector<double>& obs) {
+  torch::NoGradGuard ng;
+  Tensor f = online_->features(obs_tensor(obs));
+  return online_->head->forward(f, heads::Pass::Act).mean.argmax(1).item<int64_t>();
+}
+
+int64_t DqnAgent::act(const std::vector<double>& obs, double epsilon) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  if (u(explore_rng_) < epsilon) {
+    std::uniform_int_distribution<int64_t> pick(0, num_actions_ - 1);
+    return pick(explore_rng_);
+  }
+  return greedy(obs);
+}
+
+void DqnAgent::observe(const std::vector<double>& obs, int64_t action, double reward,
+                       const std::vector<double>& next_obs, bool terminated) {
+  replay_.add(obs, {static_cast<double>(action)}, reward, next_obs, terminated);
+}
+
+bool DqnAgent::ready() const {
+  return replay_.size() >= std::max(config_.learning_starts, config_.batch_size);
+}
+
+UpdateStats DqnAgent::update() {
+  replay::Batch b = replay_.sample(config_.batch_size);
+  Tensor actions = b.actions.squeeze(1).to(torch::kLong);
+  const int64_t B = config_.batch_size;
+
+  // Online distribution of the taken actions at the head's training fractions.
+  Tensor features = online_->features(b.obs);
+  heads::ReturnSamples online = online_->head->forward(features, heads::Pass::Train);
+  const int64_t N = online.values.size(-1);
+  Tensor pred = online.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
+
+  // Target: r + gamma Z'(s', a*), a* = argmax of the target head's mean; no bootstrap
+  // from terminal states (truncated transitions do bootstrap).
+  Tensor target;
+  {
+    torch::NoGradGuard ng;
+    heads::ReturnSamples next = target_->head->forward(target_->features(b.next_obs), heads::Pass::Target);
+    const int64_t M = next.values.size(-1);
+    Tensor best = next.mean.argmax(1).view({B, 1, 1}).expand({B, 1, M});
+    Tensor z = next.values.gather(1, best).squeeze(1);
+    target = b.rewards.unsqueeze(1) + config_.gamma * (1.0 - b.terminated).unsqueeze(1) * z;
+  }
+
+  Tensor loss = online_->head->loss(pred, online.taus, target).mean();
+  optimizer_->zero_grad();
+  loss.backward();
+  if (config_.max_grad_norm > 0) {
+    torch::nn::utils::clip_grad_norm_(optimizer_->param_groups()[0].params(), config_.max_grad_norm);
+  }
+  optimizer_->step();
+
+  UpdateStats stats;
+  stats.loss = loss.item<double>();
+  if (aux_optimizer_) {
+    Tensor aux = online_->head->auxiliary_loss(features.detach(), actions, online).mean();
+    aux_optimizer_->zero_grad();
+    aux.backward();
+    aux_optimizer_->step();
+    stats.auxiliary_loss = aux.item<double>();
+  }
+  if (++updates_ % config_.target_update_interval == 0) nets::hard_update(*target_, *online_);
+  return stats;
+}
+
+Tensor DqnAgent::quantile_function(const Tensor& obs, const Tensor& taus) {
+  torch::NoGradGuard ng;
+  return online_->head->quantile_function(online_->features(obs.to(torch::kFloat32)), taus.to(torch::kFloat32));
+}
+
+Tensor DqnAgent::q_values(const Tensor& obs) {
+  torch::NoGradGuard ng;
+  return online_->head->forward(online_->features(obs.to(torch::kFloat32)), heads::Pass::Act).mean;
+}
+
+void DqnAgent::save_policy(torch::serialize::OutputArchive& ar) const {
+  torch::serialize::OutputArchive net;
+  online_->save(net);
+  ar.write("online", net);
+}
+
+void DqnAgent::load_policy(torch::serialize::InputArchive& ar) {
+  torch::serialize::InputArchive net;
+  ar.read("online", net);
+  online_->load(net);
+}
+
+void DqnAgent::save(torch::serialize::OutputArchive& ar) const {
+  save_policy(ar);
+  torch::serialize::OutputArchive tgt, opt, rep;
+  target_->save(tgt);
+  ar.write("target", tgt);
+  optimizer_->save(opt);
+  ar.write("optimizer", opt);
+  if (aux_optimizer_) {
+    torch::serialize::OutputArchive aux;
+    aux_optimizer_->save(aux);
+    ar.write("aux_optimizer", aux);
+  }
+  replay_.save(rep);
+  ar.write("replay", rep);
+  std::ostringstream rng;
+  rng << explore_rng_;
+  ar.write("explore_rng", c10::IValue(rng.str()));
+  ar.write("updates", torch::tensor({updates_}, torch::kLong));
+}
+
+void DqnAgent::load(torch::serialize::InputArchive& ar) {
+  load_policy(ar);
+  torch::serialize::InputArchive tgt, opt, rep;
+  ar.read("target", tgt);
+  target_->load(tgt);
+  ar.read("optimizer", opt);
+  optimizer_->load(opt);
+  if (aux_optimizer_) {
+    torch::serialize::InputArchive aux;
+    ar.read("aux_optimizer", aux);
+    aux_optimizer_->load(aux);
+  }
+  ar.read("replay", rep);
+  replay_.load(rep);
+  c10::IValue rng;
+  ar.read("explore_rng", rng);
+  std::istringstream in(rng.toStringRef());
+  in >> explore_rng_;
+  if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
+  Tensor u;
+  ar.read("updates", u);
+  updates_ = u.item<int64_t>();
+}
+
+}  // namespace splinerl::agents

@@ -1,0 +1,295 @@
+#include "splinerl/config/config.h"
+
+#include <toml++/toml.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <set>
+#include <sstream>
+
+namespace splinerl::config {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& msg) { throw ConfigError(msg); }
+
+std::string type_name(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a float";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::table: return "a table";
+    default: return "a date/time";
+  }
+}
+
+// Reads typed keys from one table and remembers which were read, so leftovers can be
+// reported as unknown.
+class Section {
+ public:
+  Section(const toml::table* t, std::string name) : t_(t), name_(std::move(name)) {}
+
+  const toml::node* get(const std::string& key) {
+    seen_.insert(key);
+    return t_ ? t_->get(key) : nullptr;
+  }
+  std::string key(const std::string& k) const { return name_ + "." + k; }
+
+  void str(const std::string& k, std::string& out, const std::vector<std::string>& allowed = {}) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    if (!n->is_string()) fail(key(k) + " must be a string, got " + type_name(*n));
+    std::string v = n->value<std::string>().value();
+    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), v) == allowed.end()) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      fail(key(k) + " = \"" + v + "\" is not one of: " + list);
+    }
+    out = v;
+  }
+  void integer(const std::string& k, int64_t& out, int64_t lo, int64_t hi) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    if (!n->is_integer()) fail(key(k) + " must be an integer, got " + type_name(*n));
+    int64_t v = n->value<int64_t>().value();
+    if (v < lo || v > hi) fail(key(k) + " = " + std::to_string(v) + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    out = v;
+  }
+  void integer(const std::string& k, int& out, int64_t lo, int64_t hi) {
+    int64_t v = out;
+    integer(k, v, lo, hi);
+    out = static_cast<int>(v);
+  }
+  void unsigned_int(const std::string& k, uint64_t& out) {
+    int64_t v = static_cast<int64_t>(out);
+    integer(k, v, 0, std::numeric_limits<int64_t>::max());
+    out = static_cast<uint64_t>(v);
+  }
+  // lo_open / hi_open make the bound exclusive.
+  void number(const std::string& k, double& out, double lo, double hi, bool lo_open = false, bool hi_open = false) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    if (!n->is_number()) fail(key(k) + " must be a number, got " + type_name(*n));
+    double v = n->is_integer() ? static_cast<double>(n->value<int64_t>().value()) : n->value<double>().value();
+    const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+    if (!ok) {
+      std::ostringstream m;
+      m << key(k) << " = " << v << " is out of range " << (lo_open ? "(" : "[") << lo << ", " << hi << (hi_open ? ")" : "]");
+      fail(m.str());
+    }
+    out = v;
+  }
+  void int_list(const std::string& k, std::vector<int64_t>& out, int64_t lo, int64_t hi) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    const toml::array* a = n->as_array();
+    if (!a || a->empty()) fail(key(k) + " must be a non-empty array of integers");
+    std::vector<int64_t> v;
+    for (const auto& e : *a) {
+      if (!e.is_integer()) fail(key(k) + " must contain integers only, found " + type_name(e));
+      int64_t x = e.value<int64_t>().value();
+      if (x < lo || x > hi) fail(key(k) + " entries must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(x));
+      v.push_back(x);
+    }
+    out = v;
+  }
+  void finish() const {
+    if (!t_) return;
+    for (const auto& [k, v] : *t_) {
+      const std::string s(k.str());
+      if (!seen_.count(s)) fail("unknown key " + key(s) + " in section [" + name_ + "]");
+    }
+  }
+
+ private:
+  const toml::table* t_;
+  std::string name_;
+  std::set<std::string> seen_;
+};
+
+const toml::table* section(const toml::table& root, const char* name) {
+  const toml::node* n = root.get(name);
+  if (!n) return nullptr;
+  if (!n->is_table()) fail(std::string("[") + name + "] must be a table");
+  return n->as_table();
+}
+
+void apply_override(toml::table& root, const std::string& ov) {
+  const auto eq = ov.find('=');
+  const auto dot = ov.find('.');
+  if (eq == std::string::npos || dot == std::string::npos || dot > eq) {
+    fail("--set " + ov + ": expected section.key=value");
+  }
+  const std::string sec = ov.substr(0, dot), key = ov.substr(dot + 1, eq - dot - 1), val = ov.substr(eq + 1);
+  if (sec.empty() || key.empty()) fail("--set " + ov + ": expected section.key=value");
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + val);
+  } catch (const toml::parse_error&) {
+    parsed = toml::table{{"v", val}};  // a bare word is a string
+  }
+  if (!root.contains(sec)) root.insert(sec, toml::table{});
+  toml::table* t = root.get(sec)->as_table();
+  if (!t) fail("--set " + ov + ": [" + sec + "] is not a table");
+  t->insert_or_assign(key, *parsed.get("v"));
+}
+
+}  // namespace
+
+RunConfig parse_config(const std::string& text, const std::vector<std::string>& overrides, const std::string& source) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream m;
+    m << source << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
+    fail(m.str());
+  }
+  for (const auto& ov : overrides) apply_override(root, ov);
+  static const std::set<std::string> sections = {"run", "env", "agent", "exploration", "head"};
+  for (const auto& [k, v] : root) {
+    if (!sections.count(std::string(k.str()))) {
+      fail("unknown section [" + std::string(k.str()) + "] (known: run, env, agent, exploration, head)");
+    }
+  }
+  RunConfig c;
+  constexpr int64_t kMax = std::numeric_limits<int64_t>::max();
+  {
+    Section s(section(root, "run"), "run");
+    s.str("env", c.run.env);
+    s.str("agent", c.run.agent, {"dqn"});
+    s.unsigned_int("seed", c.run.seed);
+    s.integer("episodes", c.run.episodes, 0, kMax);
+    s.integer("steps", c.run.steps, 0, kMax);
+    s.integer("checkpoint_interval", c.run.checkpoint_interval, 1, kMax);
+    s.integer("log_interval", c.run.log_interval, 1, kMax);
+    s.number("running_score_decay", c.run.running_score_decay, 0, 1, false, true);
+    s.finish();
+    if (c.run.episodes == 0 && c.run.steps == 0) fail("run.episodes and run.steps are both 0: set one of them");
+  }
+  if (const toml::table* env = section(root, "env")) {
+    for (const auto& [k, v] : *env) {
+      const std::string key = "env." + std::string(k.str());
+      if (v.is_boolean()) {
+        c.env[std::string(k.str())] = v.value<bool>().value() ? 1.0 : 0.0;
+      } else if (v.is_number()) {
+        c.env[std::string(k.str())] = v.is_integer() ? static_cast<double>(v.value<int64_t>().value()) : v.value<double>().value();
+      } else {
+        fail(key + " must be a number or a boolean, got " + type_name(v));
+      }
+    }
+  }
+  {
+    Section s(section(root, "agent"), "agent");
+    auto& a = c.agent;
+    s.number("gamma", a.gamma, 0, 1);
+    s.number("lr", a.lr, 0, 1, true);
+    s.number("adam_eps", a.adam_eps, 0, 1, true);
+    s.integer("batch_size", a.batch_size, 1, 1 << 20);
+    s.integer("replay_capacity", a.replay_capacity, 1, int64_t(1) << 32);
+    s.integer("learning_starts", a.learning_starts, 1, kMax);
+    s.integer("train_every", a.train_every, 1, kMax);
+    s.integer("target_update_interval", a.target_update_interval, 1, kMax);
+    s.number("max_grad_norm", a.max_grad_norm, 0, 1e12);
+    s.int_list("hidden", a.hidden, 1, 1 << 16);
+    s.finish();
+  }
+  {
+    Section s(section(root, "exploration"), "exploration");
+    auto& e = c.exploration;
+    s.str("schedule", e.schedule, {"linear", "halving"});
+    s.number("epsilon_start", e.epsilon_start, 0, 1);
+    s.number("epsilon_min", e.epsilon_min, 0, 1);
+    s.number("decay", e.decay, 0, 1);
+    s.integer("halve_every_episodes", e.halve_every_episodes, 1, kMax);
+    s.number("eval_epsilon", e.eval_epsilon, 0, 1);
+    s.finish();
+    if (e.epsilon_min > e.epsilon_start) fail("exploration.epsilon_min must be <= exploration.epsilon_start");
+  }
+  {
+    Section s(section(root, "head"), "head");
+    auto& h = c.head;
+    s.str("kind", h.kind, heads::head_kinds());
+    s.integer("num_quantiles", h.num_quantiles, 1, 4096);
+    s.integer("num_bins", h.num_bins, 1, 1024);
+    s.str("fractions", h.fractions, {"default", "uniform", "random"});
+    s.number("huber_kappa", h.huber_kappa, 0, 1e12, true);
+    s.integer("embedding_dim", h.embedding_dim, 1, 1 << 16);
+    s.integer("mean_fractions", h.mean_fractions, 1, 1 << 16);
+    s.number("fraction_lr", h.fraction_lr, 0, 1, true);
+    s.number("min_bin_width", h.spline.min_bin_width, 0, 1, true, true);
+    s.number("min_bin_height", h.spline.min_bin_height, 0, 1, true, true);
+    s.number("min_derivative", h.spline.min_derivative, 0, 1e6);
+    s.number("boundary_derivative", h.spline.boundary_derivative, 0, 1e6, true);
+    s.integer("quadrature_order", h.spline.quadrature_order, 1, 64);
+    s.finish();
+    if (h.kind == "spl") {
+      if (h.spline.min_bin_width * h.num_bins >= 1) fail("head.min_bin_width * head.num_bins must be < 1");
+      if (h.spline.min_bin_height * h.num_bins >= 1) fail("head.min_bin_height * head.num_bins must be < 1");
+    }
+    if (h.kind == "fqf" && h.num_quantiles < 2) fail("head.num_quantiles must be >= 2 for fqf");
+    try {
+      heads::resolve_fractions(h);
+    } catch (const std::invalid_argument& e) {
+      fail(e.what());
+    }
+  }
+  return c;
+}
+
+RunConfig load_config(const std::string& path, const std::vector<std::string>& overrides) {
+  std::ifstream in(path);
+  if (!in) fail("cannot read config file " + path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_config(ss.str(), overrides, path);
+}
+
+std::string to_toml(const RunConfig& c) {
+  toml::table root;
+  root.insert("run", toml::table{{"env", c.run.env}, {"agent", c.run.agent}, {"seed", static_cast<int64_t>(c.run.seed)},
+                                  {"episodes", c.run.episodes}, {"steps", c.run.steps},
+                                  {"checkpoint_interval", c.run.checkpoint_interval},
+                                  {"log_interval", c.run.log_interval},
+                                  {"running_score_decay", c.run.running_score_decay}});
+  toml::table env;
+  for (const auto& [k, v] : c.env) env.insert(k, v);
+  root.insert("env", env);
+  toml::array hidden;
+  for (auto h : c.agent.hidden) hidden.push_back(h);
+  const auto& a = c.agent;
+  root.insert("agent", toml::table{{"gamma", a.gamma}, {"lr", a.lr}, {"adam_eps", a.adam_eps},
+                                    {"batch_size", a.batch_size}, {"replay_capacity", a.replay_capacity},
+                                    {"learning_starts", a.learning_starts}, {"train_every", a.train_every},
+                                    {"target_update_interval", a.target_update_interval},
+                                    {"max_grad_norm", a.max_grad_norm}, {"hidden", hidden}});
+  const auto& e = c.exploration;
+  root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
+                                          {"epsilon_min", e.epsilon_min}, {"decay", e.decay},
+                                          {"halve_every_episodes", e.halve_every_episodes},
+                                          {"eval_epsilon", e.eval_epsilon}});
+  const auto& h = c.head;
+  root.insert("head", toml::table{{"kind", h.kind}, {"num_quantiles", h.num_quantiles}, {"num_bins", h.num_bins},
+                                   {"fractions", h.fractions}, {"huber_kappa", h.huber_kappa},
+                                   {"embedding_dim", h.embedding_dim}, {"mean_fractions", h.mean_fractions},
+                                   {"fraction_lr", h.fraction_lr}, {"min_bin_width", h.spline.min_bin_width},
+                                   {"min_bin_height", h.spline.min_bin_height},
+                                   {"min_derivative", h.spline.min_derivative},
+                                   {"boundary_derivative", h.spline.boundary_derivative},
+                                   {"quadrature_order", h.spline.quadrature_order}});
+  std::ostringstream out;
+  out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
+  return out.str();
+}
+
+double epsilon_at(const ExplorationSection& e, int64_t steps, int64_t episodes) {
+  if (e.schedule == "halving") {
+    return std::max(e.epsilon_min, e.epsilon_start * std::pow(0.5, static_cast<double>(episodes / e.halve_every_episodes)));
+  }
+  return std::max(e.epsilon_min, e.epsilon_start - e.decay * static_cast<double>(steps));
+}
+
+}  // namespace splinerl::config

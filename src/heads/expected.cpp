@@ -1,0 +1,30 @@
+// Plain DQN: one expected value per action, trained with the Huber loss.
+#include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
+
+namespace splinerl::heads {
+namespace {
+
+class ExpectedHead : public HeadImpl {
+ public:
+  ExpectedHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a) {
+    out_ = register_module("out", torch::nn::Linear(f, a));
+  }
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    torch::Tensor q = out_->forward(x);
+    return {q.unsqueeze(-1), {}, q, {}};
+  }
+  torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {
+    return losses::huber(pred, target, config_.huber_kappa);
+  }
+  torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
+    return out_->forward(x).unsqueeze(-1).expand({-1, -1, taus.size(0)});
+  }
+
+ private:
+  torch::nn::Linear out_{nullptr};
+};
+
+}  // namespace
+Head make_expected(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<ExpectedHead>(c, f, a); }
+}  // namespace splinerl::heads

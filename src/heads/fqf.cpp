@@ -1,0 +1,61 @@
+// FQF (Yang et al. 2019): a fraction proposal network P proposes tau_0 = 0 < ... < tau_N = 1
+// per state (softmax then cumulative sum); quantile values are taken at the midpoints
+// tau_hat_i through the cosine embedding. P is trained by its own loss (the W1 gradient,
+// Algorithm 2 line 14) and its own RMSProp optimizer (lr 2.5e-9, Appendix A.2); the
+// quantile network never sends gradient into P, and P sees the features detached.
+#include "cosine_embedding.h"
+#include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
+
+namespace splinerl::heads {
+namespace {
+
+class FqfHead : public HeadImpl {
+ public:
+  FqfHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a) {
+    proposal_ = register_module("proposal", torch::nn::Linear(f, c.num_quantiles));
+    net_ = register_module("net", FractionValueNet(c.embedding_dim, f, a));
+  }
+  // [B, N+1] fractions with tau_0 = 0 and tau_N = 1 exactly.
+  torch::Tensor propose(const torch::Tensor& x) {
+    torch::Tensor p = torch::softmax(proposal_->forward(x.detach()), -1);
+    torch::Tensor inner = p.cumsum(-1).narrow(-1, 0, config_.num_quantiles - 1);
+    return torch::cat({torch::zeros({x.size(0), 1}, x.options()), inner, torch::ones({x.size(0), 1}, x.options())}, -1);
+  }
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    const int64_t N = config_.num_quantiles;
+    ReturnSamples r;
+    r.fractions = propose(x);
+    torch::Tensor f = r.fractions.detach();
+    r.taus = 0.5 * (f.narrow(-1, 0, N) + f.narrow(-1, 1, N));
+    r.values = net_->forward(x, r.taus);
+    if (pass != Pass::Train) r.mean = (r.values * (f.narrow(-1, 1, N) - f.narrow(-1, 0, N)).unsqueeze(1)).sum(-1);
+    return r;
+  }
+  torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
+    return net_->forward(x, taus.unsqueeze(0));
+  }
+  std::vector<torch::Tensor> auxiliary_parameters() override { return proposal_->parameters(); }
+  double auxiliary_lr() const override { return config_.fraction_lr; }
+  torch::Tensor auxiliary_loss(const torch::Tensor& x, const torch::Tensor& actions,
+                               const ReturnSamples& train) override {
+    const int64_t N = config_.num_quantiles;
+    torch::Tensor idx = actions.view({-1, 1, 1});
+    torch::Tensor hats = train.values.detach().gather(1, idx.expand({-1, 1, N})).squeeze(1);
+    torch::Tensor inner;
+    {
+      torch::NoGradGuard ng;
+      torch::Tensor at_inner = net_->forward(x, train.fractions.detach().narrow(-1, 1, N - 1));
+      inner = at_inner.gather(1, idx.expand({-1, 1, N - 1})).squeeze(1);
+    }
+    return losses::fqf_fraction(train.fractions, hats, inner);
+  }
+
+ private:
+  torch::nn::Linear proposal_{nullptr};
+  FractionValueNet net_{nullptr};
+};
+
+}  // namespace
+Head make_fqf(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<FqfHead>(c, f, a); }
+}  // namespace splinerl::heads

@@ -1,0 +1,110 @@
+#include "splinerl/heads/head.h"
+
+#include <stdexcept>
+
+#include "splinerl/losses/losses.h"
+
+namespace splinerl::heads {
+
+using torch::Tensor;
+
+Tensor HeadImpl::loss(const Tensor& pred, const Tensor& taus, const Tensor& target) const {
+  return losses::quantile_huber(pred, taus, target, config_.huber_kappa);
+}
+
+Tensor HeadImpl::auxiliary_loss(const Tensor& features, const Tensor&, const ReturnSamples&) {
+  return torch::zeros({features.size(0)}, features.options());
+}
+
+std::vector<Tensor> HeadImpl::main_parameters() {
+  std::vector<Tensor> aux = auxiliary_parameters(), out;
+  for (const auto& p : parameters()) {
+    bool is_aux = false;
+    for (const auto& a : aux) is_aux |= a.is_same(p);
+    if (!is_aux) out.push_back(p);
+  }
+  return out;
+}
+
+Tensor uniform_taus(int64_t n, torch::TensorOptions options) {
+  return (torch::arange(n, options) + 0.5) / static_cast<double>(n);
+}
+
+Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::TensorOptions options) {
+  if (regime == Fractions::Random) return torch::rand({batch, n}, options);
+  return uniform_taus(n, options).unsqueeze(0);
+}
+
+Tensor step_quantile_function(const Tensor& values, const Tensor& q) {
+  const int64_t N = values.size(-1);
+  Tensor idx = (q * N).floor().clamp(0, N - 1).to(torch::kLong);
+  return values.index_select(-1, idx);
+}
+
+Fractions resolve_fractions(const HeadConfig& c) {
+  Fractions own = Fractions::Uniform;
+  if (c.kind == "iqn" || c.kind == "ndqfn") own = Fractions::Random;
+  if (c.kind == "fqf") own = Fractions::Proposed;
+  if (c.fractions == "default") return own;
+  if (c.fractions == "uniform" || c.fractions == "random") {
+    const Fractions f = c.fractions == "uniform" ? Fractions::Uniform : Fractions::Random;
+    const bool continuous = c.kind == "iqn" || c.kind == "ndqfn" || c.kind == "spl";
+    if (!continuous && f != own) {
+      throw std::invalid_argument("head.fractions = \"" + c.fractions + "\" is not available for head '" +
+                                  c.kind + "' (it outputs a fixed set of quantiles; use \"default\")");
+    }
+    return f;
+  }
+  throw std::invalid_argument("head.fractions must be one of default, uniform, random; got \"" +
+                              c.fractions + "\"");
+}
+
+// Factories defined in the head files.
+Head make_expected(const HeadConfig&, int64_t, int64_t);
+Head make_qr(const HeadConfig&, int64_t, int64_t);
+Head make_iqn(const HeadConfig&, int64_t, int64_t);
+Head make_fqf(const HeadConfig&, int64_t, int64_t);
+Head make_ncqr(const HeadConfig&, int64_t, int64_t);
+Head make_mm(const HeadConfig&, int64_t, int64_t);
+Head make_ndqfn(const HeadConfig&, int64_t, int64_t);
+Head make_spl(const HeadConfig&, int64_t, int64_t);
+
+const std::vector<std::string>& head_kinds() {
+  static const std::vector<std::string> k = {"expected", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl"};
+  return k;
+}
+
+Head make_head(const HeadConfig& c, int64_t feature_dim, int64_t num_actions) {
+  if (c.num_quantiles < 1 || c.num_quantiles > 4096) {
+    throw std::invalid_argument("head.num_quantiles must be in [1, 4096], got " + std::to_string(c.num_quantiles));
+  }
+  if (c.num_bins < 1 || c.num_bins > 1024) {
+    throw std::invalid_argument("head.num_bins must be in [1, 1024], got " + std::to_string(c.num_bins));
+  }
+  if (!(c.huber_kappa > 0)) throw std::invalid_argument("head.huber_kappa must be > 0");
+  if (c.embedding_dim < 1) throw std::invalid_argument("head.embedding_dim must be >= 1");
+  if (c.mean_fractions < 1) throw std::invalid_argument("head.mean_fractions must be >= 1");
+  if (!(c.fraction_lr > 0)) throw std::invalid_argument("head.fraction_lr must be > 0");
+  if (c.kind == "fqf" && c.num_quantiles < 2) throw std::invalid_argument("head.num_quantiles must be >= 2 for fqf");
+  if (c.kind == "spl") {
+    try {
+      c.spline.validate(c.num_bins);
+    } catch (const c10::Error& e) {
+      throw std::invalid_argument(std::string("head.") + e.what_without_backtrace());
+    }
+  }
+  resolve_fractions(c);
+  if (c.kind == "expected") return make_expected(c, feature_dim, num_actions);
+  if (c.kind == "qr") return make_qr(c, feature_dim, num_actions);
+  if (c.kind == "iqn") return make_iqn(c, feature_dim, num_actions);
+  if (c.kind == "fqf") return make_fqf(c, feature_dim, num_actions);
+  if (c.kind == "ncqr") return make_ncqr(c, feature_dim, num_actions);
+  if (c.kind == "mm") return make_mm(c, feature_dim, num_actions);
+  if (c.kind == "ndqfn") return make_ndqfn(c, feature_dim, num_actions);
+  if (c.kind == "spl") return make_spl(c, feature_dim, num_actions);
+  std::string known;
+  for (const auto& k : head_kinds()) known += (known.empty() ? "" : ", ") + k;
+  throw std::invalid_argument("head.kind \"" + c.kind + "\" is unknown (known: " + known + ")");
+}
+
+}  // namespace splinerl::heads

@@ -1,0 +1,34 @@
+// MM-DQN (Eq. 9): N unordered particles per action, trained by MMD with the
+// unrectified kernel -|x - y| (Section 4).
+#include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
+
+namespace splinerl::heads {
+namespace {
+
+class MmHead : public HeadImpl {
+ public:
+  MmHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a) {
+    out_ = register_module("out", torch::nn::Linear(f, a * c.num_quantiles));
+  }
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, config_.num_quantiles});
+    ReturnSamples r{v, {}, {}, {}};
+    if (pass != Pass::Train) r.mean = v.mean(-1);
+    return r;
+  }
+  torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {
+    return losses::mmd_unrectified(pred, target);
+  }
+  torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
+    // Particles are unordered: their empirical quantile function is the sorted set.
+    return step_quantile_function(std::get<0>(forward(x, Pass::Train).values.sort(-1)), taus);
+  }
+
+ private:
+  torch::nn::Linear out_{nullptr};
+};
+
+}  // namespace
+Head make_mm(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<MmHead>(c, f, a); }
+}  // namespace splinerl::heads

@@ -1,0 +1,57 @@
+// NDQFN (Zhou et al. 2021), as the paper describes it (Section 2.1, Appendix B): a
+// continuous piecewise-linear quantile function on K uniformly spaced knots tau_k = k/K,
+// built from a baseline value plus K non-negative (softplus) increments; trained at
+// fractions drawn from U[0, 1] (or uniform midpoints, NDQFN-uni). The mean used for
+// acting is the exact integral of the piecewise-linear function (trapezoids).
+#include "splinerl/heads/head.h"
+
+namespace splinerl::heads {
+namespace {
+
+class NdqfnHead : public HeadImpl {
+ public:
+  NdqfnHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a), regime_(resolve_fractions(c)) {
+    out_ = register_module("out", torch::nn::Linear(f, a * (c.num_bins + 1)));
+  }
+  // Knot values [B, A, K+1]: baseline, then baseline + cumulative increments.
+  torch::Tensor knots(const torch::Tensor& x) {
+    torch::Tensor o = out_->forward(x).view({x.size(0), num_actions_, config_.num_bins + 1});
+    torch::Tensor base = o.narrow(-1, 0, 1);
+    torch::Tensor inc = torch::softplus(o.narrow(-1, 1, config_.num_bins));
+    return torch::cat({base, base + inc.cumsum(-1)}, -1);
+  }
+  // Linear interpolation of knot values y [B, A, K+1] at fractions t [B|1, T] -> [B, A, T].
+  torch::Tensor interpolate(const torch::Tensor& y, const torch::Tensor& t) {
+    const int64_t K = config_.num_bins, B = y.size(0), A = y.size(1);
+    torch::Tensor pos = t * K;
+    torch::Tensor lo = pos.floor().clamp(0, K - 1);
+    torch::Tensor frac = (pos - lo).unsqueeze(1);
+    torch::Tensor idx = lo.to(torch::kLong).unsqueeze(1).expand({B, A, t.size(-1)});
+    torch::Tensor y0 = y.gather(-1, idx), y1 = y.gather(-1, idx + 1);
+    return y0 + frac * (y1 - y0);
+  }
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    torch::Tensor y = knots(x);
+    ReturnSamples r;
+    if (pass != Pass::Act) {
+      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
+      r.values = interpolate(y, r.taus);
+    }
+    if (pass != Pass::Train) {
+      const int64_t K = config_.num_bins;
+      r.mean = 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);
+    }
+    return r;
+  }
+  torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
+    return interpolate(knots(x), taus.unsqueeze(0));
+  }
+
+ private:
+  Fractions regime_;
+  torch::nn::Linear out_{nullptr};
+};
+
+}  // namespace
+Head make_ndqfn(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<NdqfnHead>(c, f, a); }
+}  // namespace splinerl::heads

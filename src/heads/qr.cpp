@@ -1,0 +1,28 @@
+// QR-DQN (Eq. 5-7): N quantile values per action at fixed midpoints tau_hat_i.
+#include "splinerl/heads/head.h"
+
+namespace splinerl::heads {
+namespace {
+
+class QrHead : public HeadImpl {
+ public:
+  QrHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a) {
+    out_ = register_module("out", torch::nn::Linear(f, a * c.num_quantiles));
+  }
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, config_.num_quantiles});
+    ReturnSamples r{v, uniform_taus(config_.num_quantiles, x.options()).unsqueeze(0), {}, {}};
+    if (pass != Pass::Train) r.mean = v.mean(-1);  // Eq. 5: a uniform mixture of Diracs
+    return r;
+  }
+  torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
+    return step_quantile_function(forward(x, Pass::Train).values, taus);
+  }
+
+ private:
+  torch::nn::Linear out_{nullptr};
+};
+
+}  // namespace
+Head make_qr(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<QrHead>(c, f, a); }
+}  // namespace splinerl::heads

@@ -1,0 +1,39 @@
+#include "splinerl/nets/mlp.h"
+
+#include <stdexcept>
+
+namespace splinerl::nets {
+
+MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden) : output_dim_(input_dim) {
+  if (hidden.empty()) throw std::invalid_argument("network.hidden must list at least one layer size");
+  int64_t in = input_dim;
+  for (size_t i = 0; i < hidden.size(); ++i) {
+    if (hidden[i] < 1) throw std::invalid_argument("network.hidden sizes must be >= 1");
+    layers_.push_back(register_module("fc" + std::to_string(i), torch::nn::Linear(in, hidden[i])));
+    in = hidden[i];
+  }
+  output_dim_ = in;
+}
+
+torch::Tensor MlpImpl::forward(torch::Tensor x) {
+  for (auto& l : layers_) x = torch::relu(l->forward(x));
+  return x;
+}
+
+void hard_update(torch::nn::Module& to, const torch::nn::Module& from) {
+  torch::NoGradGuard ng;
+  auto tp = to.parameters(), fp = from.parameters();
+  TORCH_CHECK(tp.size() == fp.size(), "hard_update: modules differ in parameter count");
+  for (size_t i = 0; i < tp.size(); ++i) tp[i].copy_(fp[i]);
+  auto tb = to.buffers(), fb = from.buffers();
+  for (size_t i = 0; i < tb.size() && i < fb.size(); ++i) tb[i].copy_(fb[i]);
+}
+
+void soft_update(torch::nn::Module& to, const torch::nn::Module& from, double sigma) {
+  torch::NoGradGuard ng;
+  auto tp = to.parameters(), fp = from.parameters();
+  TORCH_CHECK(tp.size() == fp.size(), "soft_update: modules differ in parameter count");
+  for (size_t i = 0; i < tp.size(); ++i) tp[i].mul_(1.0 - sigma).add_(fp[i], sigma);
+}
+
+}  // namespace splinerl::nets

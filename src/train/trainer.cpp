@@ -1,0 +1,294 @@
+#include "splinerl/train/trainer.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "splinerl/agents/dqn.h"
+#include "splinerl/envs/env.h"
+#include "splinerl/train/progress.h"
+
+namespace splinerl::train {
+
+namespace fs = std::filesystem;
+using agents::derive_seed;
+
+namespace {
+
+constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss,wall_s";
+
+// Writes `content` to `path` through a temporary file and a rename.
+void write_atomic(const fs::path& path, const std::string& content) {
+  fs::path tmp = path;
+  tmp += ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("cannot write " + tmp.string());
+    out << content;
+    out.flush();
+    if (!out) throw std::runtime_error("failed writing " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + p.string());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t stream) {
+  auto env = envs::make_env(c.run.env, c.env);
+  env->seed(derive_seed(c.run.seed, stream));
+  return env;
+}
+
+std::unique_ptr<agents::DqnAgent> make_agent(const config::RunConfig& c, const envs::Env& env) {
+  const auto space = env.action_space();
+  if (!space.discrete()) {
+    throw std::runtime_error("run.agent = \"dqn\" needs a discrete action space, but " + c.run.env +
+                             " has continuous actions");
+  }
+  return std::make_unique<agents::DqnAgent>(c.agent, c.head, env.observation_size(), space.n, c.run.seed);
+}
+
+// Counters and statistics a checkpoint restores besides the agent and the env.
+struct LoopState {
+  int64_t episode = 0, total_steps = 0;
+  double running_score = 0.0, best_running_score = -INFINITY, wall_seconds = 0.0, last_loss = 0.0;
+};
+
+void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const envs::Env& env, const LoopState& s) {
+  torch::serialize::OutputArchive ar;
+  torch::serialize::OutputArchive agent_ar;
+  agent.save(agent_ar);
+  ar.write("agent", agent_ar);
+  ar.write("env_state", c10::IValue(env.save_state()));
+  ar.write("torch_rng", at::detail::getDefaultCPUGenerator().get_state());
+  ar.write("counters", torch::tensor({s.episode, s.total_steps}, torch::kLong));
+  ar.write("stats", torch::tensor({s.running_score, s.best_running_score, s.wall_seconds, s.last_loss}, torch::kFloat64));
+  ar.write("format", c10::IValue(std::string("splinerl-checkpoint-1")));
+  fs::path tmp = dir / "latest.pt.tmp";
+  ar.save_to(tmp.string());
+  fs::rename(tmp, dir / "latest.pt");
+}
+
+void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& env, LoopState& s) {
+  try {
+    torch::serialize::InputArchive ar;
+    ar.load_from(file.string());
+    c10::IValue format;
+    ar.read("format", format);
+    if (!format.isString() || format.toStringRef() != "splinerl-checkpoint-1") {
+      throw std::runtime_error("not a splinerl checkpoint");
+    }
+    torch::serialize::InputArchive agent_ar;
+    ar.read("agent", agent_ar);
+    agent.load(agent_ar);
+    c10::IValue env_state;
+    ar.read("env_state", env_state);
+    env.load_state(env_state.toStringRef());
+    torch::Tensor rng, counters, stats;
+    ar.read("torch_rng", rng);
+    at::Generator gen = at::detail::getDefaultCPUGenerator();
+    gen.set_state(rng);
+    ar.read("counters", counters);
+    ar.read("stats", stats);
+    s.episode = counters[0].item<int64_t>();
+    s.total_steps = counters[1].item<int64_t>();
+    s.running_score = stats[0].item<double>();
+    s.best_running_score = stats[1].item<double>();
+    s.wall_seconds = stats[2].item<double>();
+    s.last_loss = stats[3].item<double>();
+  } catch (const c10::Error& e) {
+    std::string what = e.what_without_backtrace();
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " +
+                             what.substr(0, what.find('\n')));
+  } catch (const std::exception& e) {
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " + e.what());
+  }
+}
+
+// Keeps the header and the first `rows` episodes of episodes.csv (the ones the
+// checkpoint covers); later rows are recomputed identically by the resumed run.
+void truncate_csv(const fs::path& csv, int64_t rows) {
+  std::istringstream in(read_file(csv));
+  std::string line, out;
+  int64_t n = -1;
+  while (n < rows && std::getline(in, line)) {
+    out += line + "\n";
+    ++n;
+  }
+  if (n < rows) {
+    throw std::runtime_error(csv.string() + " has " + std::to_string(std::max<int64_t>(n, 0)) +
+                             " episodes but the checkpoint covers " + std::to_string(rows));
+  }
+  write_atomic(csv, out);
+}
+
+std::string format_double(double v) {
+  std::ostringstream s;
+  s << std::setprecision(10) << v;
+  return s.str();
+}
+
+}  // namespace
+
+TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) {
+  if (opt.out_dir.empty()) throw std::runtime_error("no run directory given (--out)");
+  const fs::path dir(opt.out_dir), ckpt_dir = dir / "checkpoints", csv = dir / "episodes.csv";
+  config::RunConfig cfg = requested;
+  if (opt.resume) {
+    if (!fs::exists(dir / "config.toml")) {
+      throw std::runtime_error("cannot resume: " + (dir / "config.toml").string() + " does not exist");
+    }
+    cfg = config::parse_config(read_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+    cfg.run.episodes = requested.run.episodes;
+    cfg.run.steps = requested.run.steps;
+  } else if (fs::exists(csv) || fs::exists(ckpt_dir / "latest.pt")) {
+    throw std::runtime_error("run directory " + dir.string() +
+                             " already holds a run; use --resume to continue it or choose another --out");
+  }
+  fs::create_directories(ckpt_dir);
+  if (!opt.resume) write_atomic(dir / "config.toml", config::to_toml(cfg));
+
+  auto env = make_run_env(cfg, 10);
+  auto agent = make_agent(cfg, *env);
+  LoopState s;
+  if (opt.resume) {
+    const fs::path latest = ckpt_dir / "latest.pt";
+    if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
+    load_checkpoint(latest, *agent, *env, s);
+    truncate_csv(csv, s.episode);
+  } else {
+    write_atomic(csv, std::string(kCsvHeader) + "\n");
+  }
+  std::ofstream log(csv, std::ios::app);
+  if (!log) throw std::runtime_error("cannot append to " + csv.string());
+
+  const bool tty = opt.progress == 1 || (opt.progress == -1 && isatty(STDOUT_FILENO));
+  Progress progress(cfg.run.episodes, cfg.run.steps, tty, opt.quiet, cfg.run.log_interval);
+  const int64_t start_updates = agent->updates(), start_steps = s.total_steps;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  auto done = [&] {
+    if (cfg.run.steps > 0) return s.total_steps >= cfg.run.steps;
+    return s.episode >= cfg.run.episodes;
+  };
+
+  while (!done()) {
+    envs::Observation obs = env->reset();
+    double ret = 0.0, loss_sum = 0.0;
+    int64_t steps = 0, losses = 0;
+    const double eps_start = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
+    while (true) {
+      const double eps = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
+      const int64_t a = agent->act(obs, eps);
+      envs::StepResult r = env->step({static_cast<double>(a)});
+      agent->observe(obs, a, r.reward, r.observation, r.terminated);
+      ret += r.reward;
+      ++steps;
+      ++s.total_steps;
+      if (agent->ready() && s.total_steps % cfg.agent.train_every == 0) {
+        loss_sum += agent->update().loss;
+        ++losses;
+      }
+      obs = std::move(r.observation);
+      if (r.done()) break;
+    }
+    ++s.episode;
+    // Eq. 19 (the running score starts at 0).
+    s.running_score = cfg.run.running_score_decay * s.running_score + (1.0 - cfg.run.running_score_decay) * ret;
+    s.best_running_score = std::max(s.best_running_score, s.running_score);
+    if (losses > 0) s.last_loss = loss_sum / losses;
+    const double wall = s.wall_seconds + elapsed();
+    log << s.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s.running_score) << ','
+        << format_double(eps_start) << ',' << s.total_steps << ',' << agent->updates() << ','
+        << format_double(s.last_loss) << ',' << std::fixed << std::setprecision(3) << wall << std::defaultfloat
+        << '\n';
+    log.flush();
+    progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
+    if (s.episode % cfg.run.checkpoint_interval == 0 || done()) {
+      LoopState snap = s;
+      snap.wall_seconds = wall;
+      save_checkpoint(ckpt_dir, *agent, *env, snap);
+    }
+  }
+  progress.finish();
+
+  TrainSummary sum;
+  const double run_wall = elapsed();
+  sum.episodes = s.episode;
+  sum.total_steps = s.total_steps;
+  sum.updates = agent->updates();
+  sum.final_running_score = s.running_score;
+  sum.best_running_score = s.best_running_score;
+  sum.wall_seconds = s.wall_seconds + run_wall;
+  sum.updates_per_second = run_wall > 0 ? (agent->updates() - start_updates) / run_wall : 0.0;
+  sum.steps_per_second = run_wall > 0 ? (s.total_steps - start_steps) / run_wall : 0.0;
+  nlohmann::json j = {{"env", cfg.run.env},
+                      {"head", cfg.head.kind},
+                      {"seed", cfg.run.seed},
+                      {"episodes", sum.episodes},
+                      {"total_steps", sum.total_steps},
+                      {"updates", sum.updates},
+                      {"final_running_score", sum.final_running_score},
+                      {"best_running_score", sum.best_running_score},
+                      {"wall_seconds", sum.wall_seconds},
+                      {"updates_per_second", sum.updates_per_second},
+                      {"steps_per_second", sum.steps_per_second},
+                      {"threads", torch::get_num_threads()}};
+  write_atomic(dir / "summary.json", j.dump(2) + "\n");
+  return sum;
+}
+
+EvalResult evaluate(const std::string& run_dir, int64_t episodes) {
+  const fs::path dir(run_dir);
+  if (episodes < 1) throw std::runtime_error("--episodes must be >= 1");
+  if (!fs::exists(dir / "config.toml")) throw std::runtime_error("no run at " + dir.string() + " (config.toml missing)");
+  config::RunConfig cfg = config::parse_config(read_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+  auto env = make_run_env(cfg, 99);
+  auto agent = make_agent(cfg, *env);
+  const fs::path latest = dir / "checkpoints" / "latest.pt";
+  try {
+    torch::serialize::InputArchive ar, agent_ar;
+    ar.load_from(latest.string());
+    ar.read("agent", agent_ar);
+    agent->load_policy(agent_ar);
+  } catch (const c10::Error& e) {
+    std::string what = e.what_without_backtrace();
+    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + what.substr(0, what.find('\n')));
+  }
+  std::vector<double> returns;
+  for (int64_t ep = 0; ep < episodes; ++ep) {
+    envs::Observation obs = env->reset();
+    double ret = 0.0;
+    while (true) {
+      const int64_t a = agent->act(obs, cfg.exploration.eval_epsilon);
+      envs::StepResult r = env->step({static_cast<double>(a)});
+      ret += r.reward;
+      obs = std::move(r.observation);
+      if (r.done()) break;
+    }
+    returns.push_back(ret);
+  }
+  EvalResult res;
+  res.episodes = episodes;
+  for (double r : returns) res.mean_return += r / episodes;
+  for (double r : returns) res.std_return += (r - res.mean_return) * (r - res.mean_return) / episodes;
+  res.std_return = std::sqrt(res.std_return);
+  return res;
+}
+
+}  // namespace splinerl::train

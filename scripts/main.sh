@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Installs, builds and trains SPL-DQN on stochastic CartPole with the default preset
+# (configs/cartpole/spl.toml: Table 2 of the paper, 800 episodes), then evaluates it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/build.sh splinerl
+out=${1:-runs/cartpole-spl-seed0}
+if [ -e "$out/episodes.csv" ]; then
+  echo "main.sh: $out already holds a run; pass another directory as the first argument" >&2
+  exit 1
+fi
+./build/splinerl train --config configs/cartpole/spl.toml --out "$out"
+./build/splinerl eval --run "$out" --episodes 20

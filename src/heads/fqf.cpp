@@ -32,8 +32,15 @@ class FqfHead : public HeadImpl {
     if (pass != Pass::Train) r.mean = (r.values * (f.narrow(-1, 1, N) - f.narrow(-1, 0, N)).unsqueeze(1)).sum(-1);
     return r;
   }
+  // FQF's distribution is sum_i (tau_{i+1} - tau_i) delta_{Z(tau_hat_i)}: a step quantile
+  // function on the proposed fractions.
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
-    return net_->forward(x, taus.unsqueeze(0));
+    torch::NoGradGuard ng;
+    ReturnSamples r = forward(x, Pass::Train);
+    const int64_t N = config_.num_quantiles, B = x.size(0), T = taus.size(0);
+    torch::Tensor inner = r.fractions.narrow(-1, 1, N - 1);                          // [B, N-1]
+    torch::Tensor idx = (inner.unsqueeze(1) <= taus.view({1, T, 1})).sum(-1);       // [B, T]
+    return r.values.gather(-1, idx.unsqueeze(1).expand({B, num_actions_, T}));
   }
   std::vector<torch::Tensor> auxiliary_parameters() override { return proposal_->parameters(); }
   double auxiliary_lr() const override { return config_.fraction_lr; }

@@ -24,7 +24,7 @@ using agents::derive_seed;
 
 namespace {
 
-constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss,wall_s";
+constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss";
 
 // Writes `content` to `path` through a temporary file and a rename.
 void write_atomic(const fs::path& path, const std::string& content) {
@@ -215,8 +215,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     const double wall = s.wall_seconds + elapsed();
     log << s.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s.running_score) << ','
         << format_double(eps_start) << ',' << s.total_steps << ',' << agent->updates() << ','
-        << format_double(s.last_loss) << ',' << std::fixed << std::setprecision(3) << wall << std::defaultfloat
-        << '\n';
+        << format_double(s.last_loss) << '\n';
     log.flush();
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
     if (s.episode % cfg.run.checkpoint_interval == 0 || done()) {

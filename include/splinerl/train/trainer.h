@@ -1,6 +1,7 @@
 // The training loop and what a run leaves on disk (DESIGN.md "Data that flows through it"):
 //   DIR/config.toml      the resolved configuration
-//   DIR/episodes.csv     episode,steps,return,running_score,epsilon,total_steps,updates,loss,wall_s
+//   DIR/episodes.csv     episode,steps,return,running_score,epsilon,total_steps,updates,loss
+//                        (no wall times, so that one seed gives the same file byte for byte)
 //   DIR/summary.json     final and best running score, wall time, updates per second, ...
 //   DIR/checkpoints/latest.pt  everything needed to continue exactly (written atomically)
 #pragma once

@@ -1,0 +1,74 @@
+// Config parsing: presets load, bad values and unknown keys fail naming the key.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "splinerl/config/config.h"
+
+namespace sc = splinerl::config;
+
+TEST(Config, EveryPresetLoadsAndRoundTrips) {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(std::string(SPLINERL_SOURCE_DIR) + "/configs/cartpole")) {
+    sc::RunConfig c = sc::load_config(e.path().string());
+    EXPECT_EQ(c.agent.batch_size, 32) << e.path();
+    EXPECT_DOUBLE_EQ(c.agent.lr, 1e-3) << e.path();
+    EXPECT_EQ(c.agent.hidden, (std::vector<int64_t>{128, 128})) << e.path();
+    EXPECT_EQ(c.run.episodes, 800) << e.path();
+    sc::RunConfig again = sc::parse_config(sc::to_toml(c));
+    EXPECT_EQ(sc::to_toml(again), sc::to_toml(c)) << e.path();
+    ++n;
+  }
+  EXPECT_EQ(n, 12);
+}
+
+TEST(Config, OverridesApply) {
+  sc::RunConfig c = sc::parse_config("[head]\nkind = \"qr\"\n", {"agent.lr=0.01", "head.kind=spl", "run.seed=4"});
+  EXPECT_DOUBLE_EQ(c.agent.lr, 0.01);
+  EXPECT_EQ(c.head.kind, "spl");
+  EXPECT_EQ(c.run.seed, 4u);
+}
+
+TEST(Config, EpsilonSchedules) {
+  sc::ExplorationSection e;
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 0), 0.3);
+  EXPECT_NEAR(sc::epsilon_at(e, 2000, 0), 0.2, 1e-12);
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 100000, 0), 0.1);
+  e.schedule = "halving";
+  e.epsilon_min = 0.01;
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 1999), 0.3);
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 2000), 0.15);
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 30000), 0.01);
+}
+
+TEST(Config, BadValuesNameTheirKey) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"[agent]\nlr = -1\n", "agent.lr"},
+      {"[agent]\nlr = \"fast\"\n", "agent.lr"},
+      {"[agent]\nbatch_size = 0\n", "agent.batch_size"},
+      {"[agent]\nhidden = []\n", "agent.hidden"},
+      {"[agent]\nhidden = [128, -1]\n", "agent.hidden"},
+      {"[agent]\ngamma = 1.5\n", "agent.gamma"},
+      {"[agent]\nlearning_rate = 0.1\n", "agent.learning_rate"},
+      {"[head]\nkind = \"c51\"\n", "head.kind"},
+      {"[head]\nnum_quantiles = 0\n", "head.num_quantiles"},
+      {"[head]\nkind = \"qr\"\nfractions = \"random\"\n", "head.fractions"},
+      {"[head]\nkind = \"spl\"\nnum_bins = 8\nmin_bin_width = 0.2\n", "head.min_bin_width"},
+      {"[exploration]\nschedule = \"cosine\"\n", "exploration.schedule"},
+      {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},
+      {"[run]\nepisodes = 0\nsteps = 0\n", "run.episodes"},
+      {"[run]\nseed = -3\n", "run.seed"},
+      {"[env]\nneighbour_prob = \"high\"\n", "env.neighbour_prob"},
+      {"[optimizer]\nlr = 1\n", "[optimizer]"},
+      {"[agent\n", "config:"},
+  };
+  for (const auto& [text, key] : cases) {
+    try {
+      sc::parse_config(text);
+      ADD_FAILURE() << "no error for: " << text;
+    } catch (const sc::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << "expected '" << key << "' in: " << e.what();
+    }
+  }
+  EXPECT_THROW(sc::parse_config("", {"agentlr=3"}), sc::ConfigError);
+}

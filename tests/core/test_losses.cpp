@@ -1,0 +1,109 @@
+// Golden values of the distributional losses, derived by hand in the comments.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "splinerl/losses/losses.h"
+
+namespace sl = splinerl::losses;
+using torch::Tensor;
+
+namespace {
+Tensor t2(std::vector<double> v, int64_t rows = 1) {
+  return torch::tensor(v, torch::kFloat64).view({rows, -1});
+}
+}  // namespace
+
+TEST(QuantileHuber, HandDerivedInsideThreshold) {
+  // pred = [0, 1] at taus [0.25, 0.75]; one target 0.5; kappa = 1.
+  // delta_1 = 0.5 - 0 = 0.5 >= 0: weight |0.25 - 0| = 0.25, L = 0.5 * 0.25 = 0.125 -> 0.03125
+  // delta_2 = 0.5 - 1 = -0.5 < 0: weight |0.75 - 1| = 0.25, L = 0.125           -> 0.03125
+  // sum over i, mean over the one target: 0.0625
+  Tensor l = sl::quantile_huber(t2({0, 1}), torch::tensor({0.25, 0.75}, torch::kFloat64), t2({0.5}));
+  EXPECT_NEAR(l.item<double>(), 0.0625, 1e-12);
+}
+
+TEST(QuantileHuber, HandDerivedOutsideThreshold) {
+  // pred = [0] at tau 0.1; targets [3, -2]; kappa = 1.
+  // delta = 3: weight 0.1, L = 1 * (3 - 0.5) = 2.5 -> 0.25
+  // delta = -2: weight |0.1 - 1| = 0.9, L = 2 - 0.5 = 1.5 -> 1.35
+  // mean over the two targets: (0.25 + 1.35) / 2 = 0.8
+  Tensor l = sl::quantile_huber(t2({0}), torch::tensor({0.1}, torch::kFloat64), t2({3, -2}));
+  EXPECT_NEAR(l.item<double>(), 0.8, 1e-12);
+  // kappa = 2: delta = 3 -> 0.1 * 2 * (3 - 1) = 0.4; delta = -2 inside: 0.9 * 0.5 * 4 = 1.8; mean 1.1
+  Tensor l2 = sl::quantile_huber(t2({0}), torch::tensor({0.1}, torch::kFloat64), t2({3, -2}), 2.0);
+  EXPECT_NEAR(l2.item<double>(), 1.1, 1e-12);
+}
+
+TEST(QuantileHuber, ZeroWhenTargetEqualsPredictionAndPermutationInvariant) {
+  Tensor pred = torch::full({3, 4}, 2.5, torch::kFloat64);
+  Tensor taus = (torch::arange(4, torch::kFloat64) + 0.5) / 4;
+  EXPECT_EQ(sl::quantile_huber(pred, taus, pred.clone()).abs().max().item<double>(), 0.0);
+  torch::manual_seed(0);
+  Tensor p = torch::randn({5, 8}, torch::kFloat64), t = torch::randn({5, 8}, torch::kFloat64);
+  Tensor perm = torch::randperm(8);
+  Tensor a = sl::quantile_huber(p, (torch::arange(8, torch::kFloat64) + 0.5) / 8, t);
+  Tensor b = sl::quantile_huber(p, (torch::arange(8, torch::kFloat64) + 0.5) / 8, t.index_select(1, perm));
+  EXPECT_LT((a - b).abs().max().item<double>(), 1e-12);
+}
+
+TEST(QuantileHuber, NoGradientIntoTargetOrTaus) {
+  Tensor p = torch::randn({2, 3}, torch::kFloat64).requires_grad_();
+  Tensor t = torch::randn({2, 5}, torch::kFloat64).requires_grad_();
+  Tensor taus = torch::rand({2, 3}, torch::kFloat64).requires_grad_();
+  sl::quantile_huber(p, taus, t).sum().backward();
+  EXPECT_TRUE(p.grad().defined());
+  EXPECT_FALSE(t.grad().defined());
+  EXPECT_FALSE(taus.grad().defined());
+}
+
+TEST(Mmd, HandDerived) {
+  // pred [0, 2], target [1], k(x, y) = -|x - y|:
+  // mean k(p, p) = -(0 + 2 + 2 + 0) / 4 = -1; k(t, t) = 0; mean k(p, t) = -(1 + 1) / 2 = -1
+  // d^2 = -1 + 0 - 2 * (-1) = 1
+  EXPECT_NEAR(sl::mmd_unrectified(t2({0, 2}), t2({1})).item<double>(), 1.0, 1e-12);
+  // pred [0], target [1, 3]: k(p,p) = 0; k(t,t) = -(0 + 2 + 2 + 0) / 4 = -1; k(p,t) = -(1 + 3)/2 = -2
+  // d^2 = 0 - 1 + 4 = 3
+  EXPECT_NEAR(sl::mmd_unrectified(t2({0}), t2({1, 3})).item<double>(), 3.0, 1e-12);
+}
+
+TEST(Mmd, ZeroAtEqualityPermutationInvariantNoTargetGradient) {
+  torch::manual_seed(1);
+  Tensor p = torch::randn({4, 8}, torch::kFloat64);
+  EXPECT_LT(sl::mmd_unrectified(p, p.clone()).abs().max().item<double>(), 1e-12);
+  Tensor t = torch::randn({4, 8}, torch::kFloat64).requires_grad_();
+  Tensor pp = p.clone().requires_grad_();
+  Tensor a = sl::mmd_unrectified(pp, t);
+  Tensor b = sl::mmd_unrectified(pp, t.index_select(1, torch::randperm(8)));
+  EXPECT_LT((a - b).abs().max().item<double>(), 1e-12);
+  a.sum().backward();
+  EXPECT_TRUE(pp.grad().defined());
+  EXPECT_FALSE(t.grad().defined());
+}
+
+TEST(Huber, HandDerivedAndNoTargetGradient) {
+  // |d| = 0.5 -> 0.125; |d| = 3 -> 2.5
+  Tensor p = torch::tensor({{0.0}, {0.0}}, torch::kFloat64).requires_grad_();
+  Tensor t = torch::tensor({{0.5}, {-3.0}}, torch::kFloat64).requires_grad_();
+  Tensor l = sl::huber(p, t);
+  EXPECT_NEAR(l[0].item<double>(), 0.125, 1e-12);
+  EXPECT_NEAR(l[1].item<double>(), 2.5, 1e-12);
+  l.sum().backward();
+  EXPECT_FALSE(t.grad().defined());
+}
+
+TEST(FqfFraction, GradientIsTheW1Gradient) {
+  // N = 2: fractions [0, tau_1, 1]; dW1/dtau_1 = 2 Z(tau_1) - Z(hat_1) - Z(hat_0).
+  Tensor f = torch::tensor({{0.0, 0.3, 1.0}}, torch::kFloat64).requires_grad_();
+  Tensor hats = torch::tensor({{1.0, 4.0}}, torch::kFloat64);
+  Tensor inner = torch::tensor({{2.0}}, torch::kFloat64);
+  sl::fqf_fraction(f, hats, inner).sum().backward();
+  EXPECT_NEAR(f.grad()[0][1].item<double>(), 2 * 2.0 - 4.0 - 1.0, 1e-12);
+  EXPECT_EQ(f.grad()[0][0].item<double>(), 0.0);
+  EXPECT_EQ(f.grad()[0][2].item<double>(), 0.0);
+}
+
+TEST(Losses, ShapeErrorsNameTheArgument) {
+  EXPECT_THROW(sl::quantile_huber(torch::zeros({2}), torch::zeros({2}), torch::zeros({2, 1})), c10::Error);
+  EXPECT_THROW(sl::quantile_huber(torch::zeros({2, 3}), torch::zeros({4}), torch::zeros({2, 1})), c10::Error);
+  EXPECT_THROW(sl::mmd_unrectified(torch::zeros({2, 3}), torch::zeros({3, 3})), c10::Error);
+}

@@ -181,6 +181,8 @@ TEST(MujocoContract, MujocoWarningFailsTheStep) {
     EXPECT_NE(what.find("Hopper"), std::string::npos) << what;
     EXPECT_NE(what.find("MuJoCo warning"), std::string::npos) << what;
   }
+  // MuJoCo has reset the state behind the episode's back: only reset() may follow.
+  EXPECT_THROW(env.step({0.0, 0.0, 0.0}), EnvError);
   // A NaN position.
   env.reset();
   qvel[3] = 0.0;

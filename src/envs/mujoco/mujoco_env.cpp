@@ -226,10 +226,15 @@ StepResult MujocoEnv::step(const Action& action) {
   std::copy(d_->qpos, d_->qpos + m_->nq, qpos_before_.begin());
   before_physics();
   clear_warnings();
-  for (int k = 0; k < frame_skip_; ++k) {
-    mj_step(m_, d_);
-    // MuJoCo resets the state itself after a bad qpos/qvel/qacc: never let that pass.
-    check_warnings("mj_step");
+  try {
+    for (int k = 0; k < frame_skip_; ++k) {
+      mj_step(m_, d_);
+      // MuJoCo resets the state itself after a bad qpos/qvel/qacc: never let that pass.
+      check_warnings("mj_step");
+    }
+  } catch (...) {
+    done_ = true;  // the state is no longer the episode's: only reset() may follow
+    throw;
   }
   after_physics();
   ++steps_;

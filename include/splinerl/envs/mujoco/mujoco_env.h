@@ -90,8 +90,8 @@ class MujocoEnv : public Env {
   Observation reset() override;
   // Validates the action (size, finiteness: EnvError naming the task and the index),
   // clips each element to its actuator's control range, runs frame_skip mj_steps and
-  // raises EnvError on any MuJoCo warning. Stepping before reset() or after the episode
-  // ended raises EnvError.
+  // raises EnvError on any MuJoCo warning (after which only reset() is allowed). Stepping
+  // before reset() or after the episode ended raises EnvError.
   StepResult step(const Action& action) override;
   std::string save_state() const override;
   void load_state(const std::string& state) override;

@@ -1,0 +1,152 @@
+// Env steps per second of each MuJoCo task, beside the raw physics limit on the same model:
+// mj_step x frame_skip replaying exactly the states the noiseless env visits (the same
+// recorded random actions and reset states), so the two differ only by the wrapper's work
+// (action checks and clipping, warning checks, derived quantities, reward, observation,
+// resets). A third line per task adds the paper's state noise (Table 3).
+//
+//   bench_mujoco --benchmark_filter=Hopper
+// Issue 5's target: env >= 90% of raw without noise, and noise costs < 10% more.
+#include <benchmark/benchmark.h>
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "splinerl/envs/env.h"
+#include "splinerl/envs/mujoco/mujoco_env.h"
+#include "splinerl/envs/mujoco/noise.h"
+
+namespace {
+
+using splinerl::envs::Action;
+using splinerl::envs::Env;
+using splinerl::envs::make_env;
+using splinerl::envs::mujoco::MujocoEnv;
+using splinerl::envs::mujoco::NoisyEnv;
+
+constexpr int kRecordedSteps = 4096;
+
+// A fixed sequence of uniform random actions and, from a noiseless run with them, the
+// state after every reset and where the episodes end.
+struct Recording {
+  std::vector<Action> actions;
+  std::vector<bool> ends_episode;                  // step k ended its episode
+  std::vector<std::vector<double>> start_qpos, start_qvel;  // per episode
+};
+
+Recording record(const std::string& task) {
+  Recording rec;
+  auto env = make_env(task, {{"noise", 0.0}});
+  MujocoEnv& sim = dynamic_cast<NoisyEnv&>(*env).inner();
+  const auto space = env->action_space();
+  std::mt19937_64 g(12345);
+  auto start = [&] {
+    env->reset();
+    const mjModel* m = sim.model();
+    rec.start_qpos.emplace_back(sim.data()->qpos, sim.data()->qpos + m->nq);
+    rec.start_qvel.emplace_back(sim.data()->qvel, sim.data()->qvel + m->nv);
+  };
+  env->seed(1);
+  start();
+  for (int k = 0; k < kRecordedSteps; ++k) {
+    Action a(space.n);
+    for (int i = 0; i < space.n; ++i) {
+      a[i] = space.low[i] + (space.high[i] - space.low[i]) * (static_cast<double>(g() >> 11) * 0x1.0p-53);
+    }
+    const bool done = env->step(a).done();
+    rec.actions.push_back(a);
+    rec.ends_episode.push_back(done);
+    if (done) start();
+  }
+  return rec;
+}
+
+const Recording& recording(const std::string& task) {
+  static std::map<std::string, Recording> cache;
+  auto it = cache.find(task);
+  if (it == cache.end()) it = cache.emplace(task, record(task)).first;
+  return it->second;
+}
+
+// Raw physics: mj_step x frame_skip over the recorded episodes.
+void BM_Raw(benchmark::State& state, std::string task) {
+  const Recording& rec = recording(task);
+  auto env = make_env(task, {{"noise", 0.0}});
+  MujocoEnv& sim = dynamic_cast<NoisyEnv&>(*env).inner();
+  const mjModel* m = sim.model();
+  mjData* d = mj_makeData(m);
+  const int fs = sim.frame_skip();
+  size_t k = 0, episode = 0;
+  auto restart = [&] {
+    mj_resetData(m, d);
+    std::copy(rec.start_qpos[episode].begin(), rec.start_qpos[episode].end(), d->qpos);
+    std::copy(rec.start_qvel[episode].begin(), rec.start_qvel[episode].end(), d->qvel);
+    mj_forward(m, d);
+  };
+  restart();
+  for (auto _ : state) {
+    const Action& a = rec.actions[k];
+    for (int i = 0; i < m->nu; ++i) d->ctrl[i] = a[i];
+    for (int f = 0; f < fs; ++f) mj_step(m, d);
+    benchmark::DoNotOptimize(d->qpos[0]);
+    if (rec.ends_episode[k]) {
+      ++episode;
+      restart();
+    }
+    if (++k == rec.actions.size()) {
+      k = 0;
+      episode = 0;
+      restart();
+    }
+  }
+  mj_deleteData(d);
+  state.SetItemsProcessed(state.iterations());
+  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()),
+                                                         benchmark::Counter::kIsRate);
+}
+
+// The env through the registry (a NoisyEnv), with the given noise sigma (< 0: the task's
+// paper default).
+void BM_Env(benchmark::State& state, std::string task, double noise) {
+  const Recording& rec = recording(task);
+  std::unique_ptr<Env> env =
+      noise < 0 ? make_env(task) : make_env(task, {{"noise", noise}});
+  size_t k = 0;
+  env->seed(1);
+  env->reset();
+  for (auto _ : state) {
+    const auto r = env->step(rec.actions[k]);
+    benchmark::DoNotOptimize(r.reward);
+    // Noiseless, the episodes end exactly where the recording's do.
+    if (r.done()) env->reset();
+    if (++k == rec.actions.size()) {
+      k = 0;
+      env->seed(1);
+      env->reset();
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()),
+                                                         benchmark::Counter::kIsRate);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::vector<std::string> tasks = {"InvertedPendulum", "InvertedDoublePendulum",
+                                          "InvertedPendulumSwingup", "Reacher", "Walker2D",
+                                          "HalfCheetah", "Ant", "Hopper", "Humanoid"};
+  for (const auto& t : tasks) {
+    benchmark::RegisterBenchmark(("Raw/" + t).c_str(), BM_Raw, t)->MinTime(1.0);
+    benchmark::RegisterBenchmark(("Env/" + t + "/noise0").c_str(), BM_Env, t, 0.0)->MinTime(1.0);
+    benchmark::RegisterBenchmark(("Env/" + t + "/paper_noise").c_str(), BM_Env, t, -1.0)->MinTime(1.0);
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,123 @@
+// End-to-end runs of `splinerl train` / `eval`: determinism, resume, bad input.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string output;
+};
+
+Result run(const std::string& args) {
+  std::string cmd = std::string(SPLINERL_BINARY) + " --threads 1 " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  int status = pclose(p);
+  return {WEXITSTATUS(status), out};
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path fresh_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("splinerl_test_" + name + "_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+// A short CartPole run that updates early so that learning affects the episodes.
+std::string quick(const std::string& head = "spl") {
+  return std::string("train --config ") + SPLINERL_SOURCE_DIR + "/configs/cartpole/" + head +
+         ".toml --quiet --set agent.learning_starts=64 --set run.checkpoint_interval=4";
+}
+
+}  // namespace
+
+TEST(Train, SameSeedGivesIdenticalEpisodesDifferentSeedDiffers) {
+  fs::path a = fresh_dir("det_a"), b = fresh_dir("det_b"), c = fresh_dir("det_c");
+  ASSERT_EQ(run(quick() + " --episodes 20 --seed 3 --out " + a.string()).code, 0);
+  ASSERT_EQ(run(quick() + " --episodes 20 --seed 3 --out " + b.string()).code, 0);
+  ASSERT_EQ(run(quick() + " --episodes 20 --seed 4 --out " + c.string()).code, 0);
+  const std::string ea = slurp(a / "episodes.csv");
+  EXPECT_EQ(ea.substr(0, ea.find('\n')), "episode,steps,return,running_score,epsilon,total_steps,updates,loss");
+  EXPECT_EQ(std::count(ea.begin(), ea.end(), '\n'), 21);
+  EXPECT_EQ(ea, slurp(b / "episodes.csv"));
+  EXPECT_NE(ea, slurp(c / "episodes.csv"));
+  EXPECT_TRUE(fs::exists(a / "config.toml"));
+  EXPECT_TRUE(fs::exists(a / "summary.json"));
+  EXPECT_TRUE(fs::exists(a / "checkpoints" / "latest.pt"));
+  EXPECT_NE(slurp(a / "summary.json").find("best_running_score"), std::string::npos);
+  for (auto& d : {a, b, c}) fs::remove_all(d);
+}
+
+TEST(Train, ResumeEqualsUninterruptedRunForEveryHead) {
+  for (std::string head : {"spl", "fqf", "iqn", "qr"}) {
+    fs::path whole = fresh_dir("whole_" + head), split = fresh_dir("split_" + head);
+    ASSERT_EQ(run(quick(head) + " --episodes 24 --out " + whole.string()).code, 0);
+    ASSERT_EQ(run(quick(head) + " --episodes 13 --out " + split.string()).code, 0);
+    // Simulate a run cut off after its checkpoint: episodes written past it are redone.
+    { std::ofstream(split / "episodes.csv", std::ios::app) << "14,1,1,1,1,1,1,1\n"; }
+    Result r = run("train --resume --quiet --episodes 24 --out " + split.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << head;
+    fs::remove_all(whole);
+    fs::remove_all(split);
+  }
+}
+
+TEST(Train, RefusesToOverwriteAndReportsBadCheckpoint) {
+  fs::path d = fresh_dir("guard");
+  ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);
+  const std::string before = slurp(d / "episodes.csv");
+  Result again = run(quick("qr") + " --episodes 3 --out " + d.string());
+  EXPECT_NE(again.code, 0);
+  EXPECT_NE(again.output.find("--resume"), std::string::npos) << again.output;
+  { std::ofstream(d / "checkpoints" / "latest.pt", std::ios::trunc) << "not a checkpoint"; }
+  Result bad = run("train --resume --quiet --episodes 6 --out " + d.string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("checkpoint"), std::string::npos) << bad.output;
+  EXPECT_EQ(slurp(d / "episodes.csv"), before) << "a failed resume must not touch the run's data";
+  fs::remove_all(d);
+}
+
+TEST(Train, BadConfigAndArgumentsFailNamingTheKey) {
+  fs::path d = fresh_dir("bad");
+  Result r1 = run(quick() + " --episodes 2 --set agent.lr=-1 --out " + d.string());
+  EXPECT_NE(r1.code, 0);
+  EXPECT_NE(r1.output.find("agent.lr"), std::string::npos) << r1.output;
+  Result r2 = run(quick() + " --episodes 2 --set agent.colour=3 --out " + d.string());
+  EXPECT_NE(r2.code, 0);
+  EXPECT_NE(r2.output.find("agent.colour"), std::string::npos) << r2.output;
+  Result r3 = run(quick() + " --episodes 2 --set env.gravity=3 --out " + d.string());
+  EXPECT_NE(r3.code, 0);
+  EXPECT_NE(r3.output.find("gravity"), std::string::npos) << r3.output;
+  Result r4 = run("train --config /nonexistent.toml --out " + d.string());
+  EXPECT_NE(r4.code, 0);
+  EXPECT_NE(r4.output.find("/nonexistent.toml"), std::string::npos) << r4.output;
+  Result r5 = run(quick() + " --episodes -4");
+  EXPECT_NE(r5.code, 0);
+  fs::remove_all(d);
+}
+
+TEST(Eval, RunsTheSavedPolicy) {
+  fs::path d = fresh_dir("eval");
+  ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);
+  Result r = run("eval --run " + d.string() + " --episodes 3");
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("mean_return"), std::string::npos) << r.output;
+  fs::remove_all(d);
+}

@@ -111,6 +111,25 @@ struct Row {
     std::fill(gy.begin(), gy.end(), 0.0);
     std::fill(gd.begin(), gd.end(), 0.0);
   }
+  // The forward pass keeps each row's knots (everything build_row computes) so that the
+  // backward pass reloads them instead of recomputing softmax, softplus and exp.
+  static int64_t packed_size(int64_t K) { return 2 * K + 3 * (K + 1) + (K - 1) + 1; }
+  void store(double* out) const {
+    out = std::copy(sw.begin(), sw.end(), out);
+    out = std::copy(sh.begin(), sh.end(), out);
+    out = std::copy(x.begin(), x.end(), out);
+    out = std::copy(y.begin(), y.end(), out);
+    out = std::copy(d.begin(), d.end(), out);
+    out = std::copy(sig.begin(), sig.end(), out);
+    *out = scale;
+  }
+  void load(const double* in) {
+    for (auto* v : {&sw, &sh, &x, &y, &d, &sig}) {
+      std::copy(in, in + v->size(), v->begin());
+      in += v->size();
+    }
+    scale = *in;
+  }
 };
 
 inline void softmax(const double* logits, int64_t K, double* out) {
@@ -172,41 +191,43 @@ struct Eval {
 // Eq. 11 inside bin k. When `coef` is non-zero, adds coef * (partial derivatives of f) to
 // the row's knot gradients and returns coef * df/dtau in *gtau (tau held as an input).
 inline Eval eval_bin(Row& r, int64_t k, double tau, double coef, double* gtau) {
-  const double xk = r.x[k], W = r.x[k + 1] - xk;
+  // Two divisions per call (1 / W and 1 / den); everything else multiplies.
+  const double xk = r.x[k], W = r.x[k + 1] - xk, inv_W = 1.0 / W;
   const double H = r.y[k + 1] - r.y[k];
-  const double g = H / W;
-  double th = (tau - xk) / W;
+  const double g = H * inv_W;
+  // tau at the right edge (tau = 1 in the last bin) gives theta = 1 exactly.
+  double th = tau >= r.x[k + 1] ? 1.0 : (tau - xk) * inv_W;
   th = std::min(1.0, std::max(0.0, th));
   const double t = th * (1.0 - th);
   const double d0 = r.d[k], d1 = r.d[k + 1];
   const double A = g * th * th + d0 * t;
   const double num = H * A;
-  const double den = g + (d0 + d1 - 2.0 * g) * t;
-  const double ratio = num / den;
+  const double c = d0 + d1 - 2.0 * g;
+  const double den = g + c * t;
+  const double inv_den = 1.0 / den;
+  const double ratio = num * inv_den;
   Eval e;
   e.f = r.y[k] + ratio;
   const double om = 1.0 - th;
-  e.slope = g * g * (d1 * th * th + 2.0 * g * t + d0 * om * om) / (den * den);
+  e.slope = g * g * (d1 * th * th + 2.0 * g * t + d0 * om * om) * (inv_den * inv_den);
   if (coef != 0.0) {
-    const double inv_den = 1.0 / den;
     const double omt = 1.0 - 2.0 * t;
-    const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt / W) * inv_den;
-    const double dr_dW = ((-g * g * th * th) - ratio * (-g * omt / W)) * inv_den;
-    const double dr_dth =
-        (H * (2.0 * g * th + d0 * (1.0 - 2.0 * th)) - ratio * (d0 + d1 - 2.0 * g) * (1.0 - 2.0 * th)) *
-        inv_den;
-    const double dr_dd0 = (H * t - ratio * t) * inv_den;
-    const double dr_dd1 = (-ratio * t) * inv_den;
+    const double one_m_2th = 1.0 - 2.0 * th;
+    const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
+    const double dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
+    const double dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
+    const double dr_dd0 = (H - ratio) * t * inv_den;
+    const double dr_dd1 = -ratio * t * inv_den;
     // theta = (tau - x_k) / W: d/dtau = 1/W, d/dx_k = -1/W, d/dW = -theta/W.
-    const double df_dW = dr_dW - dr_dth * th / W;
-    const double df_dxk = -dr_dth / W;
-    r.gx[k] += coef * (df_dxk - df_dW);  // W = x_{k+1} - x_k
+    const double dth = dr_dth * inv_W;
+    const double df_dW = dr_dW - dth * th;
+    r.gx[k] += coef * (-dth - df_dW);  // W = x_{k+1} - x_k
     r.gx[k + 1] += coef * df_dW;
-    r.gy[k] += coef * (1.0 - dr_dH);     // H = y_{k+1} - y_k, plus the y_k term
+    r.gy[k] += coef * (1.0 - dr_dH);  // H = y_{k+1} - y_k, plus the y_k term
     r.gy[k + 1] += coef * dr_dH;
     r.gd[k] += coef * dr_dd0;
     r.gd[k + 1] += coef * dr_dd1;
-    if (gtau) *gtau = coef * dr_dth / W;
+    if (gtau) *gtau = coef * dth;
   }
   return e;
 }
@@ -395,6 +416,9 @@ class SplineFunction : public torch::autograd::Function<SplineFunction> {
     Tensor mean = torch::empty({want_mean ? M : 0}, opts), cvar = torch::empty({want_cvar ? M : 0}, opts);
     Tensor xo = torch::empty({M, K + 1}, opts), yo = torch::empty({M, K + 1}, opts),
            doo = torch::empty({M, K + 1}, opts);
+    const int64_t S = Row::packed_size(K);
+    Tensor packed = torch::empty({M, S}, opts.dtype(torch::kFloat64));
+    double* pk = packed.data_ptr<double>();
     AT_DISPATCH_FLOATING_TYPES(wl.scalar_type(), "spline_forward", [&] {
       using T = scalar_t;
       const T *pw = wl.data_ptr<T>(), *ph = hl.data_ptr<T>(), *pd = dl.data_ptr<T>(),
@@ -409,6 +433,7 @@ class SplineFunction : public torch::autograd::Function<SplineFunction> {
         std::vector<double> tmp;
         for (int64_t m = begin; m < end; ++m) {
           build_row(p, pw + m * K, ph + m * K, pd + m * (K - 1), pa[m], r, tmp);
+          r.store(pk + m * S);
           const double sc = r.scale, sh = static_cast<double>(pb[m]);
           const T* tr = shared_tau ? pt : pt + m * N;
           for (int64_t n = 0; n < N; ++n) {
@@ -429,7 +454,8 @@ class SplineFunction : public torch::autograd::Function<SplineFunction> {
         }
       });
     });
-    ctx->save_for_backward({wl, hl, dl, alpha, beta, tau});
+    ctx->save_for_backward({packed, tau});
+    ctx->saved_data["K"] = K;
     ctx->saved_data["min_w"] = p.min_w;
     ctx->saved_data["min_h"] = p.min_h;
     ctx->saved_data["min_d"] = p.min_d;
@@ -438,22 +464,24 @@ class SplineFunction : public torch::autograd::Function<SplineFunction> {
     ctx->saved_data["cvar_alpha"] = cvar_alpha;
     ctx->saved_data["want_mean"] = want_mean;
     ctx->mark_non_differentiable({slope});
+    // Outputs without an incoming gradient (usually x, y, d, mean) stay undefined in
+    // backward instead of being materialized as zero tensors.
+    ctx->set_materialize_grads(false);
     return {q, slope, mean, cvar, xo, yo, doo};
   }
 
   static variable_list backward(AutogradContext* ctx, variable_list grads) {
     auto saved = ctx->get_saved_variables();
-    Tensor wl = saved[0], hl = saved[1], dl = saved[2], alpha = saved[3], beta = saved[4],
-           tau = saved[5];
+    const Tensor packed = saved[0], tau = saved[1];
     Params p;
-    p.K = wl.size(1);
+    p.K = ctx->saved_data["K"].toInt();
     p.min_w = ctx->saved_data["min_w"].toDouble();
     p.min_h = ctx->saved_data["min_h"].toDouble();
     p.min_d = ctx->saved_data["min_d"].toDouble();
     p.bound_d = ctx->saved_data["bound_d"].toDouble();
     const int order = static_cast<int>(ctx->saved_data["order"].toInt());
     const double cvar_alpha = ctx->saved_data["cvar_alpha"].toDouble();
-    const int64_t M = wl.size(0), K = p.K, N = tau.size(-1);
+    const int64_t M = packed.size(0), K = p.K, N = tau.size(-1), S = packed.size(1);
     const bool shared_tau = tau.dim() == 1;
     const bool tau_grad = ctx->needs_input_grad(5);
 
@@ -465,16 +493,16 @@ class SplineFunction : public torch::autograd::Function<SplineFunction> {
     if (cvar_alpha <= 0) gc = Tensor();
     if (!ctx->saved_data["want_mean"].toBool()) gm = Tensor();
 
-    auto opts = wl.options();
+    auto opts = tau.options();
     Tensor gwl = torch::empty({M, K}, opts), ghl = torch::empty({M, K}, opts),
            gdl = torch::empty({M, std::max<int64_t>(K - 1, 0)}, opts);
     Tensor ga = torch::empty({M}, opts), gb = torch::empty({M}, opts);
     Tensor gtau = tau_grad ? torch::zeros({M, N}, opts) : Tensor();
 
-    AT_DISPATCH_FLOATING_TYPES(wl.scalar_type(), "spline_backward", [&] {
+    const double* pk = packed.data_ptr<double>();
+    AT_DISPATCH_FLOATING_TYPES(tau.scalar_type(), "spline_backward", [&] {
       using T = scalar_t;
-      const T *pw = wl.data_ptr<T>(), *ph = hl.data_ptr<T>(), *pd = dl.data_ptr<T>(),
-              *pa = alpha.data_ptr<T>(), *pt = tau.data_ptr<T>();
+      const T* pt = tau.data_ptr<T>();
       const T* pgq = gq.defined() ? gq.data_ptr<T>() : nullptr;
       const T* pgm = gm.defined() ? gm.data_ptr<T>() : nullptr;
       const T* pgc = gc.defined() ? gc.data_ptr<T>() : nullptr;
@@ -489,7 +517,7 @@ class SplineFunction : public torch::autograd::Function<SplineFunction> {
         Row r(K);
         std::vector<double> tmp;
         for (int64_t m = begin; m < end; ++m) {
-          build_row(p, pw + m * K, ph + m * K, pd + m * (K - 1), pa[m], r, tmp);
+          r.load(pk + m * S);
           r.zero_grads();
           const double sc = r.scale;
           double g_alpha = 0.0, g_beta = 0.0;

@@ -1,0 +1,120 @@
+// Forward + backward of the spline quantile function against a QR head (issue 2).
+//
+// Batch 64 states x 2 actions, 128 features, one thread, like an SPL-DQN update:
+//   SplHead:     Linear(128 -> 2 (3K+1)) -> split into K width, K height, K-1 derivative
+//                logits, log-scale and shift per action -> spline_quantiles at the fixed
+//                tau_hat_i = (i + 0.5) / N (SplineQuery{mean = false}) -> sum -> backward.
+//   SplHeadMean: the same with the exact mean (SplineQuery{mean = true}), loss adds it.
+//   QrHead:      Linear(128 -> 2 N) -> sum -> backward (the QR-DQN head).
+//   SplineOnly:  spline_quantiles on leaf logits (no linear layer) -> sum -> backward.
+// Each iteration drops the gradients (zero_grad with set_to_none), as a training step does.
+// Results and the SPL/QR ratios: docs/benchmarks.md ("Spline vs QR head (issue 2)").
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "splinerl/common/runtime.h"
+#include "splinerl/distributions/spline.h"
+
+namespace {
+
+namespace dist = splinerl::distributions;
+
+constexpr int64_t kBatch = 64, kActions = 2, kFeatures = 128;
+
+torch::Tensor features() {
+  torch::manual_seed(0);
+  return torch::randn({kBatch, kFeatures});
+}
+
+torch::Tensor tau_hat(int64_t N) {
+  return (torch::arange(N, torch::kFloat32) + 0.5) / static_cast<double>(N);
+}
+
+void drop_grads(torch::nn::Module& m) {
+  for (auto& p : m.parameters()) p.mutable_grad().reset();
+}
+
+// One SPL head update: spline parameters from the features, quantiles (and the mean).
+void run_spl_head(benchmark::State& state, bool with_mean) {
+  const int64_t K = state.range(0), N = state.range(1);
+  const torch::Tensor x = features(), tau = tau_hat(N);
+  torch::nn::Linear linear(kFeatures, kActions * (3 * K + 1));
+  dist::SplineQuery query;
+  query.mean = with_mean;
+  for (auto _ : state) {
+    drop_grads(*linear);
+    const torch::Tensor out = linear(x).view({kBatch, kActions, 3 * K + 1});
+    const torch::Tensor wl = out.narrow(-1, 0, K), hl = out.narrow(-1, K, K),
+                        dl = out.narrow(-1, 2 * K, K - 1), alpha = out.select(-1, 3 * K - 1),
+                        beta = out.select(-1, 3 * K);
+    const dist::SplineQuantiles q = dist::spline_quantiles(wl, hl, dl, alpha, beta, tau, {}, query);
+    torch::Tensor loss = q.quantiles.sum();
+    if (with_mean) loss = loss + q.mean.sum();
+    loss.backward();
+    benchmark::DoNotOptimize(linear->weight.grad().data_ptr());
+  }
+}
+
+void BM_SplHead(benchmark::State& state) { run_spl_head(state, false); }
+void BM_SplHeadMean(benchmark::State& state) { run_spl_head(state, true); }
+
+// One QR head update: N quantiles per action straight from a linear layer.
+void BM_QrHead(benchmark::State& state) {
+  const int64_t N = state.range(1);
+  const torch::Tensor x = features();
+  torch::nn::Linear linear(kFeatures, kActions * N);
+  for (auto _ : state) {
+    drop_grads(*linear);
+    const torch::Tensor q = linear(x).view({kBatch, kActions, N});
+    q.sum().backward();
+    benchmark::DoNotOptimize(linear->weight.grad().data_ptr());
+  }
+}
+
+// The spline kernel alone, on leaf logits.
+void BM_SplineOnly(benchmark::State& state) {
+  const int64_t K = state.range(0), N = state.range(1);
+  torch::manual_seed(0);
+  std::vector<torch::Tensor> leaves = {
+      torch::randn({kBatch, kActions, K}), torch::randn({kBatch, kActions, K}),
+      torch::randn({kBatch, kActions, K - 1}), torch::randn({kBatch, kActions}),
+      torch::randn({kBatch, kActions})};
+  for (auto& t : leaves) t.requires_grad_(true);
+  const torch::Tensor tau = tau_hat(N);
+  dist::SplineQuery query;
+  query.mean = false;
+  for (auto _ : state) {
+    for (auto& t : leaves) t.mutable_grad().reset();
+    const dist::SplineQuantiles q = dist::spline_quantiles(leaves[0], leaves[1], leaves[2],
+                                                           leaves[3], leaves[4], tau, {}, query);
+    q.quantiles.sum().backward();
+    benchmark::DoNotOptimize(leaves[0].grad().data_ptr());
+  }
+}
+
+// (K, N): K in {8, 32}, N in {8, 24, 32}. The QR head ignores K; it is listed with the same
+// pairs so that every SPL row has its QR row beside it.
+void args(benchmark::internal::Benchmark* b) {
+  for (int64_t K : {8, 32}) {
+    for (int64_t N : {8, 24, 32}) b->Args({K, N});
+  }
+  b->ArgNames({"K", "N"})->Unit(benchmark::kMicrosecond);
+}
+
+BENCHMARK(BM_QrHead)->Apply(args);
+BENCHMARK(BM_SplHead)->Apply(args);
+BENCHMARK(BM_SplHeadMean)->Apply(args);
+BENCHMARK(BM_SplineOnly)->Apply(args);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  splinerl::configure_allocator();
+  torch::set_num_threads(1);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

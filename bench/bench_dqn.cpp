@@ -1,0 +1,47 @@
+// DQN update cost for every CartPole preset's head (Table 2 network: [128, 128], batch 32,
+// 2 actions), one thread. Run: ./build/bench/bench_dqn
+#include <benchmark/benchmark.h>
+#include <torch/torch.h>
+
+#include <random>
+
+#include "splinerl/agents/dqn.h"
+#include "splinerl/common/runtime.h"
+#include "splinerl/config/config.h"
+
+namespace {
+
+void BM_DqnUpdate(benchmark::State& state, std::string preset) {
+  torch::set_num_threads(1);
+  auto cfg = splinerl::config::load_config(std::string(SPLINERL_SOURCE_DIR) + "/configs/cartpole/" + preset + ".toml");
+  splinerl::agents::DqnAgent agent(cfg.agent, cfg.head, 4, 2, 0);
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> n(0.0, 0.1);
+  for (int i = 0; i < 4096; ++i) {
+    std::vector<double> s = {n(rng), n(rng), n(rng), n(rng)}, s2 = {n(rng), n(rng), n(rng), n(rng)};
+    agent.observe(s, i % 2, 1.0, s2, i % 50 == 0);
+  }
+  for (int i = 0; i < 20; ++i) agent.update();
+  for (auto _ : state) agent.update();
+  state.SetItemsProcessed(state.iterations());
+}
+
+void BM_Act(benchmark::State& state, std::string preset) {
+  torch::set_num_threads(1);
+  auto cfg = splinerl::config::load_config(std::string(SPLINERL_SOURCE_DIR) + "/configs/cartpole/" + preset + ".toml");
+  splinerl::agents::DqnAgent agent(cfg.agent, cfg.head, 4, 2, 0);
+  std::vector<double> s = {0.01, 0.02, 0.03, 0.04};
+  for (auto _ : state) benchmark::DoNotOptimize(agent.greedy(s));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  splinerl::configure_allocator();
+  for (std::string p : {"dqn", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl", "spl1", "ndqfn1", "spl-rnd", "ndqfn-uni"}) {
+    benchmark::RegisterBenchmark(("update/" + p).c_str(), BM_DqnUpdate, p)->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark(("act/" + p).c_str(), BM_Act, p)->Unit(benchmark::kMicrosecond);
+  }
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+}

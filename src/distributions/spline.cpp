@@ -3,14 +3,31 @@
 // normalized value; W = x_{k+1} - x_k, H = y_{k+1} - y_k, g = H / W (the bin's secant
 // slope g_k), theta = h_k(tau) = (tau - x_k) / W, t = theta (1 - theta).
 //   f(tau) = y_k + H (g theta^2 + d_k t) / (g + (d_k + d_{k+1} - 2 g) t)        (Eq. 11)
+//
+// Both entry points end in one kernel over rows of packed parameters [M, 3K+1] (K width
+// logits, K height logits, K-1 derivative logits, alpha, beta). The forward kernel builds
+// each row's knots (softmax, softplus, exp: the only transcendentals besides the mean's one
+// per bin), evaluates the queries, and, only when a gradient will be needed, keeps the knots
+// (and the mean's per-bin partial derivatives) for the backward kernel, which reloads them
+// instead of recomputing anything. The graph gets one node (SplineFunctionBackward) whose
+// inputs are params and tau, so a head's linear output receives its gradient as one tensor.
+// Non-finite logits are detected inside the forward kernel (a NaN-propagating sum per row)
+// and reported afterwards by a scan that names the argument.
 #include "splinerl/distributions/spline.h"
 
 #include <ATen/Parallel.h>
+#include <c10/util/SmallVector.h>
 #include <c10/util/accumulate.h>
+#include <torch/csrc/autograd/function.h>
+#include <torch/csrc/autograd/functions/utils.h>
+#include <torch/csrc/autograd/saved_variable.h>
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -18,7 +35,6 @@
 namespace splinerl::distributions {
 
 using torch::Tensor;
-using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
 void SplineOptions::validate(int64_t K) const {
@@ -87,7 +103,7 @@ const Quadrature& quadrature(int order) {
 }
 
 // ---------------------------------------------------------------------------------------
-// One row: knots from logits (Eq. 12-13) and Eq. 11 with its partial derivatives
+// One row: knots from logits (Eq. 12-13)
 // ---------------------------------------------------------------------------------------
 
 struct Params {
@@ -95,102 +111,105 @@ struct Params {
   double min_w, min_h, min_d, bound_d;
 };
 
-// Per-row working storage, reused across the rows of one parallel chunk.
+// A row's knots in a flat array of doubles (the forward pass writes it straight into the
+// tensor kept for backward when a gradient is needed, else into per-chunk scratch):
+//   sw [K] sh [K]     softmax of the width / height logits
+//   x, y, d [K+1]     normalized knots (y in [0, 1], d before the exp(alpha) scale)
+//   sig [K-1]         sigmoid of the derivative logits (softplus')
+//   scale [1]         exp(alpha)
+//   phi [4K]          only with the mean and a gradient: per bin Phi, dPhi/dg, dPhi/dd_k,
+//                     dPhi/dd_{k+1} (see bin_phi)
 struct Row {
-  std::vector<double> sw, sh;      // softmax of width / height logits [K]
-  std::vector<double> x, y, d;     // normalized knots [K+1]
-  std::vector<double> sig;         // sigmoid of derivative logits [K-1] (softplus')
-  double scale = 1.0;              // exp(alpha)
-  // Gradient accumulators w.r.t. the normalized knots.
-  std::vector<double> gx, gy, gd;
-  explicit Row(int64_t K)
-      : sw(K), sh(K), x(K + 1), y(K + 1), d(K + 1), sig(K > 1 ? K - 1 : 0), gx(K + 1),
-        gy(K + 1), gd(K + 1) {}
-  void zero_grads() {
-    std::fill(gx.begin(), gx.end(), 0.0);
-    std::fill(gy.begin(), gy.end(), 0.0);
-    std::fill(gd.begin(), gd.end(), 0.0);
-  }
-  // The forward pass keeps each row's knots (everything build_row computes) so that the
-  // backward pass reloads them instead of recomputing softmax, softplus and exp.
-  static int64_t packed_size(int64_t K) { return 2 * K + 3 * (K + 1) + (K - 1) + 1; }
-  void store(double* out) const {
-    out = std::copy(sw.begin(), sw.end(), out);
-    out = std::copy(sh.begin(), sh.end(), out);
-    out = std::copy(x.begin(), x.end(), out);
-    out = std::copy(y.begin(), y.end(), out);
-    out = std::copy(d.begin(), d.end(), out);
-    out = std::copy(sig.begin(), sig.end(), out);
-    *out = scale;
-  }
-  void load(const double* in) {
-    for (auto* v : {&sw, &sh, &x, &y, &d, &sig}) {
-      std::copy(in, in + v->size(), v->begin());
-      in += v->size();
-    }
-    scale = *in;
-  }
+  double *sw, *sh, *x, *y, *d, *sig, *scale, *phi;
+  Row(double* b, int64_t K)
+      : sw(b), sh(b + K), x(b + 2 * K), y(b + 3 * K + 1), d(b + 4 * K + 2), sig(b + 5 * K + 3),
+        scale(b + 6 * K + 2), phi(b + 6 * K + 3) {}
+  static int64_t size(int64_t K, bool with_phi) { return 6 * K + 3 + (with_phi ? 4 * K : 0); }
 };
 
-inline void softmax(const double* logits, int64_t K, double* out) {
-  double m = logits[0];
-  for (int64_t i = 1; i < K; ++i) m = std::max(m, logits[i]);
-  double s = 0.0;
+// Gradient accumulators with respect to a row's normalized knots.
+struct Grad {
+  double *gx, *gy, *gd;
+  Grad(double* b, int64_t K) : gx(b), gy(b + K + 1), gd(b + 2 * (K + 1)) {}
+  static int64_t size(int64_t K) { return 3 * (K + 1); }
+};
+
+// Softmax of K logits into s, then the cumulative knots (Eq. 12): knot_0 = 0, knot_K = 1
+// exactly. Returns a sum that is NaN exactly when a logit is NaN or infinite.
+template <typename T>
+inline double softmax_knots(const T* l, int64_t K, double min_v, double* s, double* knot) {
+  double mx = static_cast<double>(l[0]), chk = 0.0;
   for (int64_t i = 0; i < K; ++i) {
-    out[i] = std::exp(logits[i] - m);
-    s += out[i];
+    const double v = static_cast<double>(l[i]);
+    chk += v - v;  // 0 for finite v, NaN for NaN and +-inf
+    mx = std::max(mx, v);
   }
-  for (int64_t i = 0; i < K; ++i) out[i] /= s;
+  double sum = 0.0;
+  for (int64_t i = 0; i < K; ++i) {
+    s[i] = std::exp(static_cast<double>(l[i]) - mx);
+    sum += s[i];
+  }
+  const double inv = 1.0 / sum, c = 1.0 - min_v * K;
+  for (int64_t i = 0; i < K; ++i) s[i] *= inv;
+  double acc = 0.0;
+  knot[0] = 0.0;
+  for (int64_t k = 1; k < K; ++k) {
+    acc += min_v + c * s[k - 1];
+    knot[k] = acc;
+  }
+  knot[K] = 1.0;
+  return chk;
 }
 
-
+// Builds a row's knots from its packed logits `in` [3K+1]. Returns NaN when an input is
+// not finite (0 otherwise).
 template <typename T>
-void build_row(const Params& p, const T* wl, const T* hl, const T* dl, T alpha, Row& r,
-               std::vector<double>& tmp) {
+inline double build_row(const Params& p, const T* in, const Row& r) {
   const int64_t K = p.K;
-  tmp.resize(K);
-  for (int64_t i = 0; i < K; ++i) tmp[i] = static_cast<double>(wl[i]);
-  softmax(tmp.data(), K, r.sw.data());
-  for (int64_t i = 0; i < K; ++i) tmp[i] = static_cast<double>(hl[i]);
-  softmax(tmp.data(), K, r.sh.data());
-  const double cw = 1.0 - p.min_w * K, ch = 1.0 - p.min_h * K;
-  // Eq. 12: tau_0 = 0, cumulative widths, tau_K = 1 exactly.
-  r.x[0] = 0.0;
-  r.y[0] = 0.0;
-  for (int64_t k = 1; k < K; ++k) {
-    r.x[k] = r.x[k - 1] + (p.min_w + cw * r.sw[k - 1]);
-    r.y[k] = r.y[k - 1] + (p.min_h + ch * r.sh[k - 1]);
-  }
-  r.x[K] = 1.0;
-  r.y[K] = 1.0;
+  double chk = softmax_knots(in, K, p.min_w, r.sw, r.x);
+  chk += softmax_knots(in + K, K, p.min_h, r.sh, r.y);
   // Section 3.1: fixed endpoint derivatives; softplus for the inner knots.
   r.d[0] = p.bound_d;
   r.d[K] = p.bound_d;
+  const T* dl = in + 2 * K;
   for (int64_t k = 1; k < K; ++k) {
     // softplus(v) = max(v, 0) + log1p(e) and sigmoid(v) from the same e = exp(-|v|).
     const double v = static_cast<double>(dl[k - 1]);
+    chk += v - v;
     const double e = std::exp(-std::abs(v));
+    const double inv = 1.0 / (1.0 + e);
     r.d[k] = p.min_d + std::max(v, 0.0) + std::log1p(e);
-    r.sig[k - 1] = v >= 0 ? 1.0 / (1.0 + e) : e / (1.0 + e);
+    r.sig[k - 1] = v >= 0 ? inv : e * inv;
   }
-  r.scale = std::exp(static_cast<double>(alpha));  // Eq. 13
+  const double alpha = static_cast<double>(in[3 * K - 1]), beta = static_cast<double>(in[3 * K]);
+  chk += (alpha - alpha) + (beta - beta);
+  *r.scale = std::exp(alpha);  // Eq. 13
+  return chk;
 }
 
 // Index of the bin holding tau: the number of inner knots x_1..x_{K-1} that are <= tau.
-// tau = x_k exactly lands at the left edge of bin k; tau = 1 in the last bin.
-inline int64_t find_bin(const Row& r, int64_t K, double tau) {
-  const double* first = r.x.data() + 1;
-  return std::upper_bound(first, first + (K - 1), tau) - first;
+// tau = x_k exactly lands at the left edge of bin k; tau = 1 in the last bin. A branch-free
+// count for the usual small K (no mispredicted branches), binary search beyond.
+inline int64_t find_bin(const double* x, int64_t K, double tau) {
+  if (K <= 48) {
+    int64_t n = 0;
+    for (int64_t k = 1; k < K; ++k) n += x[k] <= tau ? 1 : 0;
+    return n;
+  }
+  return std::upper_bound(x + 1, x + K, tau) - (x + 1);
 }
 
-struct Eval {
+// ---------------------------------------------------------------------------------------
+// Eq. 11 in one bin, with its partial derivatives
+// ---------------------------------------------------------------------------------------
+
+struct BinValue {
   double f;      // normalized value
-  double slope;  // normalized df/dtau
+  double slope;  // normalized df/dtau (only when asked)
 };
 
-// Eq. 11 inside bin k. When `coef` is non-zero, adds coef * (partial derivatives of f) to
-// the row's knot gradients and returns coef * df/dtau in *gtau (tau held as an input).
-inline Eval eval_bin(Row& r, int64_t k, double tau, double coef, double* gtau) {
+template <bool kSlope>
+inline BinValue eval_bin(const Row& r, int64_t k, double tau) {
   // Two divisions per call (1 / W and 1 / den); everything else multiplies.
   const double xk = r.x[k], W = r.x[k + 1] - xk, inv_W = 1.0 / W;
   const double H = r.y[k + 1] - r.y[k];
@@ -200,163 +219,222 @@ inline Eval eval_bin(Row& r, int64_t k, double tau, double coef, double* gtau) {
   th = std::min(1.0, std::max(0.0, th));
   const double t = th * (1.0 - th);
   const double d0 = r.d[k], d1 = r.d[k + 1];
-  const double A = g * th * th + d0 * t;
-  const double num = H * A;
-  const double c = d0 + d1 - 2.0 * g;
-  const double den = g + c * t;
+  const double num = H * (g * th * th + d0 * t);
+  const double den = g + (d0 + d1 - 2.0 * g) * t;
   const double inv_den = 1.0 / den;
-  const double ratio = num * inv_den;
-  Eval e;
-  e.f = r.y[k] + ratio;
-  const double om = 1.0 - th;
-  e.slope = g * g * (d1 * th * th + 2.0 * g * t + d0 * om * om) * (inv_den * inv_den);
-  if (coef != 0.0) {
-    const double omt = 1.0 - 2.0 * t;
-    const double one_m_2th = 1.0 - 2.0 * th;
-    const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
-    const double dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
-    const double dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
-    const double dr_dd0 = (H - ratio) * t * inv_den;
-    const double dr_dd1 = -ratio * t * inv_den;
-    // theta = (tau - x_k) / W: d/dtau = 1/W, d/dx_k = -1/W, d/dW = -theta/W.
-    const double dth = dr_dth * inv_W;
-    const double df_dW = dr_dW - dth * th;
-    r.gx[k] += coef * (-dth - df_dW);  // W = x_{k+1} - x_k
-    r.gx[k + 1] += coef * df_dW;
-    r.gy[k] += coef * (1.0 - dr_dH);  // H = y_{k+1} - y_k, plus the y_k term
-    r.gy[k + 1] += coef * dr_dH;
-    r.gd[k] += coef * dr_dd0;
-    r.gd[k + 1] += coef * dr_dd1;
-    if (gtau) *gtau = coef * dth;
+  BinValue e;
+  e.f = r.y[k] + num * inv_den;
+  if constexpr (kSlope) {
+    const double om = 1.0 - th;
+    e.slope = g * g * (d1 * th * th + 2.0 * g * t + d0 * om * om) * (inv_den * inv_den);
+  } else {
+    e.slope = 0.0;
   }
   return e;
 }
 
-// A value with its partial derivatives with respect to (g, d_k, d_{k+1}): forward-mode
-// differentiation of the closed-form bin integral below.
-struct Dual {
-  double v;
-  std::array<double, 3> p;
-};
-inline Dual operator+(Dual a, Dual b) { return {a.v + b.v, {a.p[0] + b.p[0], a.p[1] + b.p[1], a.p[2] + b.p[2]}}; }
-inline Dual operator-(Dual a, Dual b) { return {a.v - b.v, {a.p[0] - b.p[0], a.p[1] - b.p[1], a.p[2] - b.p[2]}}; }
-inline Dual operator*(Dual a, Dual b) {
-  return {a.v * b.v, {a.p[0] * b.v + a.v * b.p[0], a.p[1] * b.v + a.v * b.p[1], a.p[2] * b.v + a.v * b.p[2]}};
+// Eq. 11 inside bin k with its gradient: adds coef * (partial derivatives of f) to the
+// knot gradients, returns f and sets *gtau = coef * df/dtau (tau held as an input).
+inline double eval_bin_grad(const Row& r, const Grad& gr, int64_t k, double tau, double coef,
+                            double* gtau) {
+  const double xk = r.x[k], W = r.x[k + 1] - xk, inv_W = 1.0 / W;
+  const double H = r.y[k + 1] - r.y[k];
+  const double g = H * inv_W;
+  double th = tau >= r.x[k + 1] ? 1.0 : (tau - xk) * inv_W;
+  th = std::min(1.0, std::max(0.0, th));
+  const double t = th * (1.0 - th);
+  const double d0 = r.d[k], d1 = r.d[k + 1];
+  const double num = H * (g * th * th + d0 * t);
+  const double c = d0 + d1 - 2.0 * g;
+  const double inv_den = 1.0 / (g + c * t);
+  const double ratio = num * inv_den;
+  const double omt = 1.0 - 2.0 * t;
+  const double one_m_2th = 1.0 - 2.0 * th;
+  const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
+  const double dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
+  const double dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
+  const double dr_dd0 = (H - ratio) * t * inv_den;
+  const double dr_dd1 = -ratio * t * inv_den;
+  // theta = (tau - x_k) / W: d/dtau = 1/W, d/dx_k = -1/W, d/dW = -theta/W.
+  const double dth = dr_dth * inv_W;
+  const double df_dW = dr_dW - dth * th;
+  gr.gx[k] += coef * (-dth - df_dW);  // W = x_{k+1} - x_k
+  gr.gx[k + 1] += coef * df_dW;
+  gr.gy[k] += coef * (1.0 - dr_dH);  // H = y_{k+1} - y_k, plus the y_k term
+  gr.gy[k + 1] += coef * dr_dH;
+  gr.gd[k] += coef * dr_dd0;
+  gr.gd[k + 1] += coef * dr_dd1;
+  *gtau = coef * dth;
+  return r.y[k] + ratio;
 }
-inline Dual operator/(Dual a, Dual b) {
-  const double q = a.v / b.v;
-  return {q, {(a.p[0] - q * b.p[0]) / b.v, (a.p[1] - q * b.p[1]) / b.v, (a.p[2] - q * b.p[2]) / b.v}};
-}
-inline Dual scale(Dual a, double s) { return {a.v * s, {a.p[0] * s, a.p[1] * s, a.p[2] * s}}; }
-inline double scale(double a, double s) { return a * s; }
-template <typename V> V constant(double c);
-template <> inline Dual constant<Dual>(double c) { return {c, {0.0, 0.0, 0.0}}; }
-template <> inline double constant<double>(double c) { return c; }
-inline double value(const Dual& a) { return a.v; }
-inline double value(double a) { return a; }
-using std::atan;
-using std::atanh;
-using std::sqrt;
-inline Dual chain(Dual a, double fv, double dfv) {
-  return {fv, {a.p[0] * dfv, a.p[1] * dfv, a.p[2] * dfv}};
-}
-inline Dual sqrt(Dual a) { const double s = std::sqrt(a.v); return chain(a, s, 0.5 / s); }
-inline Dual atanh(Dual a) { return chain(a, std::atanh(a.v), 1.0 / (1.0 - a.v * a.v)); }
-inline Dual atan(Dual a) { return chain(a, std::atan(a.v), 1.0 / (1.0 + a.v * a.v)); }
+
+// ---------------------------------------------------------------------------------------
+// Closed-form bin integral (the exact mean)
+// ---------------------------------------------------------------------------------------
 
 // Phi(g, d0, d1) = integral over theta in [0, 1] of r(theta) / H, where r is the rational
-// part of Eq. 11, in closed form. With u = theta (1 - theta) and c = d0 + d1 - 2 g,
-//   r / H = (g theta + (d0 - g) u) / (g + c u),
-// and since g + c u is symmetric about theta = 1/2, the integral of theta / (g + c u) is
-// half of J0 = integral of 1 / (g + c u), so
-//   Phi = g J0 / 2 + (d0 - g) (1 - g J0) / c,
-//   J0 = 2 / sqrt(A c) atanh(sqrt(c / A) / 2)      (c > 0),  A = g + c / 4 > 0
-//   J0 = 2 / sqrt(-A c) atan(sqrt(-c / A) / 2)     (c < 0).
-// For |c / g| < 1e-2 both terms use the series in z = c / g built from the moments
-// m_n = integral of u^n = (n!)^2 / (2n+1)!, which avoids the cancellation in 1 - g J0.
-template <typename V>
-inline V bin_integral(V g, V d0, V d1) {
-  const V c = d0 + d1 - scale(g, 2.0);
-  const V z = c / g;
-  if (std::abs(value(z)) < 1e-2) {
-    static constexpr double m[] = {1.0, 1.0 / 6, 1.0 / 30, 1.0 / 140, 1.0 / 630, 1.0 / 2772, 1.0 / 12012};
-    // gJ0 = sum_n (-z)^n m_n;  (1 - g J0) / c = (1/g) sum_{n>=1} (-1)^{n+1} z^{n-1} m_n
-    V gj0 = constant<V>(m[6]), s = constant<V>(m[6]);
-    for (int n = 5; n >= 0; --n) gj0 = constant<V>(m[n]) - z * gj0;
-    for (int n = 5; n >= 1; --n) s = constant<V>(m[n]) - z * s;
-    return scale(gj0, 0.5) + (d0 - g) * s / g;
-  }
-  const V A = g + scale(c, 0.25);
-  V j0;
-  if (value(c) > 0) {
-    const V ac = A * c;
-    j0 = scale(atanh(scale(sqrt(c / A), 0.5)), 2.0) / sqrt(ac);
+// part of Eq. 11, with its partial derivatives. With u = theta (1 - theta) and
+// c = d0 + d1 - 2 g, r / H = (g theta + (d0 - g) u) / (g + c u); g + c u is symmetric
+// about theta = 1/2, so the integral of theta / (g + c u) is half of
+// J0 = integral of 1 / (g + c u), and with G = g J0,
+//   Phi = G / 2 + (d0 - g) R,  R = (1 - G) / c.
+// With A = g + c / 4 > 0:
+//   c > 0: J0 = 2 atanh(s / 2) / (A s), s = sqrt(c / A) in (0, 2). Since
+//          2 - s = 4 g / (A (2 + s)), 2 atanh(s / 2) = log1p(s A (2 + s) / (2 g)) without
+//          the cancellation of 2 - s when s is near 2.
+//   c < 0: J0 = 2 atan(s / 2) / (A s), s = sqrt(-c / A) in (0, 2).
+// Derivatives need no further transcendental: J2 = integral of (g + c u)^-2 satisfies
+// (2 g + c / 2) J2 - J0 = 1 / g (integrate d/dtheta[(theta - 1/2) / (g + c u)]), so
+// J2 = (1 + G) / (2 A g); dJ0/dg = -J2 and, J0 being homogeneous of degree -1,
+// dJ0/dc = (g J2 - J0) / c = P / c. Hence, at fixed (g, d0, c),
+//   dG/dg = -P, dG/dc = g P / c, dR/dg = P / c, dR/dc = -(g P / c + R) / c,
+// and the chain through c = d0 + d1 - 2 g gives d/dg - 2 d/dc, d/dd0 + d/dc, d/dc.
+// For |c / g| < 1e-2 everything uses the series in z = c / g built from the moments
+// m_n = integral of u^n = (n!)^2 / (2n+1)!, which avoids the cancellation in 1 - G:
+//   G = sum_n (-z)^n m_n,  R = S / g with S = sum_{n>=1} (-1)^{n+1} z^{n-1} m_n.
+struct Phi {
+  double v, dg, dd0, dd1;
+};
+
+template <bool kGrad>
+inline Phi bin_phi(double g, double d0, double d1) {
+  const double c = d0 + d1 - 2.0 * g;
+  const double inv_g = 1.0 / g;
+  const double z = c * inv_g;
+  Phi r{0.0, 0.0, 0.0, 0.0};
+  double dg_c, dd0_c, dc;  // partials at fixed (g, d0, c)
+  if (std::abs(z) < 1e-2) {
+    static constexpr double m[] = {1.0,       1.0 / 6,    1.0 / 30,   1.0 / 140,
+                                   1.0 / 630, 1.0 / 2772, 1.0 / 12012};
+    // Horner in z for G(z), S(z) and (with kGrad) their derivatives G'(z), S'(z).
+    double G = m[6], S = m[6], Gp = 0.0, Sp = 0.0;
+    for (int n = 5; n >= 0; --n) {
+      if constexpr (kGrad) Gp = -G - z * Gp;
+      G = m[n] - z * G;
+    }
+    for (int n = 5; n >= 1; --n) {
+      if constexpr (kGrad) Sp = -S - z * Sp;
+      S = m[n] - z * S;
+    }
+    const double e = d0 * inv_g - 1.0;  // (d0 - g) / g
+    r.v = 0.5 * G + e * S;
+    if constexpr (!kGrad) return r;
+    // Phi(g, d0, c) = G(z) / 2 + (d0 / g - 1) S(z), dz/dg = -z / g, dz/dc = 1 / g.
+    dg_c = (-0.5 * Gp * z - d0 * inv_g * S - e * Sp * z) * inv_g;
+    dd0_c = S * inv_g;
+    dc = (0.5 * Gp + e * Sp) * inv_g;
   } else {
-    const V ac = scale(A * c, -1.0);
-    j0 = scale(atan(scale(sqrt(scale(c, -1.0) / A), 0.5)), 2.0) / sqrt(ac);
+    const double A = g + 0.25 * c;
+    double J0;
+    if (c > 0) {
+      const double s = std::sqrt(c / A);
+      J0 = std::log1p(s * A * (2.0 + s) * (0.5 * inv_g)) / (A * s);
+    } else {
+      const double s = std::sqrt(-c / A);
+      J0 = 2.0 * std::atan(0.5 * s) / (A * s);
+    }
+    const double G = g * J0;
+    const double inv_c = 1.0 / c;
+    const double R = (1.0 - G) * inv_c;
+    r.v = 0.5 * G + (d0 - g) * R;
+    if constexpr (!kGrad) return r;
+    const double P = (1.0 + G) / (2.0 * A) - J0;  // g J2 - J0
+    const double Pc = P * inv_c;
+    dg_c = -0.5 * P - R + (d0 - g) * Pc;
+    dd0_c = R;
+    dc = 0.5 * g * Pc - (d0 - g) * (g * Pc + R) * inv_c;
   }
-  const V gj0 = g * j0;
-  return scale(gj0, 0.5) + (d0 - g) * (constant<V>(1.0) - gj0) / c;
+  r.dg = dg_c - 2.0 * dc;
+  r.dd0 = dd0_c + dc;
+  r.dd1 = dc;
+  return r;
 }
 
-// Integral of f over the whole of bin k, W (y_k + H Phi). With a non-zero `coef`, adds
-// coef * its derivatives with respect to the knots to the row's gradients.
-inline double full_bin_integral(Row& r, int64_t k, double coef) {
+// Integral of f over the whole of bin k, W (y_k + H Phi), and its knot gradient (times
+// coef) from Phi and its partials.
+inline void full_bin_grad(const Row& r, const Grad& gr, int64_t k, const Phi& phi, double coef) {
   const double W = r.x[k + 1] - r.x[k], H = r.y[k + 1] - r.y[k], g = H / W;
-  if (coef == 0.0) return W * (r.y[k] + H * bin_integral<double>(g, r.d[k], r.d[k + 1]));
-  const Dual phi = bin_integral<Dual>({g, {1.0, 0.0, 0.0}}, {r.d[k], {0.0, 1.0, 0.0}},
-                                {r.d[k + 1], {0.0, 0.0, 1.0}});
-  {
-    // g = H / W: dg/dH = 1 / W, dg/dW = -g / W.
-    const double dI_dW = r.y[k] + H * phi.v - H * g * phi.p[0];
-    const double dI_dH = W * phi.v + H * phi.p[0];
-    r.gx[k] -= coef * dI_dW;
-    r.gx[k + 1] += coef * dI_dW;
-    r.gy[k] += coef * (W - dI_dH);
-    r.gy[k + 1] += coef * dI_dH;
-    r.gd[k] += coef * W * H * phi.p[1];
-    r.gd[k + 1] += coef * W * H * phi.p[2];
-  }
-  return W * (r.y[k] + H * phi.v);
+  // g = H / W: dg/dH = 1 / W, dg/dW = -g / W.
+  const double dI_dW = r.y[k] + H * phi.v - H * g * phi.dg;
+  const double dI_dH = W * phi.v + H * phi.dg;
+  gr.gx[k] -= coef * dI_dW;
+  gr.gx[k + 1] += coef * dI_dW;
+  gr.gy[k] += coef * (W - dI_dH);
+  gr.gy[k + 1] += coef * dI_dH;
+  gr.gd[k] += coef * W * H * phi.dd0;
+  gr.gd[k + 1] += coef * W * H * phi.dd1;
 }
 
-// Integral of f over [0, a], a in (0, 1]: whole bins in closed form (full_bin_integral),
-// the bin cut by a with Gauss-Legendre. With a non-zero `coef`, adds coef *
-// d(integral)/d(knots) to the row's gradients.
-inline double integrate(Row& r, int64_t K, double a, const Quadrature& q, double coef) {
+// Integral of f over [0, 1]. With `store`, keeps Phi and its partials per bin in r.phi.
+template <bool kStore>
+inline double integrate_all(const Row& r, int64_t K) {
+  double total = 0.0;
+  for (int64_t k = 0; k < K; ++k) {
+    const double W = r.x[k + 1] - r.x[k], H = r.y[k + 1] - r.y[k];
+    const Phi phi = bin_phi<kStore>(H / W, r.d[k], r.d[k + 1]);
+    if constexpr (kStore) {
+      double* o = r.phi + 4 * k;
+      o[0] = phi.v;
+      o[1] = phi.dg;
+      o[2] = phi.dd0;
+      o[3] = phi.dd1;
+    }
+    total += W * (r.y[k] + H * phi.v);
+  }
+  return total;
+}
+
+// Integral of f over [0, a], a in (0, 1]: whole bins in closed form, the bin cut by a with
+// Gauss-Legendre. With `gr`, adds coef * d(integral)/d(knots) to it; the cut bin's exact
+// derivative with respect to its lower edge is taken, so the gradient is that of the
+// number computed.
+inline double integrate_to(const Row& r, const Grad* gr, int64_t K, double a, const Quadrature& q,
+                           double coef) {
   double total = 0.0;
   const size_t n = q.nodes.size();
   for (int64_t k = 0; k < K; ++k) {
     const double lo = r.x[k];
     if (lo >= a) break;
     if (r.x[k + 1] <= a) {
-      total += full_bin_integral(r, k, coef);
+      const double W = r.x[k + 1] - lo, H = r.y[k + 1] - r.y[k];
+      Phi phi;
+      if (gr) {
+        phi = bin_phi<true>(H / W, r.d[k], r.d[k + 1]);
+        full_bin_grad(r, *gr, k, phi, coef);
+      } else {
+        phi = bin_phi<false>(H / W, r.d[k], r.d[k + 1]);
+      }
+      total += W * (r.y[k] + H * phi.v);
       continue;
     }
-    // The cut bin: I = L sum_g w_g f(lo + L xi_g) with L = a - lo. Its exact derivative
-    // with respect to lo is taken, so the gradient is that of the number computed.
+    // The cut bin: I = L sum_g w_g f(lo + L xi_g) with L = a - lo.
     const double L = a - lo;
     double s = 0.0, d_lo = 0.0;
-    for (size_t g = 0; g < n; ++g) {
-      const double w = q.weights[g] * L;
-      double gt = 0.0;  // coef * w * df/dtau at the node
-      const double fv = eval_bin(r, k, lo + L * q.nodes[g], coef * w, coef != 0.0 ? &gt : nullptr).f;
-      s += w * fv;
-      d_lo += -q.weights[g] * fv * coef + gt * (1.0 - q.nodes[g]);
+    for (size_t j = 0; j < n; ++j) {
+      const double w = q.weights[j] * L;
+      const double tau = lo + L * q.nodes[j];
+      if (gr) {
+        double gt = 0.0;  // coef * w * df/dtau at the node
+        const double fv = eval_bin_grad(r, *gr, k, tau, coef * w, &gt);
+        s += w * fv;
+        d_lo += -q.weights[j] * fv * coef + gt * (1.0 - q.nodes[j]);
+      } else {
+        s += w * eval_bin<false>(r, k, tau).f;
+      }
     }
     total += s;
-    if (coef != 0.0) r.gx[k] += d_lo;
+    if (gr) gr->gx[k] += d_lo;
     break;
   }
   return total;
 }
 
-// Chains knot gradients back to the logits (softmax, cumulative sums, softplus).
+// Chains knot gradients back to the packed logits `out` [3K+1] (softmax, cumulative sums,
+// softplus); alpha's and beta's entries are written by the caller.
 template <typename T>
-void knots_to_logits(const Params& p, Row& r, T* gwl, T* ghl, T* gdl, std::vector<double>& tmp) {
+inline void knots_to_logits(const Params& p, const Row& r, const Grad& gr, T* out, double* tmp) {
   const int64_t K = p.K;
-  tmp.resize(K);
-  auto chain = [&](const std::vector<double>& gknot, const std::vector<double>& s, double c, T* out) {
+  auto chain = [&](const double* gknot, const double* s, double c, T* o) {
     // knot_k = sum_{j<k} w_j for 1 <= k <= K-1 (knot_0 and knot_K are constants)
     double acc = 0.0;
     for (int64_t j = K - 1; j >= 0; --j) {
@@ -365,12 +443,230 @@ void knots_to_logits(const Params& p, Row& r, T* gwl, T* ghl, T* gdl, std::vecto
     }
     double dot = 0.0;
     for (int64_t j = 0; j < K; ++j) dot += s[j] * tmp[j];
-    for (int64_t j = 0; j < K; ++j) out[j] = static_cast<T>(s[j] * (tmp[j] - dot));
+    for (int64_t j = 0; j < K; ++j) o[j] = static_cast<T>(s[j] * (tmp[j] - dot));
   };
-  chain(r.gx, r.sw, 1.0 - p.min_w * K, gwl);
-  chain(r.gy, r.sh, 1.0 - p.min_h * K, ghl);
-  for (int64_t k = 1; k < K; ++k) gdl[k - 1] = static_cast<T>(r.gd[k] * r.sig[k - 1]);
+  chain(gr.gx, r.sw, 1.0 - p.min_w * K, out);
+  chain(gr.gy, r.sh, 1.0 - p.min_h * K, out + K);
+  for (int64_t k = 1; k < K; ++k) out[2 * K + k - 1] = static_cast<T>(gr.gd[k] * r.sig[k - 1]);
 }
+
+// Rows per task for at::parallel_for: small batches stay on one thread.
+int64_t grain(int64_t N, int64_t K, int order) {
+  const int64_t work = N + K * (order + 2);
+  return std::max<int64_t>(1, 32768 / std::max<int64_t>(1, work));
+}
+
+// ---------------------------------------------------------------------------------------
+// Kernels over rows of packed parameters
+// ---------------------------------------------------------------------------------------
+
+struct Job {
+  Params p;
+  int64_t M = 0, N = 0;
+  bool shared_tau = true;
+  bool want_mean = false;
+  double cvar_alpha = -1.0;  // <= 0: no CVaR
+  int order = 32;
+};
+
+template <typename T>
+struct Outputs {
+  T *q = nullptr, *slope = nullptr, *mean = nullptr, *cvar = nullptr;
+  T *x = nullptr, *y = nullptr, *d = nullptr;
+};
+
+// Forward over all rows. `saved` [M, Row::size] receives the knots when a gradient will be
+// needed (nullptr otherwise). Returns false when some input was not finite.
+template <typename T>
+bool forward_kernel(const Job& j, const T* in, const T* tau, const Outputs<T>& o, double* saved) {
+  const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;
+  const bool store = saved != nullptr;
+  const int64_t S = Row::size(K, store && j.want_mean);
+  const Quadrature* quad = j.cvar_alpha > 0 ? &quadrature(j.order) : nullptr;
+  std::atomic<bool> finite{true};
+  at::parallel_for(0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
+    c10::SmallVector<double, 256> scratch(store ? 0 : S);
+    bool ok = true;
+    for (int64_t m = begin; m < end; ++m) {
+      const Row r(store ? saved + m * S : scratch.data(), K);
+      const T* pin = in + m * L;
+      ok &= build_row(j.p, pin, r) == 0.0;  // false for NaN
+      const double sc = *r.scale, sh = static_cast<double>(pin[3 * K]);
+      const T* tr = j.shared_tau ? tau : tau + m * N;
+      T* qr = o.q + m * N;
+      if (o.slope) {
+        T* sr = o.slope + m * N;
+        for (int64_t n = 0; n < N; ++n) {
+          const double t = static_cast<double>(tr[n]);
+          const BinValue e = eval_bin<true>(r, find_bin(r.x, K, t), t);
+          qr[n] = static_cast<T>(sc * e.f + sh);
+          sr[n] = static_cast<T>(sc * e.slope);
+        }
+      } else {
+        for (int64_t n = 0; n < N; ++n) {
+          const double t = static_cast<double>(tr[n]);
+          qr[n] = static_cast<T>(sc * eval_bin<false>(r, find_bin(r.x, K, t), t).f + sh);
+        }
+      }
+      if (o.mean) {
+        const double total = store ? integrate_all<true>(r, K) : integrate_all<false>(r, K);
+        o.mean[m] = static_cast<T>(sc * total + sh);
+      }
+      if (o.cvar) {
+        const double a = j.cvar_alpha;
+        o.cvar[m] = static_cast<T>(sc * integrate_to(r, nullptr, K, a, *quad, 0.0) / a + sh);
+      }
+      if (o.x) {
+        for (int64_t k = 0; k <= K; ++k) {
+          o.x[m * (K + 1) + k] = static_cast<T>(r.x[k]);
+          o.y[m * (K + 1) + k] = static_cast<T>(sc * r.y[k] + sh);
+          o.d[m * (K + 1) + k] = static_cast<T>(sc * r.d[k]);
+        }
+      }
+    }
+    if (!ok) finite.store(false);
+  });
+  return finite.load();
+}
+
+template <typename T>
+struct UpGrads {  // incoming gradients, contiguous, nullptr when undefined
+  const T *q = nullptr, *mean = nullptr, *cvar = nullptr, *x = nullptr, *y = nullptr, *d = nullptr;
+};
+
+// Backward over all rows: gp [M, 3K+1] (every entry written), gtau [M, N] (zero-filled by
+// the caller; may be nullptr).
+template <typename T>
+void backward_kernel(const Job& j, const double* saved, const T* tau, const UpGrads<T>& g, T* gp,
+                     T* gtau) {
+  const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;
+  const int64_t S = Row::size(K, j.want_mean);
+  const Quadrature* quad = j.cvar_alpha > 0 ? &quadrature(j.order) : nullptr;
+  at::parallel_for(0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
+    c10::SmallVector<double, 128> scratch(Grad::size(K) + K);
+    const Grad gr(scratch.data(), K);
+    double* tmp = scratch.data() + Grad::size(K);
+    for (int64_t m = begin; m < end; ++m) {
+      // The saved tensor is only read; Row holds mutable pointers for the forward pass.
+      const Row r(const_cast<double*>(saved + m * S), K);
+      std::fill(scratch.begin(), scratch.begin() + Grad::size(K), 0.0);
+      const double sc = *r.scale;
+      double g_alpha = 0.0, g_beta = 0.0;
+      bool any = false;
+      if (g.q) {
+        const T* up = g.q + m * N;
+        const T* tr = j.shared_tau ? tau : tau + m * N;
+        for (int64_t n = 0; n < N; ++n) {
+          const double u = static_cast<double>(up[n]);
+          if (u == 0.0) continue;  // e.g. the actions not taken, after a gather
+          any = true;
+          const double t = static_cast<double>(tr[n]);
+          double gt = 0.0;
+          // q = sc * f + beta
+          const double f = eval_bin_grad(r, gr, find_bin(r.x, K, t), t, u * sc, &gt);
+          g_alpha += u * sc * f;
+          g_beta += u;
+          if (gtau) gtau[m * N + n] = static_cast<T>(gt);
+        }
+      }
+      if (g.mean && g.mean[m] != 0) {
+        any = true;
+        const double u = static_cast<double>(g.mean[m]), coef = u * sc;
+        double total = 0.0;
+        for (int64_t k = 0; k < K; ++k) {
+          const double* ph = r.phi + 4 * k;
+          full_bin_grad(r, gr, k, Phi{ph[0], ph[1], ph[2], ph[3]}, coef);
+          total += (r.x[k + 1] - r.x[k]) * (r.y[k] + (r.y[k + 1] - r.y[k]) * ph[0]);
+        }
+        g_alpha += coef * total;
+        g_beta += u;
+      }
+      if (g.cvar && g.cvar[m] != 0) {
+        any = true;
+        const double u = static_cast<double>(g.cvar[m]), a = j.cvar_alpha;
+        g_alpha += u * sc * integrate_to(r, &gr, K, a, *quad, u * sc / a) / a;
+        g_beta += u;
+      }
+      if (g.x || g.y || g.d) {
+        any = true;
+        for (int64_t k = 0; k <= K; ++k) {
+          const int64_t i = m * (K + 1) + k;
+          if (g.x) gr.gx[k] += static_cast<double>(g.x[i]);
+          if (g.y) {
+            const double u = static_cast<double>(g.y[i]);
+            gr.gy[k] += u * sc;
+            g_alpha += u * sc * r.y[k];
+            g_beta += u;
+          }
+          if (g.d) {
+            const double u = static_cast<double>(g.d[i]);
+            gr.gd[k] += u * sc;
+            g_alpha += u * sc * r.d[k];
+          }
+        }
+      }
+      T* o = gp + m * L;
+      if (!any) {
+        std::fill(o, o + L, T(0));
+        continue;
+      }
+      knots_to_logits(j.p, r, gr, o, tmp);
+      o[3 * K - 1] = static_cast<T>(g_alpha);
+      o[3 * K] = static_cast<T>(g_beta);
+    }
+  });
+}
+
+// ---------------------------------------------------------------------------------------
+// The autograd node: inputs (params [..., 3K+1], tau [N] or [M, N]); outputs in the order
+// they were attached (quantiles, then mean, cvar, x, y, d when computed).
+// ---------------------------------------------------------------------------------------
+
+class SplineBackward : public torch::autograd::Node {
+ public:
+  Job job;
+  Tensor saved;  // [M, Row::size] float64 knots from the forward pass
+  torch::autograd::SavedVariable tau;
+  std::vector<int64_t> param_sizes;
+  int idx_q = -1, idx_mean = -1, idx_cvar = -1, idx_x = -1, idx_y = -1, idx_d = -1;
+
+  std::string name() const override { return "SplineFunctionBackward"; }
+  void release_variables() override {
+    saved.reset();
+    tau.reset_data();
+  }
+
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(saved.defined(),
+                "spline: backward through the graph a second time; use retain_graph=true");
+    const Tensor t = tau.unpack();
+    const bool want_params = task_should_compute_output(0);
+    const bool want_tau = task_should_compute_output(1);
+    auto get = [&](int idx) {
+      return idx >= 0 && grads[idx].defined() ? grads[idx].contiguous() : Tensor();
+    };
+    const Tensor gq = get(idx_q), gm = get(idx_mean), gc = get(idx_cvar), gx = get(idx_x),
+                 gy = get(idx_y), gd = get(idx_d);
+    const auto opts = torch::TensorOptions().dtype(t.scalar_type());
+    Tensor gp = torch::empty(param_sizes, opts);
+    Tensor gt = want_tau ? torch::zeros({job.M, job.N}, opts) : Tensor();
+    AT_DISPATCH_FLOATING_TYPES(t.scalar_type(), "spline_backward", [&] {
+      using T = scalar_t;
+      auto ptr = [](const Tensor& x) { return x.defined() ? x.data_ptr<T>() : nullptr; };
+      UpGrads<T> g;
+      g.q = ptr(gq);
+      g.mean = ptr(gm);
+      g.cvar = ptr(gc);
+      g.x = ptr(gx);
+      g.y = ptr(gy);
+      g.d = ptr(gd);
+      backward_kernel<T>(job, saved.data_ptr<double>(), t.data_ptr<T>(), g, gp.data_ptr<T>(),
+                         want_tau ? gt.data_ptr<T>() : nullptr);
+    });
+    if (want_tau && job.shared_tau) gt = gt.sum(0);
+    return {want_params ? gp : Tensor(), gt};
+  }
+};
 
 // ---------------------------------------------------------------------------------------
 // Input checking
@@ -390,6 +686,9 @@ template <typename T>
 void check_tau(const Tensor& t) {
   const T* p = t.data_ptr<T>();
   const int64_t n = t.numel();
+  int64_t bad = 0;  // branch-free first pass; the message comes from the second
+  for (int64_t i = 0; i < n; ++i) bad += (p[i] >= T(0) && p[i] <= T(1)) ? 0 : 1;
+  if (bad == 0) return;
   for (int64_t i = 0; i < n; ++i) {
     const double v = static_cast<double>(p[i]);
     TORCH_CHECK(v >= 0.0 && v <= 1.0, "spline: tau must lie in [0, 1], found ", v,
@@ -397,204 +696,184 @@ void check_tau(const Tensor& t) {
   }
 }
 
-// ---------------------------------------------------------------------------------------
-// The autograd function on flattened inputs
-// ---------------------------------------------------------------------------------------
-
-// Inputs (contiguous): wl [M,K], hl [M,K], dl [M,K-1], alpha [M], beta [M], tau [M,N] or
-// [N] (shared). Outputs: q [M,N], slope [M,N], mean [M], cvar [M] (or [0]), x, y, d [M,K+1].
-class SplineFunction : public torch::autograd::Function<SplineFunction> {
- public:
-  static variable_list forward(AutogradContext* ctx, Tensor wl, Tensor hl, Tensor dl,
-                               Tensor alpha, Tensor beta, Tensor tau, Params p, int order,
-                               bool want_mean, double cvar_alpha) {
-    const int64_t M = wl.size(0), K = p.K, N = tau.size(-1);
-    const bool shared_tau = tau.dim() == 1;
-    const bool want_cvar = cvar_alpha > 0;
-    auto opts = wl.options();
-    Tensor q = torch::empty({M, N}, opts), slope = torch::empty({M, N}, opts);
-    Tensor mean = torch::empty({want_mean ? M : 0}, opts), cvar = torch::empty({want_cvar ? M : 0}, opts);
-    Tensor xo = torch::empty({M, K + 1}, opts), yo = torch::empty({M, K + 1}, opts),
-           doo = torch::empty({M, K + 1}, opts);
-    const int64_t S = Row::packed_size(K);
-    Tensor packed = torch::empty({M, S}, opts.dtype(torch::kFloat64));
-    double* pk = packed.data_ptr<double>();
-    AT_DISPATCH_FLOATING_TYPES(wl.scalar_type(), "spline_forward", [&] {
-      using T = scalar_t;
-      const T *pw = wl.data_ptr<T>(), *ph = hl.data_ptr<T>(), *pd = dl.data_ptr<T>(),
-              *pa = alpha.data_ptr<T>(), *pb = beta.data_ptr<T>(), *pt = tau.data_ptr<T>();
-      T *pq = q.data_ptr<T>(), *ps = slope.data_ptr<T>(),
-        *pm = want_mean ? mean.data_ptr<T>() : nullptr,
-        *pc = want_cvar ? cvar.data_ptr<T>() : nullptr, *px = xo.data_ptr<T>(),
-        *py = yo.data_ptr<T>(), *pdd = doo.data_ptr<T>();
-      const Quadrature& quad = quadrature(order);
-      at::parallel_for(0, M, grain(N, K, order), [&](int64_t begin, int64_t end) {
-        Row r(K);
-        std::vector<double> tmp;
-        for (int64_t m = begin; m < end; ++m) {
-          build_row(p, pw + m * K, ph + m * K, pd + m * (K - 1), pa[m], r, tmp);
-          r.store(pk + m * S);
-          const double sc = r.scale, sh = static_cast<double>(pb[m]);
-          const T* tr = shared_tau ? pt : pt + m * N;
-          for (int64_t n = 0; n < N; ++n) {
-            const double t = static_cast<double>(tr[n]);
-            const Eval e = eval_bin(r, find_bin(r, K, t), t, 0.0, nullptr);
-            pq[m * N + n] = static_cast<T>(sc * e.f + sh);
-            ps[m * N + n] = static_cast<T>(sc * e.slope);
-          }
-          if (pm) pm[m] = static_cast<T>(sc * integrate(r, K, 1.0, quad, 0.0) + sh);
-          if (want_cvar) {
-            pc[m] = static_cast<T>(sc * integrate(r, K, cvar_alpha, quad, 0.0) / cvar_alpha + sh);
-          }
-          for (int64_t k = 0; k <= K; ++k) {
-            px[m * (K + 1) + k] = static_cast<T>(r.x[k]);
-            py[m * (K + 1) + k] = static_cast<T>(sc * r.y[k] + sh);
-            pdd[m * (K + 1) + k] = static_cast<T>(sc * r.d[k]);
-          }
-        }
-      });
-    });
-    ctx->save_for_backward({packed, tau});
-    ctx->saved_data["K"] = K;
-    ctx->saved_data["min_w"] = p.min_w;
-    ctx->saved_data["min_h"] = p.min_h;
-    ctx->saved_data["min_d"] = p.min_d;
-    ctx->saved_data["bound_d"] = p.bound_d;
-    ctx->saved_data["order"] = static_cast<int64_t>(order);
-    ctx->saved_data["cvar_alpha"] = cvar_alpha;
-    ctx->saved_data["want_mean"] = want_mean;
-    ctx->mark_non_differentiable({slope});
-    // Outputs without an incoming gradient (usually x, y, d, mean) stay undefined in
-    // backward instead of being materialized as zero tensors.
-    ctx->set_materialize_grads(false);
-    return {q, slope, mean, cvar, xo, yo, doo};
+// Checks tau against the batch shape and returns it as [N] (shared by every row) or
+// [M, N], contiguous, with its values in [0, 1].
+Tensor prepare_tau(const Tensor& tau, c10::ScalarType dtype, c10::IntArrayRef batch,
+                   bool& shared) {
+  TORCH_CHECK(tau.defined(), "spline: tau is undefined");
+  TORCH_CHECK(tau.device().is_cpu(), "spline: tau must be a CPU tensor");
+  TORCH_CHECK(tau.scalar_type() == dtype, "spline: tau has dtype ", tau.scalar_type(),
+              " but the spline parameters have ", dtype, "; all inputs must share one dtype");
+  TORCH_CHECK(tau.dim() >= 1, "spline: tau must have shape broadcastable to [..., N], got a scalar");
+  TORCH_CHECK(tau.dim() <= static_cast<int64_t>(batch.size()) + 1, "spline: tau has rank ",
+              tau.dim(), " but the batch has rank ", batch.size(),
+              "; tau must be broadcastable to [..., N]");
+  const int64_t N = tau.size(-1);
+  shared = true;
+  for (int64_t i = 0; i + 1 < tau.dim(); ++i) {
+    const int64_t bi = static_cast<int64_t>(batch.size()) - (tau.dim() - 1) + i;
+    const int64_t ts = tau.size(i), bs = batch[bi];
+    TORCH_CHECK(ts == bs || ts == 1, "spline: tau of shape ", tau.sizes(),
+                " is not broadcastable to the batch shape ", batch, " plus [N]");
+    if (ts != 1) shared = false;
   }
-
-  static variable_list backward(AutogradContext* ctx, variable_list grads) {
-    auto saved = ctx->get_saved_variables();
-    const Tensor packed = saved[0], tau = saved[1];
-    Params p;
-    p.K = ctx->saved_data["K"].toInt();
-    p.min_w = ctx->saved_data["min_w"].toDouble();
-    p.min_h = ctx->saved_data["min_h"].toDouble();
-    p.min_d = ctx->saved_data["min_d"].toDouble();
-    p.bound_d = ctx->saved_data["bound_d"].toDouble();
-    const int order = static_cast<int>(ctx->saved_data["order"].toInt());
-    const double cvar_alpha = ctx->saved_data["cvar_alpha"].toDouble();
-    const int64_t M = packed.size(0), K = p.K, N = tau.size(-1), S = packed.size(1);
-    const bool shared_tau = tau.dim() == 1;
-    const bool tau_grad = ctx->needs_input_grad(5);
-
-    // Undefined incoming gradients are zeros.
-    auto grad_or_empty = [](const Tensor& g) { return g.defined() ? g.contiguous() : Tensor(); };
-    Tensor gq = grad_or_empty(grads[0]), gm = grad_or_empty(grads[2]),
-           gc = grad_or_empty(grads[3]), gx = grad_or_empty(grads[4]),
-           gy = grad_or_empty(grads[5]), gd = grad_or_empty(grads[6]);
-    if (cvar_alpha <= 0) gc = Tensor();
-    if (!ctx->saved_data["want_mean"].toBool()) gm = Tensor();
-
-    auto opts = tau.options();
-    Tensor gwl = torch::empty({M, K}, opts), ghl = torch::empty({M, K}, opts),
-           gdl = torch::empty({M, std::max<int64_t>(K - 1, 0)}, opts);
-    Tensor ga = torch::empty({M}, opts), gb = torch::empty({M}, opts);
-    Tensor gtau = tau_grad ? torch::zeros({M, N}, opts) : Tensor();
-
-    const double* pk = packed.data_ptr<double>();
-    AT_DISPATCH_FLOATING_TYPES(tau.scalar_type(), "spline_backward", [&] {
-      using T = scalar_t;
-      const T* pt = tau.data_ptr<T>();
-      const T* pgq = gq.defined() ? gq.data_ptr<T>() : nullptr;
-      const T* pgm = gm.defined() ? gm.data_ptr<T>() : nullptr;
-      const T* pgc = gc.defined() ? gc.data_ptr<T>() : nullptr;
-      const T* pgx = gx.defined() ? gx.data_ptr<T>() : nullptr;
-      const T* pgy = gy.defined() ? gy.data_ptr<T>() : nullptr;
-      const T* pgd = gd.defined() ? gd.data_ptr<T>() : nullptr;
-      T *owl = gwl.data_ptr<T>(), *ohl = ghl.data_ptr<T>(), *odl = gdl.data_ptr<T>(),
-        *oa = ga.data_ptr<T>(), *ob = gb.data_ptr<T>();
-      T* ot = tau_grad ? gtau.data_ptr<T>() : nullptr;
-      const Quadrature& quad = quadrature(order);
-      at::parallel_for(0, M, grain(N, K, order), [&](int64_t begin, int64_t end) {
-        Row r(K);
-        std::vector<double> tmp;
-        for (int64_t m = begin; m < end; ++m) {
-          r.load(pk + m * S);
-          r.zero_grads();
-          const double sc = r.scale;
-          double g_alpha = 0.0, g_beta = 0.0;
-          if (pgq) {
-            const T* tr = shared_tau ? pt : pt + m * N;
-            for (int64_t n = 0; n < N; ++n) {
-              const double up = static_cast<double>(pgq[m * N + n]);
-              if (up == 0.0) continue;
-              const double t = static_cast<double>(tr[n]);
-              double gt = 0.0;
-              // q = sc * f + beta
-              const Eval e = eval_bin(r, find_bin(r, K, t), t, up * sc, &gt);
-              g_alpha += up * sc * e.f;
-              g_beta += up;
-              if (ot) ot[m * N + n] = static_cast<T>(gt);
-            }
-          }
-          if (pgm && pgm[m] != 0) {
-            const double up = static_cast<double>(pgm[m]);
-            g_alpha += up * sc * integrate(r, K, 1.0, quad, up * sc);
-            g_beta += up;
-          }
-          if (pgc && pgc[m] != 0) {
-            const double up = static_cast<double>(pgc[m]);
-            g_alpha += up * sc * integrate(r, K, cvar_alpha, quad, up * sc / cvar_alpha) / cvar_alpha;
-            g_beta += up;
-          }
-          for (int64_t k = 0; k <= K; ++k) {
-            const int64_t i = m * (K + 1) + k;
-            if (pgx) r.gx[k] += static_cast<double>(pgx[i]);
-            if (pgy) {
-              const double up = static_cast<double>(pgy[i]);
-              r.gy[k] += up * sc;
-              g_alpha += up * sc * r.y[k];
-              g_beta += up;
-            }
-            if (pgd) {
-              const double up = static_cast<double>(pgd[i]);
-              r.gd[k] += up * sc;
-              g_alpha += up * sc * r.d[k];
-            }
-          }
-          knots_to_logits(p, r, owl + m * K, ohl + m * K, odl + m * (K - 1), tmp);
-          oa[m] = static_cast<T>(g_alpha);
-          ob[m] = static_cast<T>(g_beta);
-        }
-      });
-    });
-    if (tau_grad && shared_tau) gtau = gtau.sum(0);
-    return {gwl, ghl, gdl, ga, gb, gtau, Tensor(), Tensor(), Tensor(), Tensor()};
+  Tensor t;
+  if (shared) {
+    t = tau.dim() == 1 ? tau.contiguous() : tau.reshape({N}).contiguous();
+  } else {
+    std::vector<int64_t> full(batch.begin(), batch.end());
+    full.push_back(N);
+    t = tau.expand(full).reshape({c10::multiply_integers(batch), N}).contiguous();
   }
+  AT_DISPATCH_FLOATING_TYPES(dtype, "spline_check_tau", [&] { check_tau<scalar_t>(t); });
+  return t;
+}
 
- private:
-  // Rows per task for at::parallel_for: small batches stay on one thread.
-  static int64_t grain(int64_t N, int64_t K, int order) {
-    const int64_t work = N + K * (order + 2);
-    return std::max<int64_t>(1, 32768 / std::max<int64_t>(1, work));
+std::vector<int64_t> with_last(c10::IntArrayRef batch, int64_t last) {
+  std::vector<int64_t> s(batch.begin(), batch.end());
+  s.push_back(last);
+  return s;
+}
+
+// The shared core. params: contiguous [M, 3K+1] in memory with batch shape `batch`; tau as
+// prepare_tau returns it. `report_nonfinite` raises the error naming the bad argument.
+SplineQuantiles run(const Tensor& params, c10::IntArrayRef batch, int64_t K, const Tensor& tau,
+                    bool shared, const SplineOptions& options, const SplineQuery& query,
+                    const std::function<void()>& report_nonfinite) {
+  Job j;
+  j.p = Params{K, options.min_bin_width, options.min_bin_height, options.min_derivative,
+               options.boundary_derivative};
+  j.M = c10::multiply_integers(batch);
+  j.N = tau.size(-1);
+  j.shared_tau = shared;
+  j.want_mean = query.mean;
+  j.cvar_alpha = query.cvar_alpha ? *query.cvar_alpha : -1.0;
+  j.order = options.quadrature_order;
+  const bool need_grad = torch::autograd::compute_requires_grad(params, tau);
+  const auto dtype = params.scalar_type();
+  const auto opts = torch::TensorOptions().dtype(dtype);
+
+  SplineQuantiles r;
+  r.quantiles = torch::empty(with_last(batch, j.N), opts);
+  if (query.slopes) r.slopes = torch::empty(with_last(batch, j.N), opts);
+  if (query.mean) r.mean = torch::empty(batch, opts);
+  if (query.cvar_alpha) r.cvar = torch::empty(batch, opts);
+  if (query.knots) {
+    r.x = torch::empty(with_last(batch, K + 1), opts);
+    r.y = torch::empty(with_last(batch, K + 1), opts);
+    r.d = torch::empty(with_last(batch, K + 1), opts);
   }
-};
+  Tensor saved;
+  if (need_grad) saved = torch::empty({j.M, Row::size(K, j.want_mean)}, torch::kFloat64);
+  bool finite = true;
+  AT_DISPATCH_FLOATING_TYPES(dtype, "spline_forward", [&] {
+    using T = scalar_t;
+    auto ptr = [](const Tensor& x) { return x.defined() ? x.data_ptr<T>() : nullptr; };
+    Outputs<T> o;
+    o.q = ptr(r.quantiles);
+    o.slope = ptr(r.slopes);
+    o.mean = ptr(r.mean);
+    o.cvar = ptr(r.cvar);
+    o.x = ptr(r.x);
+    o.y = ptr(r.y);
+    o.d = ptr(r.d);
+    finite = forward_kernel<T>(j, params.data_ptr<T>(), tau.data_ptr<T>(), o,
+                               need_grad ? saved.data_ptr<double>() : nullptr);
+  });
+  if (!finite) {
+    report_nonfinite();
+    TORCH_CHECK(false, "spline: an input is not finite");  // report_nonfinite always raises
+  }
+  if (need_grad) {
+    std::shared_ptr<SplineBackward> node(new SplineBackward(), torch::autograd::deleteNode);
+    node->set_next_edges(torch::autograd::collect_next_edges(params, tau));
+    node->job = j;
+    node->saved = std::move(saved);
+    node->tau = torch::autograd::SavedVariable(tau, false);
+    node->param_sizes = params.sizes().vec();
+    int next = 0;
+    auto attach = [&](Tensor& t, int& idx) {
+      if (!t.defined()) return;
+      torch::autograd::set_history(t, node);
+      idx = next++;
+    };
+    attach(r.quantiles, node->idx_q);
+    attach(r.mean, node->idx_mean);
+    attach(r.cvar, node->idx_cvar);
+    attach(r.x, node->idx_x);
+    attach(r.y, node->idx_y);
+    attach(r.d, node->idx_d);
+  }
+  return r;
+}
+
+void check_common(const Tensor& t, const char* name) {
+  TORCH_CHECK(t.defined(), "spline: ", name, " is undefined");
+}
 
 }  // namespace
 
 // ---------------------------------------------------------------------------------------
-// Public entry point: validation, broadcasting, reshaping
+// Public entry points: validation, broadcasting, packing
 // ---------------------------------------------------------------------------------------
+
+SplineQuantiles spline_quantiles_packed(const Tensor& params, const Tensor& tau,
+                                        const SplineOptions& options, const SplineQuery& query) {
+  check_common(params, "params");
+  TORCH_CHECK(params.device().is_cpu(), "spline: params must be a CPU tensor");
+  const auto dtype = params.scalar_type();
+  TORCH_CHECK(dtype == torch::kFloat32 || dtype == torch::kFloat64,
+              "spline: params must be float32 or float64, got ", dtype);
+  TORCH_CHECK(params.dim() >= 1, "spline: params must have shape [..., 3K+1], got a scalar");
+  const int64_t L = params.size(-1);
+  TORCH_CHECK(L >= 4 && (L - 1) % 3 == 0,
+              "spline: params must have shape [..., 3K+1] with K >= 1 bins, got last dimension ", L);
+  const int64_t K = (L - 1) / 3;
+  options.validate(K);
+  if (query.cvar_alpha) {
+    TORCH_CHECK(std::isfinite(*query.cvar_alpha) && *query.cvar_alpha > 0 && *query.cvar_alpha <= 1,
+                "spline: cvar_alpha must be in (0, 1], got ", *query.cvar_alpha);
+  }
+  const auto batch = params.sizes().slice(0, params.dim() - 1);
+  bool shared = true;
+  const Tensor t = prepare_tau(tau, dtype, batch, shared);
+  const Tensor p = params.contiguous();
+  auto report = [&] {
+    AT_DISPATCH_FLOATING_TYPES(dtype, "spline_report", [&] {
+      const scalar_t* v = p.data_ptr<scalar_t>();
+      for (int64_t i = 0; i < p.numel(); ++i) {
+        const double x = static_cast<double>(v[i]);
+        if (std::isfinite(x)) continue;
+        const int64_t row = i / L, col = i % L;
+        std::string what;
+        if (col < K) {
+          what = "width logit " + std::to_string(col);
+        } else if (col < 2 * K) {
+          what = "height logit " + std::to_string(col - K);
+        } else if (col < 3 * K - 1) {
+          what = "derivative logit " + std::to_string(col - 2 * K);
+        } else {
+          what = col == 3 * K - 1 ? "log_scale" : "shift";
+        }
+        TORCH_CHECK(false, "spline: params must be finite, found ", x, " at flat index ", i,
+                    " (", what, " of row ", row, ")");
+      }
+    });
+  };
+  return run(p, batch, K, t, shared, options, query, report);
+}
 
 SplineQuantiles spline_quantiles(const Tensor& width_logits, const Tensor& height_logits,
                                  const Tensor& derivative_logits, const Tensor& log_scale,
                                  const Tensor& shift, const Tensor& tau,
                                  const SplineOptions& options, const SplineQuery& query) {
   const std::optional<double>& cvar_alpha = query.cvar_alpha;
-  TORCH_CHECK(width_logits.defined(), "spline: width_logits is undefined");
-  TORCH_CHECK(height_logits.defined(), "spline: height_logits is undefined");
-  TORCH_CHECK(derivative_logits.defined(), "spline: derivative_logits is undefined");
-  TORCH_CHECK(log_scale.defined(), "spline: log_scale is undefined");
-  TORCH_CHECK(shift.defined(), "spline: shift is undefined");
-  TORCH_CHECK(tau.defined(), "spline: tau is undefined");
+  check_common(width_logits, "width_logits");
+  check_common(height_logits, "height_logits");
+  check_common(derivative_logits, "derivative_logits");
+  check_common(log_scale, "log_scale");
+  check_common(shift, "shift");
+  check_common(tau, "tau");
   TORCH_CHECK(width_logits.dim() >= 1, "spline: width_logits must have shape [..., K], got a scalar");
   const int64_t K = width_logits.size(-1);
   TORCH_CHECK(K >= 1, "spline: width_logits must have K >= 1 bins in its last dimension, got ", K);
@@ -616,8 +895,7 @@ SplineQuantiles spline_quantiles(const Tensor& width_logits, const Tensor& heigh
   const auto batch = width_logits.sizes().slice(0, width_logits.dim() - 1);
   TORCH_CHECK(height_logits.sizes() == width_logits.sizes(), "spline: height_logits must have shape ",
               width_logits.sizes(), " (same as width_logits), got ", height_logits.sizes());
-  std::vector<int64_t> dshape(batch.begin(), batch.end());
-  dshape.push_back(K - 1);
+  const std::vector<int64_t> dshape = with_last(batch, K - 1);
   TORCH_CHECK(derivative_logits.sizes() == c10::IntArrayRef(dshape),
               "spline: derivative_logits must have shape ", c10::IntArrayRef(dshape),
               " ([..., K-1]), got ", derivative_logits.sizes());
@@ -625,65 +903,26 @@ SplineQuantiles spline_quantiles(const Tensor& width_logits, const Tensor& heigh
               ", got ", log_scale.sizes());
   TORCH_CHECK(shift.sizes() == batch, "spline: shift must have the batch shape ", batch, ", got ",
               shift.sizes());
-  TORCH_CHECK(tau.dim() >= 1, "spline: tau must have shape broadcastable to [..., N], got a scalar");
-  TORCH_CHECK(tau.dim() <= static_cast<int64_t>(batch.size()) + 1, "spline: tau has rank ", tau.dim(),
-              " but the batch has rank ", batch.size(), "; tau must be broadcastable to [..., N]");
-  const int64_t N = tau.size(-1);
-  // Broadcast tau's leading dimensions against the batch shape.
   bool shared = true;
-  for (int64_t i = 0; i + 1 < tau.dim(); ++i) {
-    const int64_t bi = static_cast<int64_t>(batch.size()) - (tau.dim() - 1) + i;
-    const int64_t ts = tau.size(i), bs = batch[bi];
-    TORCH_CHECK(ts == bs || ts == 1, "spline: tau of shape ", tau.sizes(),
-                " is not broadcastable to the batch shape ", batch, " plus [N]");
-    if (ts != 1) shared = false;
-  }
+  const Tensor t = prepare_tau(tau, dtype, batch, shared);
   if (cvar_alpha) {
     TORCH_CHECK(std::isfinite(*cvar_alpha) && *cvar_alpha > 0 && *cvar_alpha <= 1,
                 "spline: cvar_alpha must be in (0, 1], got ", *cvar_alpha);
   }
 
-  const int64_t M = c10::multiply_integers(batch);
-  Tensor wl = width_logits.reshape({M, K}).contiguous();
-  Tensor hl = height_logits.reshape({M, K}).contiguous();
-  Tensor dl = derivative_logits.reshape({M, K - 1}).contiguous();
-  Tensor a = log_scale.reshape({M}).contiguous();
-  Tensor b = shift.reshape({M}).contiguous();
-  Tensor t;
-  if (shared) {
-    t = tau.reshape({N}).contiguous();
-  } else {
-    std::vector<int64_t> full(batch.begin(), batch.end());
-    full.push_back(N);
-    t = tau.expand(full).reshape({M, N}).contiguous();
-  }
-  AT_DISPATCH_FLOATING_TYPES(dtype, "spline_check", [&] {
-    check_finite<scalar_t>(wl, "width_logits");
-    check_finite<scalar_t>(hl, "height_logits");
-    check_finite<scalar_t>(dl, "derivative_logits");
-    check_finite<scalar_t>(a, "log_scale");
-    check_finite<scalar_t>(b, "shift");
-    check_tau<scalar_t>(t);
-  });
-
-  Params p{K, options.min_bin_width, options.min_bin_height, options.min_derivative,
-           options.boundary_derivative};
-  auto out = SplineFunction::apply(wl, hl, dl, a, b, t, p, options.quadrature_order, query.mean,
-                                   cvar_alpha ? *cvar_alpha : -1.0);
-
-  std::vector<int64_t> qshape(batch.begin(), batch.end());
-  qshape.push_back(N);
-  std::vector<int64_t> kshape(batch.begin(), batch.end());
-  kshape.push_back(K + 1);
-  SplineQuantiles r;
-  r.quantiles = out[0].view(qshape);
-  r.slopes = out[1].view(qshape);
-  if (query.mean) r.mean = out[2].view(batch);
-  if (cvar_alpha) r.cvar = out[3].view(batch);
-  r.x = out[4].view(kshape);
-  r.y = out[5].view(kshape);
-  r.d = out[6].view(kshape);
-  return r;
+  // One packed [..., 3K+1] tensor; cat's backward hands each argument its gradient.
+  const Tensor packed =
+      torch::cat({width_logits, height_logits, derivative_logits, log_scale.unsqueeze(-1),
+                  shift.unsqueeze(-1)},
+                 -1);
+  auto report = [&] {
+    AT_DISPATCH_FLOATING_TYPES(dtype, "spline_check", [&] {
+      for (const auto& [x, name] : all) {
+        if (x != &tau) check_finite<scalar_t>(x->contiguous(), name);
+      }
+    });
+  };
+  return run(packed, batch, K, t, shared, options, query, report);
 }
 
 }  // namespace splinerl::distributions

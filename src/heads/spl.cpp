@@ -3,6 +3,17 @@
 // Network to |A| x 2 values (alpha, beta); Eq. 12-13 and Eq. 11 make them a monotonic
 // spline quantile function. Trained at uniformly fixed fractions (Eq. 14-17), or random
 // ones (SPL-rnd, Appendix C); the mean used for acting is the exact integral.
+//
+// Both networks are linear maps of the same features, so they are one nn::Linear here
+// ("out", F -> |A| (3K + 1)) whose output, viewed as [B, |A|, 3K + 1], is exactly the packed
+// layout spline_quantiles_packed takes: one matrix product, one graph node for the spline,
+// one gradient tensor. It is initialized with the values the two separate layers would
+// have had (the knots layer drawn first, then the scale layer), so a seed gives the same
+// initial network and the same RNG stream as the two-layer form.
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <mutex>
+
 #include "splinerl/heads/head.h"
 
 namespace splinerl::heads {
@@ -13,24 +24,53 @@ namespace sd = splinerl::distributions;
 class SplHead : public HeadImpl {
  public:
   SplHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a), regime_(resolve_fractions(c)) {
-    knots_ = register_module("knots", torch::nn::Linear(f, a * (3 * c.num_bins - 1)));
-    scale_ = register_module("scale", torch::nn::Linear(f, a * 2));
+    const int64_t K = c.num_bins, P = 3 * K + 1;
+    at::Generator gen = at::detail::getDefaultCPUGenerator();  // a handle on the global one
+    torch::Tensor rng_state;
+    {
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      rng_state = gen.get_state();
+    }
+    out_ = register_module("out", torch::nn::Linear(f, a * P));
+    {
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      gen.set_state(rng_state);
+    }
+    // Knots Logit Network, then Bin Scale Network, as they were drawn when separate.
+    torch::nn::Linear knots(f, a * (3 * K - 1)), scale(f, a * 2);
+    torch::NoGradGuard no_grad;
+    torch::Tensor w = out_->weight.view({a, P, f}), b = out_->bias.view({a, P});
+    w.narrow(1, 0, 3 * K - 1).copy_(knots->weight.view({a, 3 * K - 1, f}));
+    w.narrow(1, 3 * K - 1, 2).copy_(scale->weight.view({a, 2, f}));
+    b.narrow(1, 0, 3 * K - 1).copy_(knots->bias.view({a, 3 * K - 1}));
+    b.narrow(1, 3 * K - 1, 2).copy_(scale->bias.view({a, 2}));
+    query_.mean = false;
+    query_.slopes = false;
+    query_.knots = false;
   }
   sd::SplineQuantiles evaluate(const torch::Tensor& x, const torch::Tensor& tau, bool mean) {
     const int64_t B = x.size(0), A = num_actions_, K = config_.num_bins;
-    torch::Tensor v = knots_->forward(x).view({B, A, 3 * K - 1});
-    torch::Tensor ab = scale_->forward(x).view({B, A, 2});
-    return sd::spline_quantiles(v.narrow(-1, 0, K), v.narrow(-1, K, K), v.narrow(-1, 2 * K, K - 1),
-                                ab.select(-1, 0), ab.select(-1, 1), tau, config_.spline, {mean, {}});
+    torch::Tensor v = out_->forward(x).view({B, A, 3 * K + 1});
+    sd::SplineQuery q = query_;
+    q.mean = mean;
+    return sd::spline_quantiles_packed(v, tau, config_.spline, q);
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
     ReturnSamples r;
     torch::Tensor query;
     if (pass == Pass::Act) {
       query = torch::empty({0}, x.options());
+    } else if (regime_ == Fractions::Uniform) {
+      // The fixed midpoints, made once per dtype (read only: nobody writes into them).
+      if (!uniform_.defined() || uniform_.scalar_type() != x.scalar_type()) {
+        uniform_ = training_taus(regime_, 1, config_.num_quantiles, x.options());
+        uniform_query_ = uniform_.squeeze(0);
+      }
+      r.taus = uniform_;
+      query = uniform_query_;  // [N]
     } else {
       r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
-      query = r.taus.size(0) == 1 ? r.taus.squeeze(0) : r.taus.unsqueeze(1);  // [N] or [B, 1, N]
+      query = r.taus.unsqueeze(1);  // [B, 1, N]
     }
     auto s = evaluate(x, query, pass != Pass::Train);
     if (pass != Pass::Act) r.values = s.quantiles;
@@ -43,7 +83,9 @@ class SplHead : public HeadImpl {
 
  private:
   Fractions regime_;
-  torch::nn::Linear knots_{nullptr}, scale_{nullptr};
+  torch::nn::Linear out_{nullptr};
+  sd::SplineQuery query_;
+  torch::Tensor uniform_, uniform_query_;
 };
 
 }  // namespace

@@ -21,9 +21,11 @@
 // value"); see SplineOptions::boundary_derivative.
 //
 // Evaluation is fused: one forward kernel and one analytic backward kernel over the whole
-// batch (parallel over rows with at::parallel_for), so the cost is a handful of tensor
-// allocations rather than dozens of small ops. Float32 and float64 are supported; the
-// arithmetic is carried out in double inside the kernel.
+// batch (parallel over rows with at::parallel_for), attached to the autograd graph as one
+// node with one gradient per input, so the cost is a few tensor allocations rather than
+// dozens of small ops. Float32 and float64 are supported; the arithmetic is carried out in
+// double inside the kernel. A network head should use spline_quantiles_packed (one input
+// tensor, e.g. a linear layer's output, and only the outputs it asks for).
 #pragma once
 
 #include <torch/torch.h>
@@ -58,21 +60,26 @@ struct SplineOptions {
   void validate(int64_t num_bins) const;
 };
 
-// Which integrals to compute besides the quantiles and knots.
+// Which outputs to compute besides the quantiles. Every output costs time (the mean a
+// transcendental per bin); a training pass asks for the quantiles alone.
 struct SplineQuery {
   bool mean = true;                  // the exact mean (skip it in training passes)
   std::optional<double> cvar_alpha;  // lower-tail CVaR at this level in (0, 1]
+  bool slopes = true;                // SplineQuantiles::slopes
+  bool knots = true;                 // SplineQuantiles::x, y, d
 };
 
 struct SplineQuantiles {
   torch::Tensor quantiles;  // [..., N] F^{-1}(tau) (Eq. 11), differentiable
-  torch::Tensor slopes;     // [..., N] dF^{-1}/dtau at tau; not differentiable
+  torch::Tensor slopes;     // [..., N] dF^{-1}/dtau at tau; not differentiable; undefined
+                            //          unless SplineQuery::slopes
   torch::Tensor mean;       // [...]    integral of F^{-1} over [0, 1] (exact), differentiable;
                             //          undefined when SplineQuery::mean is false
   torch::Tensor cvar;       // [...]    (1/a) integral over [0, a]; undefined unless asked
   torch::Tensor x;          // [..., K+1] knot fractions tau_k, differentiable
   torch::Tensor y;          // [..., K+1] knot values q_k, differentiable
   torch::Tensor d;          // [..., K+1] knot derivatives dq/dtau, differentiable
+                            //          (x, y, d undefined unless SplineQuery::knots)
 };
 
 // Evaluates the spline quantile function.
@@ -88,6 +95,16 @@ SplineQuantiles spline_quantiles(const torch::Tensor& width_logits,
                                  const torch::Tensor& log_scale, const torch::Tensor& shift,
                                  const torch::Tensor& tau, const SplineOptions& options = {},
                                  const SplineQuery& query = {});
+
+// The same on packed parameters: params [..., 3K+1] holds, along its last dimension, the
+// K width logits, the K height logits, the K-1 derivative logits, log_scale and shift, in
+// that order (a linear layer's output viewed as [batch..., actions, 3K+1], say). One
+// input, one gradient: no slicing nodes in the graph. K = (size(-1) - 1) / 3 >= 1. tau,
+// options and query as above; the outputs have params' batch shape [...]. Non-finite
+// entries raise c10::Error naming `params` and which logit of which row is bad.
+SplineQuantiles spline_quantiles_packed(const torch::Tensor& params, const torch::Tensor& tau,
+                                        const SplineOptions& options = {},
+                                        const SplineQuery& query = {});
 
 // Gauss-Legendre nodes and weights on [0, 1] (weights sum to 1), order 1..64.
 void gauss_legendre_unit(int order, std::vector<double>& nodes, std::vector<double>& weights);

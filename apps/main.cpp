@@ -6,6 +6,8 @@
 #include <iostream>
 #include <memory>
 
+#include <c10/util/Exception.h>
+
 #include "command.h"
 #include "splinerl/common/runtime.h"
 
@@ -48,6 +50,10 @@ int main(int argc, char** argv) {
   splinerl::set_threads(g.threads);
   try {
     return action ? action() : 0;
+  } catch (const c10::Error& e) {
+    // LibTorch's own errors carry a C++ backtrace in what(); the message alone is enough.
+    std::cerr << "splinerl: error: " << e.what_without_backtrace() << "\n";
+    return 1;
   } catch (const std::exception& e) {
     std::cerr << "splinerl: error: " << e.what() << "\n";
     return 1;

@@ -30,3 +30,8 @@ splinerl_test_dir(mujoco unit OFF)       # the MuJoCo tasks and noise wrapper
 splinerl_test_dir(core unit ON)          # spline, losses, heads, agents, config
 splinerl_test_dir(cli integration ON)    # the splinerl binary, end to end
 splinerl_test_dir(slow slow ON)          # learning tests; not in the default suite
+
+# The CLI tests run the binary: build it first even when only test_cli is asked for.
+if(TARGET test_cli)
+  add_dependencies(test_cli splinerl)
+endif()

@@ -252,23 +252,33 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   return sum;
 }
 
-EvalResult evaluate(const std::string& run_dir, int64_t episodes) {
+LoadedRun load_run(const std::string& run_dir) {
   const fs::path dir(run_dir);
-  if (episodes < 1) throw std::runtime_error("--episodes must be >= 1");
   if (!fs::exists(dir / "config.toml")) throw std::runtime_error("no run at " + dir.string() + " (config.toml missing)");
-  config::RunConfig cfg = config::parse_config(read_file(dir / "config.toml"), {}, (dir / "config.toml").string());
-  auto env = make_run_env(cfg, 99);
-  auto agent = make_agent(cfg, *env);
+  LoadedRun run;
+  run.config = config::parse_config(read_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+  auto env = make_run_env(run.config, 99);
+  run.agent = make_agent(run.config, *env);
   const fs::path latest = dir / "checkpoints" / "latest.pt";
+  if (!fs::exists(latest)) throw std::runtime_error("run " + dir.string() + " has no checkpoint (" + latest.string() + ")");
   try {
     torch::serialize::InputArchive ar, agent_ar;
     ar.load_from(latest.string());
     ar.read("agent", agent_ar);
-    agent->load_policy(agent_ar);
+    run.agent->load_policy(agent_ar);
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + what.substr(0, what.find('\n')));
   }
+  return run;
+}
+
+EvalResult evaluate(const std::string& run_dir, int64_t episodes) {
+  if (episodes < 1) throw std::runtime_error("--episodes must be >= 1");
+  LoadedRun run = load_run(run_dir);
+  const config::RunConfig& cfg = run.config;
+  auto env = make_run_env(cfg, 99);
+  auto& agent = run.agent;
   std::vector<double> returns;
   for (int64_t ep = 0; ep < episodes; ++ep) {
     envs::Observation obs = env->reset();

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "splinerl/config/config.h"
@@ -42,6 +43,16 @@ struct EvalResult {
   double mean_return = 0.0;
   double std_return = 0.0;
 };
+// A run directory's resolved config and its saved policy (the online network of the
+// latest checkpoint), ready to act or to be queried for quantile functions. Raises
+// std::runtime_error naming the file when the run or its checkpoint is missing or
+// unreadable.
+struct LoadedRun {
+  config::RunConfig config;
+  std::unique_ptr<agents::DqnAgent> agent;
+};
+LoadedRun load_run(const std::string& run_dir);
+
 // Runs the policy saved in a run directory for `episodes` episodes (epsilon from
 // exploration.eval_epsilon, 0 = greedy) on env seeds independent of training.
 EvalResult evaluate(const std::string& run_dir, int64_t episodes);

@@ -1,0 +1,213 @@
+// `splinerl study gridworld`, reduced (1 seed, a few short episodes): the files and their
+// columns, the Monte-Carlo ground truth against the exact return distribution, a second
+// invocation keeping finished runs and extending them, and bad input.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "splinerl/envs/gridworld_analysis.h"
+
+namespace fs = std::filesystem;
+namespace windy = splinerl::envs::windy;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string output;
+};
+
+Result run(const std::string& args) {
+  std::string cmd = std::string(SPLINERL_BINARY) + " --threads 1 " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  int status = pclose(p);
+  return {WEXITSTATUS(status), out};
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+using Rows = std::vector<std::map<std::string, std::string>>;
+
+// Reads a CSV file with a header; `header` receives the header line.
+Rows read_csv(const fs::path& p, std::string* header) {
+  std::ifstream in(p);
+  std::string line;
+  std::getline(in, line);
+  *header = line;
+  std::vector<std::string> cols;
+  std::stringstream hs(line);
+  for (std::string c; std::getline(hs, c, ',');) cols.push_back(c);
+  Rows rows;
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    std::map<std::string, std::string> row;
+    size_t i = 0;
+    for (std::string v; std::getline(ls, v, ','); ++i) row[i < cols.size() ? cols[i] : "?"] = v;
+    EXPECT_EQ(i, cols.size()) << p << ": " << line;
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// Short episodes (time limit 60) and early updates, so the whole study takes seconds.
+const std::string kReduced =
+    " --seeds 1 --jobs 2 --set env.max_steps=60 --set agent.learning_starts=40 --set run.checkpoint_interval=2";
+
+class StudyGridworld : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("splinerl_test_study_" + std::to_string(getpid()));
+    fs::remove_all(dir_);
+    first_ = run("study gridworld --quiet --out " + dir_.string() + " --episodes 3" + kReduced);
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+  static fs::path dir_;
+  static Result first_;
+};
+fs::path StudyGridworld::dir_;
+Result StudyGridworld::first_;
+
+}  // namespace
+
+TEST_F(StudyGridworld, WritesEveryFileWithItsColumns) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  const std::map<std::string, std::string> headers = {
+      {"trajectory.csv", "state,row,col,optimal_action,value,bound_shortest_path,bound_any_path"},
+      {"mc_quantiles.csv", "state,row,col,tau,value"},
+      {"mc_check.csv", "state,row,col,mc_mean,exact_mean,w1_mc_exact,ks_mc_exact"},
+      {"learned_quantiles.csv", "method,seed,state,row,col,action,optimal_action,tau,value"},
+      {"w1.csv", "method,seed,state,row,col,w1"},
+      {"overestimation.csv",
+       "method,seed,state,row,col,max_value,value_at_tau1,bound_shortest_path,bound_any_path,over_shortest_path,"
+       "over_any_path,over_shortest_path_tau1"},
+      {"runs.csv", "method,seed,episodes,total_steps,updates,final_running_score,wall_seconds,greedy_optimal_states"}};
+  std::map<std::string, size_t> counts;
+  for (const auto& [file, expected] : headers) {
+    std::string header;
+    counts[file] = read_csv(dir_ / file, &header).size();
+    EXPECT_EQ(header, expected) << file;
+  }
+  // 15 non-goal states on the optimal path (plus the goal in trajectory.csv), 1,000
+  // Monte-Carlo quantiles each, 4 methods x 1 seed x 30 training fractions.
+  EXPECT_EQ(counts["trajectory.csv"], 16u);
+  EXPECT_EQ(counts["mc_quantiles.csv"], 15u * 1000u);
+  EXPECT_EQ(counts["mc_check.csv"], 15u);
+  EXPECT_EQ(counts["learned_quantiles.csv"], 4u * 15u * 30u);
+  EXPECT_EQ(counts["w1.csv"], 4u * 15u);
+  EXPECT_EQ(counts["overestimation.csv"], 4u * 15u);
+  EXPECT_EQ(counts["runs.csv"], 4u);
+  for (const char* f : {"report.md", "study.json", "fig2a_grid.png", "fig2b_start.png", "fig2c_near_goal.png",
+                        "fig6_mid.png"}) {
+    EXPECT_TRUE(fs::exists(dir_ / f)) << f << "\n" << slurp(dir_ / "plot.log");
+  }
+  const std::string report = slurp(dir_ / "report.md");
+  EXPECT_NE(report.find("--episodes 3"), std::string::npos) << "the report names its command";
+  EXPECT_NE(report.find("55 / 150"), std::string::npos) << "the paper's figure beside ours";
+  for (const char* m : {"spl", "ncqr", "ndqfn", "qr"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "runs" / m / "seed0" / "episodes.csv")) << m;
+  }
+}
+
+TEST_F(StudyGridworld, ValuesAreConsistent) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  std::string h;
+  const Rows traj = read_csv(dir_ / "trajectory.csv", &h);
+  // The deterministic optimal path is Sutton & Barto's 15 steps; the shortest-path bound
+  // of state i is -(15 - i), and no bound is below it.
+  for (int i = 0; i < 15; ++i) {
+    EXPECT_DOUBLE_EQ(std::stod(traj[i].at("bound_shortest_path")), -(15.0 - i));
+    EXPECT_GE(std::stod(traj[i].at("bound_any_path")), std::stod(traj[i].at("bound_shortest_path")));
+  }
+  EXPECT_EQ(traj.back().at("row"), "3");
+  EXPECT_EQ(traj.back().at("col"), "7");
+  for (const auto& r : read_csv(dir_ / "w1.csv", &h)) {
+    const double w = std::stod(r.at("w1"));
+    EXPECT_TRUE(std::isfinite(w) && w >= 0) << r.at("method");
+  }
+  for (const auto& r : read_csv(dir_ / "overestimation.csv", &h)) {
+    const bool over = r.at("over_shortest_path") == "1";
+    EXPECT_EQ(over, std::stod(r.at("max_value")) > std::stod(r.at("bound_shortest_path")) + 1e-6);
+  }
+}
+
+// The Monte-Carlo quantile function of the start state agrees with the exact return
+// distribution of the optimal policy: by the DKW inequality the KS distance of 1,000
+// samples exceeds sqrt(ln(2 / 0.001) / 2000) = 0.0617 with probability below 0.001.
+TEST_F(StudyGridworld, MonteCarloStartStateMatchesTheExactDistribution) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  std::string h;
+  std::vector<double> q;
+  for (const auto& r : read_csv(dir_ / "mc_quantiles.csv", &h)) {
+    if (r.at("state") == "0") q.push_back(std::stod(r.at("value")));
+  }
+  ASSERT_EQ(q.size(), 1000u);
+  ASSERT_TRUE(std::is_sorted(q.begin(), q.end()));
+  const auto pi = windy::policy_iteration(0.1);
+  const auto exact = windy::exact_return_distribution(pi.policy, windy::kStart, 0.1);
+  double ks = 0.0, mc_mean = 0.0;
+  for (double v : q) mc_mean += v / q.size();
+  for (size_t t = 0; t < exact.prob_steps.size(); ++t) {
+    double cdf = exact.remaining_mass;  // P(return <= -t) = P(T >= t)
+    for (size_t u = t; u < exact.prob_steps.size(); ++u) cdf += exact.prob_steps[u];
+    const double emp =
+        static_cast<double>(std::upper_bound(q.begin(), q.end(), -static_cast<double>(t)) - q.begin()) / q.size();
+    ks = std::max(ks, std::abs(emp - cdf));
+  }
+  EXPECT_LT(ks, 0.0617);
+  EXPECT_GT(ks, 0.0) << "1,000 rollouts cannot match the exact distribution exactly";
+  // And its mean within 5 standard errors (the return's sd from the start is about 3).
+  EXPECT_NEAR(mc_mean, -exact.mean_steps(), 5.0 * 4.0 / std::sqrt(1000.0));
+}
+
+TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  const fs::path csv = dir_ / "runs" / "spl" / "seed0" / "episodes.csv";
+  const std::string before = slurp(csv);
+  Result again = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced);
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("4 of 4 runs already complete"), std::string::npos) << again.output;
+  EXPECT_EQ(slurp(csv), before);
+  // More episodes: each run resumes from its checkpoint and keeps its first 3 episodes.
+  Result more = run("study gridworld --quiet --out " + dir_.string() + " --episodes 5 --no-plots" + kReduced);
+  ASSERT_EQ(more.code, 0) << more.output;
+  const std::string after = slurp(csv);
+  EXPECT_EQ(after.substr(0, before.size()), before);
+  EXPECT_EQ(std::count(after.begin(), after.end(), '\n'), 6);
+}
+
+TEST(StudyGridworldInput, BadInputIsNamed) {
+  const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_bad_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  Result r = run("study gridworld --out " + d.string() + " --methods spl,nope --episodes 1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("no preset for method 'nope'"), std::string::npos) << r.output;
+  r = run("study gridworld --out " + d.string() + " --methods spl,spl --episodes 1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("listed twice"), std::string::npos) << r.output;
+  r = run("study gridworld --out " + d.string() + " --seeds 0");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("--seeds"), std::string::npos) << r.output;
+  r = run("study gridworld --out " + d.string() + " --episodes 1 --set agent.lr=-1 --methods qr");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("agent.lr"), std::string::npos) << r.output;
+  r = run("study gridworld --seeds 1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("--out"), std::string::npos) << r.output;
+  fs::remove_all(d);
+}

@@ -20,7 +20,6 @@
 #include <c10/util/accumulate.h>
 #include <torch/csrc/autograd/function.h>
 #include <torch/csrc/autograd/functions/utils.h>
-#include <torch/csrc/autograd/saved_variable.h>
 
 #include <algorithm>
 #include <array>
@@ -103,6 +102,59 @@ const Quadrature& quadrature(int order) {
 }
 
 // ---------------------------------------------------------------------------------------
+// Transcendentals over short arrays
+// ---------------------------------------------------------------------------------------
+// exp, log1p and atan over the K logits (or bins) of a row, in place. On x86-64 glibc
+// >= 2.35 with AVX2 and FMA, four at a time through glibc's libmvec (the vector variants GCC
+// itself calls for vectorized loops; documented accuracy within 4 ulp, in practice 1-2, so
+// the results agree with the scalar libm ones far below the tests' 1e-10), else, and for the
+// remainder, the scalar libm function. Which path runs depends only on the CPU, never on
+// the batch, so a row gives the same bits alone or in any batch.
+#if defined(__x86_64__) && defined(__GLIBC__) && \
+    (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 35))
+#define SPLINERL_SPLINE_MVEC 1
+#include <immintrin.h>
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+extern "C" {
+__m256d _ZGVdN4v_exp(__m256d);
+__m256d _ZGVdN4v_log1p(__m256d);
+__m256d _ZGVdN4v_atan(__m256d);
+}
+__attribute__((target("avx2,fma"))) void mvec_exp(double* v, int64_t n) {
+  for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_exp(_mm256_loadu_pd(v + i)));
+}
+__attribute__((target("avx2,fma"))) void mvec_log1p(double* v, int64_t n) {
+  for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_log1p(_mm256_loadu_pd(v + i)));
+}
+__attribute__((target("avx2,fma"))) void mvec_atan(double* v, int64_t n) {
+  for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_atan(_mm256_loadu_pd(v + i)));
+}
+#pragma GCC pop_options
+const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#endif
+
+enum class Fn { Exp, Log1p, Atan };
+
+template <Fn F>
+inline void apply_fn(double* v, int64_t n) {
+  int64_t done = 0;
+#ifdef SPLINERL_SPLINE_MVEC
+  if (kHaveAvx2 && n >= 4) {
+    done = n & ~int64_t{3};
+    if constexpr (F == Fn::Exp) mvec_exp(v, done);
+    if constexpr (F == Fn::Log1p) mvec_log1p(v, done);
+    if constexpr (F == Fn::Atan) mvec_atan(v, done);
+  }
+#endif
+  for (int64_t i = done; i < n; ++i) {
+    if constexpr (F == Fn::Exp) v[i] = std::exp(v[i]);
+    if constexpr (F == Fn::Log1p) v[i] = std::log1p(v[i]);
+    if constexpr (F == Fn::Atan) v[i] = std::atan(v[i]);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
 // One row: knots from logits (Eq. 12-13)
 // ---------------------------------------------------------------------------------------
 
@@ -144,11 +196,10 @@ inline double softmax_knots(const T* l, int64_t K, double min_v, double* s, doub
     chk += v - v;  // 0 for finite v, NaN for NaN and +-inf
     mx = std::max(mx, v);
   }
+  for (int64_t i = 0; i < K; ++i) s[i] = static_cast<double>(l[i]) - mx;
+  apply_fn<Fn::Exp>(s, K);
   double sum = 0.0;
-  for (int64_t i = 0; i < K; ++i) {
-    s[i] = std::exp(static_cast<double>(l[i]) - mx);
-    sum += s[i];
-  }
+  for (int64_t i = 0; i < K; ++i) sum += s[i];
   const double inv = 1.0 / sum, c = 1.0 - min_v * K;
   for (int64_t i = 0; i < K; ++i) s[i] *= inv;
   double acc = 0.0;
@@ -171,15 +222,24 @@ inline double build_row(const Params& p, const T* in, const Row& r) {
   // Section 3.1: fixed endpoint derivatives; softplus for the inner knots.
   r.d[0] = p.bound_d;
   r.d[K] = p.bound_d;
+  // softplus(v) = max(v, 0) + log1p(e) and sigmoid(v) from the same e = exp(-|v|); e is
+  // built in sig, log1p(e) in d[1..K-1], then both are finished in place.
   const T* dl = in + 2 * K;
-  for (int64_t k = 1; k < K; ++k) {
-    // softplus(v) = max(v, 0) + log1p(e) and sigmoid(v) from the same e = exp(-|v|).
-    const double v = static_cast<double>(dl[k - 1]);
+  double* e = r.sig;
+  double* lg = r.d + 1;
+  for (int64_t k = 0; k + 1 < K; ++k) {
+    const double v = static_cast<double>(dl[k]);
     chk += v - v;
-    const double e = std::exp(-std::abs(v));
-    const double inv = 1.0 / (1.0 + e);
-    r.d[k] = p.min_d + std::max(v, 0.0) + std::log1p(e);
-    r.sig[k - 1] = v >= 0 ? inv : e * inv;
+    e[k] = -std::abs(v);
+  }
+  apply_fn<Fn::Exp>(e, K - 1);
+  for (int64_t k = 0; k + 1 < K; ++k) lg[k] = e[k];
+  apply_fn<Fn::Log1p>(lg, K - 1);
+  for (int64_t k = 0; k + 1 < K; ++k) {
+    const double v = static_cast<double>(dl[k]);
+    const double inv = 1.0 / (1.0 + e[k]);
+    lg[k] += p.min_d + std::max(v, 0.0);
+    e[k] = v >= 0 ? inv : e[k] * inv;
   }
   const double alpha = static_cast<double>(in[3 * K - 1]), beta = static_cast<double>(in[3 * K]);
   chk += (alpha - alpha) + (beta - beta);
@@ -233,10 +293,9 @@ inline BinValue eval_bin(const Row& r, int64_t k, double tau) {
   return e;
 }
 
-// Eq. 11 inside bin k with its gradient: adds coef * (partial derivatives of f) to the
-// knot gradients, returns f and sets *gtau = coef * df/dtau (tau held as an input).
-inline double eval_bin_grad(const Row& r, const Grad& gr, int64_t k, double tau, double coef,
-                            double* gtau) {
+// Eq. 11 inside bin k with its partial derivatives: returns f and writes, into part[0..6],
+// df/dx_k, df/dx_{k+1}, df/dy_k, df/dy_{k+1}, df/dd_k, df/dd_{k+1} and df/dtau.
+inline double eval_bin_partials(const Row& r, int64_t k, double tau, double* part) {
   const double xk = r.x[k], W = r.x[k + 1] - xk, inv_W = 1.0 / W;
   const double H = r.y[k + 1] - r.y[k];
   const double g = H * inv_W;
@@ -253,19 +312,28 @@ inline double eval_bin_grad(const Row& r, const Grad& gr, int64_t k, double tau,
   const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
   const double dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
   const double dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
-  const double dr_dd0 = (H - ratio) * t * inv_den;
-  const double dr_dd1 = -ratio * t * inv_den;
   // theta = (tau - x_k) / W: d/dtau = 1/W, d/dx_k = -1/W, d/dW = -theta/W.
   const double dth = dr_dth * inv_W;
   const double df_dW = dr_dW - dth * th;
-  gr.gx[k] += coef * (-dth - df_dW);  // W = x_{k+1} - x_k
-  gr.gx[k + 1] += coef * df_dW;
-  gr.gy[k] += coef * (1.0 - dr_dH);  // H = y_{k+1} - y_k, plus the y_k term
-  gr.gy[k + 1] += coef * dr_dH;
-  gr.gd[k] += coef * dr_dd0;
-  gr.gd[k + 1] += coef * dr_dd1;
-  *gtau = coef * dth;
+  part[0] = -dth - df_dW;  // W = x_{k+1} - x_k
+  part[1] = df_dW;
+  part[2] = 1.0 - dr_dH;  // H = y_{k+1} - y_k, plus the y_k term
+  part[3] = dr_dH;
+  part[4] = (H - ratio) * t * inv_den;
+  part[5] = -ratio * t * inv_den;
+  part[6] = dth;
   return r.y[k] + ratio;
+}
+
+// Adds coef * (partials of f in bin k) to the knot gradients; returns coef * df/dtau.
+inline double add_partials(const Grad& gr, int64_t k, const double* part, double coef) {
+  gr.gx[k] += coef * part[0];
+  gr.gx[k + 1] += coef * part[1];
+  gr.gy[k] += coef * part[2];
+  gr.gy[k + 1] += coef * part[3];
+  gr.gd[k] += coef * part[4];
+  gr.gd[k + 1] += coef * part[5];
+  return coef * part[6];
 }
 
 // ---------------------------------------------------------------------------------------
@@ -296,14 +364,39 @@ struct Phi {
   double v, dg, dd0, dd1;
 };
 
+inline bool use_series(double g, double d0, double d1) {
+  return std::abs(d0 + d1 - 2.0 * g) < 1e-2 * g;  // |z| < 1e-2, z = c / g
+}
+
+// The transcendental of J0 outside the series range: J0 = log1p(*arg) / den for c > 0,
+// J0 = 2 atan(*arg) / -den for c < 0 (den carries the sign).
+inline void j0_argument(double g, double d0, double d1, double* arg, double* den) {
+  const double c = d0 + d1 - 2.0 * g;
+  const double A = g + 0.25 * c;
+  if (c > 0) {
+    const double s = std::sqrt(c / A);
+    *arg = s * A * (2.0 + s) * (0.5 / g);
+    *den = A * s;
+  } else {
+    const double s = std::sqrt(-c / A);
+    *arg = 0.5 * s;
+    *den = -(A * s);
+  }
+}
+
+inline double j0_from(double fn_value, double den) {
+  return den > 0 ? fn_value / den : 2.0 * fn_value / -den;
+}
+
+// Phi from J0 (ignored in the series range).
 template <bool kGrad>
-inline Phi bin_phi(double g, double d0, double d1) {
+inline Phi bin_phi_j0(double g, double d0, double d1, double J0) {
   const double c = d0 + d1 - 2.0 * g;
   const double inv_g = 1.0 / g;
   const double z = c * inv_g;
   Phi r{0.0, 0.0, 0.0, 0.0};
   double dg_c, dd0_c, dc;  // partials at fixed (g, d0, c)
-  if (std::abs(z) < 1e-2) {
+  if (use_series(g, d0, d1)) {  // the same test as the callers', so J0 is set otherwise
     static constexpr double m[] = {1.0,       1.0 / 6,    1.0 / 30,   1.0 / 140,
                                    1.0 / 630, 1.0 / 2772, 1.0 / 12012};
     // Horner in z for G(z), S(z) and (with kGrad) their derivatives G'(z), S'(z).
@@ -325,14 +418,6 @@ inline Phi bin_phi(double g, double d0, double d1) {
     dc = (0.5 * Gp + e * Sp) * inv_g;
   } else {
     const double A = g + 0.25 * c;
-    double J0;
-    if (c > 0) {
-      const double s = std::sqrt(c / A);
-      J0 = std::log1p(s * A * (2.0 + s) * (0.5 * inv_g)) / (A * s);
-    } else {
-      const double s = std::sqrt(-c / A);
-      J0 = 2.0 * std::atan(0.5 * s) / (A * s);
-    }
     const double G = g * J0;
     const double inv_c = 1.0 / c;
     const double R = (1.0 - G) * inv_c;
@@ -350,6 +435,18 @@ inline Phi bin_phi(double g, double d0, double d1) {
   return r;
 }
 
+// Phi for one bin with scalar transcendentals.
+template <bool kGrad>
+inline Phi bin_phi(double g, double d0, double d1) {
+  double J0 = 0.0;
+  if (!use_series(g, d0, d1)) {
+    double arg, den;
+    j0_argument(g, d0, d1, &arg, &den);
+    J0 = j0_from(den > 0 ? std::log1p(arg) : std::atan(arg), den);
+  }
+  return bin_phi_j0<kGrad>(g, d0, d1, J0);
+}
+
 // Integral of f over the whole of bin k, W (y_k + H Phi), and its knot gradient (times
 // coef) from Phi and its partials.
 inline void full_bin_grad(const Row& r, const Grad& gr, int64_t k, const Phi& phi, double coef) {
@@ -365,13 +462,25 @@ inline void full_bin_grad(const Row& r, const Grad& gr, int64_t k, const Phi& ph
   gr.gd[k + 1] += coef * W * H * phi.dd1;
 }
 
-// Integral of f over [0, 1]. With `store`, keeps Phi and its partials per bin in r.phi.
+// Integral of f over [0, 1]. With kStore, keeps Phi and its partials per bin in r.phi.
+// The bins' transcendentals go through apply_fn together; `work` holds 4K doubles.
 template <bool kStore>
-inline double integrate_all(const Row& r, int64_t K) {
+inline double integrate_all(const Row& r, int64_t K, double* work) {
+  double *g = work, *la = work + K, *ta = work + 2 * K, *den = work + 3 * K;
+  for (int64_t k = 0; k < K; ++k) {
+    g[k] = (r.y[k + 1] - r.y[k]) / (r.x[k + 1] - r.x[k]);
+    la[k] = ta[k] = den[k] = 0.0;  // den = 0: the series range
+    if (use_series(g[k], r.d[k], r.d[k + 1])) continue;
+    double arg;
+    j0_argument(g[k], r.d[k], r.d[k + 1], &arg, &den[k]);
+    (den[k] > 0 ? la[k] : ta[k]) = arg;
+  }
+  apply_fn<Fn::Log1p>(la, K);
+  apply_fn<Fn::Atan>(ta, K);
   double total = 0.0;
   for (int64_t k = 0; k < K; ++k) {
-    const double W = r.x[k + 1] - r.x[k], H = r.y[k + 1] - r.y[k];
-    const Phi phi = bin_phi<kStore>(H / W, r.d[k], r.d[k + 1]);
+    const double J0 = den[k] == 0.0 ? 0.0 : j0_from(den[k] > 0 ? la[k] : ta[k], den[k]);
+    const Phi phi = bin_phi_j0<kStore>(g[k], r.d[k], r.d[k + 1], J0);
     if constexpr (kStore) {
       double* o = r.phi + 4 * k;
       o[0] = phi.v;
@@ -379,7 +488,7 @@ inline double integrate_all(const Row& r, int64_t K) {
       o[2] = phi.dd0;
       o[3] = phi.dd1;
     }
-    total += W * (r.y[k] + H * phi.v);
+    total += (r.x[k + 1] - r.x[k]) * (r.y[k] + (r.y[k + 1] - r.y[k]) * phi.v);
   }
   return total;
 }
@@ -414,8 +523,9 @@ inline double integrate_to(const Row& r, const Grad* gr, int64_t K, double a, co
       const double w = q.weights[j] * L;
       const double tau = lo + L * q.nodes[j];
       if (gr) {
-        double gt = 0.0;  // coef * w * df/dtau at the node
-        const double fv = eval_bin_grad(r, *gr, k, tau, coef * w, &gt);
+        double part[7];
+        const double fv = eval_bin_partials(r, k, tau, part);
+        const double gt = add_partials(*gr, k, part, coef * w);  // coef * w * df/dtau
         s += w * fv;
         d_lo += -q.weights[j] * fv * coef + gt * (1.0 - q.nodes[j]);
       } else {
@@ -464,10 +574,24 @@ struct Job {
   Params p;
   int64_t M = 0, N = 0;
   bool shared_tau = true;
+  bool tau_sorted = false;  // shared tau only: ascending
   bool want_mean = false;
   double cvar_alpha = -1.0;  // <= 0: no CVaR
   int order = 32;
 };
+
+// What the forward pass keeps per row for backward: the knots (Row), then per query
+// kQuerySlot doubles: the bin index, the normalized value f and its 7 partial derivatives
+// (eval_bin_partials), so that backward neither searches nor divides.
+constexpr int64_t kQuerySlot = 9;
+int64_t saved_row_size(const Job& j) { return Row::size(j.p.K, j.want_mean) + kQuerySlot * j.N; }
+
+template <typename T>
+bool ascending(const T* t, int64_t n) {
+  bool ok = true;
+  for (int64_t i = 1; i < n; ++i) ok &= t[i - 1] <= t[i];
+  return ok;
+}
 
 template <typename T>
 struct Outputs {
@@ -481,35 +605,53 @@ template <typename T>
 bool forward_kernel(const Job& j, const T* in, const T* tau, const Outputs<T>& o, double* saved) {
   const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;
   const bool store = saved != nullptr;
-  const int64_t S = Row::size(K, store && j.want_mean);
+  const int64_t S = store ? saved_row_size(j) : Row::size(K, false);
+  const int64_t R = Row::size(K, store && j.want_mean);  // offset of the query slots
   const Quadrature* quad = j.cvar_alpha > 0 ? &quadrature(j.order) : nullptr;
   std::atomic<bool> finite{true};
   at::parallel_for(0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
-    c10::SmallVector<double, 256> scratch(store ? 0 : S);
+    c10::SmallVector<double, 256> scratch((store ? 0 : S) + 4 * K);
+    double* work = scratch.data() + (store ? 0 : S);  // integrate_all's
     bool ok = true;
     for (int64_t m = begin; m < end; ++m) {
-      const Row r(store ? saved + m * S : scratch.data(), K);
+      double* base = store ? saved + m * S : scratch.data();
+      const Row r(base, K);
       const T* pin = in + m * L;
       ok &= build_row(j.p, pin, r) == 0.0;  // false for NaN
       const double sc = *r.scale, sh = static_cast<double>(pin[3 * K]);
       const T* tr = j.shared_tau ? tau : tau + m * N;
+      // Ascending fractions (the usual fixed midpoints) walk the bins in one merge pass.
+      const bool sorted = j.shared_tau ? j.tau_sorted : ascending(tr, N);
       T* qr = o.q + m * N;
-      if (o.slope) {
-        T* sr = o.slope + m * N;
-        for (int64_t n = 0; n < N; ++n) {
-          const double t = static_cast<double>(tr[n]);
-          const BinValue e = eval_bin<true>(r, find_bin(r.x, K, t), t);
-          qr[n] = static_cast<T>(sc * e.f + sh);
+      T* sr = o.slope ? o.slope + m * N : nullptr;
+      double* slots = store ? base + R : nullptr;
+      int64_t kb = 0;
+      for (int64_t n = 0; n < N; ++n) {
+        const double t = static_cast<double>(tr[n]);
+        if (sorted) {
+          while (kb + 1 < K && r.x[kb + 1] <= t) ++kb;
+        } else {
+          kb = find_bin(r.x, K, t);
+        }
+        double f;
+        if (slots) {
+          double* slot = slots + kQuerySlot * n;
+          f = eval_bin_partials(r, kb, t, slot + 2);
+          slot[0] = static_cast<double>(kb);
+          slot[1] = f;
+          if (sr) sr[n] = static_cast<T>(sc * eval_bin<true>(r, kb, t).slope);
+        } else if (sr) {
+          const BinValue e = eval_bin<true>(r, kb, t);
+          f = e.f;
           sr[n] = static_cast<T>(sc * e.slope);
+        } else {
+          f = eval_bin<false>(r, kb, t).f;
         }
-      } else {
-        for (int64_t n = 0; n < N; ++n) {
-          const double t = static_cast<double>(tr[n]);
-          qr[n] = static_cast<T>(sc * eval_bin<false>(r, find_bin(r.x, K, t), t).f + sh);
-        }
+        qr[n] = static_cast<T>(sc * f + sh);
       }
       if (o.mean) {
-        const double total = store ? integrate_all<true>(r, K) : integrate_all<false>(r, K);
+        const double total =
+            store ? integrate_all<true>(r, K, work) : integrate_all<false>(r, K, work);
         o.mean[m] = static_cast<T>(sc * total + sh);
       }
       if (o.cvar) {
@@ -537,10 +679,9 @@ struct UpGrads {  // incoming gradients, contiguous, nullptr when undefined
 // Backward over all rows: gp [M, 3K+1] (every entry written), gtau [M, N] (zero-filled by
 // the caller; may be nullptr).
 template <typename T>
-void backward_kernel(const Job& j, const double* saved, const T* tau, const UpGrads<T>& g, T* gp,
-                     T* gtau) {
+void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* gp, T* gtau) {
   const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;
-  const int64_t S = Row::size(K, j.want_mean);
+  const int64_t S = saved_row_size(j), R = Row::size(K, j.want_mean);
   const Quadrature* quad = j.cvar_alpha > 0 ? &quadrature(j.order) : nullptr;
   at::parallel_for(0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
     c10::SmallVector<double, 128> scratch(Grad::size(K) + K);
@@ -555,16 +696,15 @@ void backward_kernel(const Job& j, const double* saved, const T* tau, const UpGr
       bool any = false;
       if (g.q) {
         const T* up = g.q + m * N;
-        const T* tr = j.shared_tau ? tau : tau + m * N;
+        const double* slots = saved + m * S + R;
         for (int64_t n = 0; n < N; ++n) {
           const double u = static_cast<double>(up[n]);
           if (u == 0.0) continue;  // e.g. the actions not taken, after a gather
           any = true;
-          const double t = static_cast<double>(tr[n]);
-          double gt = 0.0;
+          const double* slot = slots + kQuerySlot * n;
           // q = sc * f + beta
-          const double f = eval_bin_grad(r, gr, find_bin(r.x, K, t), t, u * sc, &gt);
-          g_alpha += u * sc * f;
+          const double gt = add_partials(gr, static_cast<int64_t>(slot[0]), slot + 2, u * sc);
+          g_alpha += u * sc * slot[1];
           g_beta += u;
           if (gtau) gtau[m * N + n] = static_cast<T>(gt);
         }
@@ -625,21 +765,19 @@ void backward_kernel(const Job& j, const double* saved, const T* tau, const UpGr
 class SplineBackward : public torch::autograd::Node {
  public:
   Job job;
-  Tensor saved;  // [M, Row::size] float64 knots from the forward pass
-  torch::autograd::SavedVariable tau;
+  Tensor saved;  // [M, saved_row_size] float64: knots and per-query partials (forward)
+  c10::ScalarType dtype = torch::kFloat32;
   std::vector<int64_t> param_sizes;
   int idx_q = -1, idx_mean = -1, idx_cvar = -1, idx_x = -1, idx_y = -1, idx_d = -1;
 
   std::string name() const override { return "SplineFunctionBackward"; }
   void release_variables() override {
     saved.reset();
-    tau.reset_data();
   }
 
   variable_list apply(variable_list&& grads) override {
     TORCH_CHECK(saved.defined(),
                 "spline: backward through the graph a second time; use retain_graph=true");
-    const Tensor t = tau.unpack();
     const bool want_params = task_should_compute_output(0);
     const bool want_tau = task_should_compute_output(1);
     auto get = [&](int idx) {
@@ -647,10 +785,10 @@ class SplineBackward : public torch::autograd::Node {
     };
     const Tensor gq = get(idx_q), gm = get(idx_mean), gc = get(idx_cvar), gx = get(idx_x),
                  gy = get(idx_y), gd = get(idx_d);
-    const auto opts = torch::TensorOptions().dtype(t.scalar_type());
+    const auto opts = torch::TensorOptions().dtype(dtype);
     Tensor gp = torch::empty(param_sizes, opts);
     Tensor gt = want_tau ? torch::zeros({job.M, job.N}, opts) : Tensor();
-    AT_DISPATCH_FLOATING_TYPES(t.scalar_type(), "spline_backward", [&] {
+    AT_DISPATCH_FLOATING_TYPES(dtype, "spline_backward", [&] {
       using T = scalar_t;
       auto ptr = [](const Tensor& x) { return x.defined() ? x.data_ptr<T>() : nullptr; };
       UpGrads<T> g;
@@ -660,7 +798,7 @@ class SplineBackward : public torch::autograd::Node {
       g.x = ptr(gx);
       g.y = ptr(gy);
       g.d = ptr(gd);
-      backward_kernel<T>(job, saved.data_ptr<double>(), t.data_ptr<T>(), g, gp.data_ptr<T>(),
+      backward_kernel<T>(job, saved.data_ptr<double>(), g, gp.data_ptr<T>(),
                          want_tau ? gt.data_ptr<T>() : nullptr);
     });
     if (want_tau && job.shared_tau) gt = gt.sum(0);
@@ -764,7 +902,11 @@ SplineQuantiles run(const Tensor& params, c10::IntArrayRef batch, int64_t K, con
     r.d = torch::empty(with_last(batch, K + 1), opts);
   }
   Tensor saved;
-  if (need_grad) saved = torch::empty({j.M, Row::size(K, j.want_mean)}, torch::kFloat64);
+  if (need_grad) saved = torch::empty({j.M, saved_row_size(j)}, torch::kFloat64);
+  if (shared) {
+    AT_DISPATCH_FLOATING_TYPES(dtype, "spline_sorted",
+                               [&] { j.tau_sorted = ascending(tau.data_ptr<scalar_t>(), j.N); });
+  }
   bool finite = true;
   AT_DISPATCH_FLOATING_TYPES(dtype, "spline_forward", [&] {
     using T = scalar_t;
@@ -789,7 +931,7 @@ SplineQuantiles run(const Tensor& params, c10::IntArrayRef batch, int64_t K, con
     node->set_next_edges(torch::autograd::collect_next_edges(params, tau));
     node->job = j;
     node->saved = std::move(saved);
-    node->tau = torch::autograd::SavedVariable(tau, false);
+    node->dtype = dtype;
     node->param_sizes = params.sizes().vec();
     int next = 0;
     auto attach = [&](Tensor& t, int& idx) {

@@ -416,3 +416,148 @@ TEST(Spline, InvalidInputsRaiseNamingTheArgument) {
     }
   }
 }
+
+// The packed entry point computes exactly what the six-tensor one does, values and
+// gradients, and only the outputs it is asked for.
+TEST(Spline, PackedEqualsSixTensorApiWithGradients) {
+  torch::manual_seed(21);
+  const int64_t K = 5;
+  auto in = random_inputs({3, 2}, K, torch::kFloat64);
+  Tensor tau = torch::rand({3, 2, 7}, torch::kFloat64);
+  Tensor packed = torch::cat({in.wl, in.hl, in.dl, in.a.unsqueeze(-1), in.b.unsqueeze(-1)}, -1)
+                      .detach()
+                      .requires_grad_();
+  for (auto* t : {&in.wl, &in.hl, &in.dl, &in.a, &in.b}) t->requires_grad_(true);
+  tau.requires_grad_(true);
+  Tensor tau2 = tau.detach().clone().requires_grad_();
+  const sd::SplineQuery all{true, 0.3};
+  auto six = sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, {}, all);
+  auto one = sd::spline_quantiles_packed(packed, tau2, {}, all);
+  for (auto [a, b] : {std::pair{six.quantiles, one.quantiles}, {six.slopes, one.slopes},
+                      {six.mean, one.mean}, {six.cvar, one.cvar}, {six.x, one.x}, {six.y, one.y},
+                      {six.d, one.d}}) {
+    EXPECT_TRUE(torch::equal(a, b));
+  }
+  Tensor wq = torch::randn({3, 2, 7}, torch::kFloat64), wk = torch::randn({3, 2, K + 1}, torch::kFloat64);
+  auto objective = [&](const sd::SplineQuantiles& r) {
+    return (r.quantiles * wq).sum() + r.mean.sum() * 0.7 - r.cvar.sum() * 0.2 + (r.y * wk).sum() +
+           (r.d * wk).sum() - (r.x * wk).sum();
+  };
+  objective(six).backward();
+  objective(one).backward();
+  Tensor cat = torch::cat({in.wl.grad(), in.hl.grad(), in.dl.grad(), in.a.grad().unsqueeze(-1),
+                           in.b.grad().unsqueeze(-1)},
+                          -1);
+  EXPECT_LT((packed.grad() - cat).abs().max().item<double>(), 1e-13);
+  EXPECT_LT((tau2.grad() - tau.grad()).abs().max().item<double>(), 1e-13);
+  // The graph has one spline node whose first input is params itself: no slicing nodes.
+  ASSERT_TRUE(one.quantiles.grad_fn());
+  EXPECT_EQ(one.quantiles.grad_fn()->name(), "SplineFunctionBackward");
+  EXPECT_EQ(one.quantiles.grad_fn()->next_edges()[0].function.get(),
+            torch::autograd::impl::gradient_edge(packed).function.get());
+
+  // Asked for the quantiles alone: nothing else is computed.
+  sd::SplineQuery bare;
+  bare.mean = false;
+  bare.slopes = false;
+  bare.knots = false;
+  auto q = sd::spline_quantiles_packed(packed, tau2, {}, bare);
+  EXPECT_TRUE(torch::equal(q.quantiles, one.quantiles));
+  EXPECT_FALSE(q.slopes.defined());
+  EXPECT_FALSE(q.mean.defined());
+  EXPECT_FALSE(q.cvar.defined());
+  EXPECT_FALSE(q.x.defined() || q.y.defined() || q.d.defined());
+  // A gradient that reaches one row only leaves every other row's gradient exactly 0.
+  packed.mutable_grad().reset();
+  q.quantiles.index({1, 0}).sum().backward();
+  Tensor g = packed.grad();
+  EXPECT_GT(g[1][0].abs().sum().item<double>(), 0.0);
+  EXPECT_EQ(g.abs().sum().item<double>(), g[1][0].abs().sum().item<double>());
+}
+
+// Without a gradient (target and acting passes) the same numbers come out, with no graph.
+TEST(Spline, NoGradPathGivesTheSameValues) {
+  torch::manual_seed(22);
+  auto in = random_inputs({4, 2}, 8, torch::kFloat32);
+  Tensor p = torch::cat({in.wl, in.hl, in.dl, in.a.unsqueeze(-1), in.b.unsqueeze(-1)}, -1);
+  Tensor tau = (torch::arange(8, torch::kFloat32) + 0.5) / 8;
+  auto with = sd::spline_quantiles_packed(p.clone().requires_grad_(), tau, {}, {true, 0.2});
+  torch::NoGradGuard ng;
+  auto without = sd::spline_quantiles_packed(p, tau, {}, {true, 0.2});
+  EXPECT_FALSE(without.quantiles.requires_grad());
+  EXPECT_TRUE(with.quantiles.requires_grad());
+  EXPECT_TRUE(torch::equal(with.quantiles, without.quantiles));
+  EXPECT_TRUE(torch::equal(with.mean, without.mean));
+  EXPECT_TRUE(torch::equal(with.cvar, without.cvar));
+  // Unsorted shared fractions (no merge walk) give the same values, permuted.
+  Tensor perm = torch::tensor({5, 0, 7, 2, 3, 6, 1, 4}, torch::kLong);
+  auto shuffled = sd::spline_quantiles_packed(p, tau.index_select(0, perm), {}, {false, {}});
+  EXPECT_TRUE(torch::equal(shuffled.quantiles, without.quantiles.index_select(-1, perm)));
+}
+
+// The mean's closed form switches to a series for |c / g| < 1e-2 (c = d_k + d_{k+1} - 2 g).
+// Equal bins (g = 1) with d around 1 put both bins on either side of the switch; the mean
+// must match a fine midpoint rule to 1e-10 on both sides, and its gradient must match
+// finite differences there too.
+TEST(Spline, MeanSeriesAndClosedFormAgreeAroundTheSwitch) {
+  const int64_t n = 200000;
+  Tensor mid = (torch::arange(n, torch::kFloat64) + 0.5) / n;
+  int series = 0, closed = 0;
+  for (double dz : {0.0, 1e-9, 0.004, -0.004, 0.00999, 0.01001, -0.00999, -0.01001, 0.05, -0.3}) {
+    // K = 2, equal widths and heights: g = 1 in both bins; d_0 = d_2 = 1 and d_1 = 1 + dz
+    // (min_derivative 0): c = dz in both bins.
+    sd::SplineOptions o;
+    o.min_derivative = 0.0;
+    o.boundary_derivative = 1.0;
+    const double v = std::log(std::expm1(1.0 + dz));  // softplus(v) = 1 + dz
+    Tensor p = torch::tensor({0.0, 0.0, 0.0, 0.0, v, 0.3, -1.0}, torch::kFloat64).requires_grad_();
+    auto r = sd::spline_quantiles_packed(p, mid, o, {true, {}});
+    const double riemann = r.quantiles.mean().item<double>();
+    EXPECT_NEAR(r.mean.item<double>(), riemann, 1e-10) << "dz " << dz;
+    (std::abs(dz) < 1e-2 ? series : closed) += 1;
+    r.mean.backward();
+    Tensor analytic = p.grad().clone();
+    torch::NoGradGuard ng;
+    Tensor flat = p.detach().clone();
+    auto f = [&] { return sd::spline_quantiles_packed(flat, mid.narrow(0, 0, 0), o, {true, {}}).mean.item<double>(); };
+    Tensor numeric = finite_difference(f, flat, 1e-6);
+    EXPECT_LT((analytic - numeric).abs().max().item<double>(), 1e-7)
+        << "dz " << dz << "\nanalytic " << analytic << "\nnumeric " << numeric;
+  }
+  EXPECT_GT(series, 2);
+  EXPECT_GT(closed, 2);
+}
+
+TEST(Spline, PackedInvalidInputsRaiseNamingTheArgument) {
+  auto d = torch::kFloat64;
+  Tensor tau = torch::rand({5}, d);
+  auto expect_error = [](const std::function<void()>& f, const std::string& want) {
+    try {
+      f();
+      ADD_FAILURE() << "no error, expected '" << want << "'";
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what_without_backtrace();
+    }
+  };
+  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 5}, d), tau); }, "params");
+  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 1}, d), tau); }, "3K+1");
+  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({}, d), tau); }, "params");
+  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 7}, torch::kInt64), tau); },
+               "float32 or float64");
+  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 7}, d), tau.to(torch::kFloat32)); },
+               "tau");
+  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 7}, d), torch::tensor({1.5}, d)); },
+               "tau must lie in [0, 1]");
+  for (int64_t col = 0; col < 7; ++col) {
+    Tensor p = torch::zeros({3, 7}, d);
+    p[2][col] = std::nan("");
+    const char* what[] = {"width logit 0", "width logit 1", "height logit 0", "height logit 1",
+                          "derivative logit 0", "log_scale", "shift"};
+    expect_error([&] { sd::spline_quantiles_packed(p, tau); },
+                 std::string("params must be finite, found nan at flat index ") +
+                     std::to_string(14 + col) + " (" + what[col] + " of row 2)");
+  }
+  Tensor inf = torch::zeros({2, 7}, d);
+  inf[0][3] = INFINITY;
+  expect_error([&] { sd::spline_quantiles_packed(inf.requires_grad_(), tau); }, "params must be finite");
+}

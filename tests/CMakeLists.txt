@@ -32,6 +32,8 @@ splinerl_test_dir(cli integration ON)    # the splinerl binary, end to end
 splinerl_test_dir(slow slow ON)          # learning tests; not in the default suite
 
 # The CLI tests run the binary: build it first even when only test_cli is asked for.
-if(TARGET test_cli)
-  add_dependencies(test_cli splinerl)
-endif()
+foreach(_t test_cli test_slow)
+  if(TARGET ${_t})
+    add_dependencies(${_t} splinerl)
+  endif()
+endforeach()

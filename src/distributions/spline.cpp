@@ -131,7 +131,11 @@ __attribute__((target("avx2,fma"))) void mvec_atan(double* v, int64_t n) {
   for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_atan(_mm256_loadu_pd(v + i)));
 }
 #pragma GCC pop_options
-const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+bool have_avx2_fma() {
+  __builtin_cpu_init();  // this may run among the static constructors, before libgcc's
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+const bool kHaveAvx2 = have_avx2_fma();
 #endif
 
 enum class Fn { Exp, Log1p, Atan };
@@ -599,8 +603,9 @@ struct Outputs {
   T *x = nullptr, *y = nullptr, *d = nullptr;
 };
 
-// Forward over all rows. `saved` [M, Row::size] receives the knots when a gradient will be
-// needed (nullptr otherwise). Returns false when some input was not finite.
+// Forward over all rows. `saved` [M, saved_row_size] receives the knots and the per-query
+// partials when a gradient will be needed (nullptr otherwise). Returns false when some
+// input was not finite.
 template <typename T>
 bool forward_kernel(const Job& j, const T* in, const T* tau, const Outputs<T>& o, double* saved) {
   const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;

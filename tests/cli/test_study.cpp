@@ -3,6 +3,8 @@
 // invocation keeping finished runs and extending them, and bad input.
 #include <gtest/gtest.h>
 
+#include "cli/cli_run.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -20,27 +22,9 @@ namespace windy = splinerl::envs::windy;
 
 namespace {
 
-struct Result {
-  int code;
-  std::string output;
-};
-
-Result run(const std::string& args) {
-  std::string cmd = std::string(SPLINERL_BINARY) + " --threads 1 " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  int status = pclose(p);
-  return {WEXITSTATUS(status), out};
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using splinerl::testing::Result;
+using splinerl::testing::run;
+using splinerl::testing::slurp;
 
 using Rows = std::vector<std::map<std::string, std::string>>;
 

@@ -1,6 +1,8 @@
 // End-to-end runs of `splinerl train` / `eval`: determinism, resume, bad input.
 #include <gtest/gtest.h>
 
+#include "cli/cli_run.h"
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,27 +13,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code;
-  std::string output;
-};
-
-Result run(const std::string& args) {
-  std::string cmd = std::string(SPLINERL_BINARY) + " --threads 1 " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  int status = pclose(p);
-  return {WEXITSTATUS(status), out};
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using splinerl::testing::Result;
+using splinerl::testing::run;
+using splinerl::testing::slurp;
 
 fs::path fresh_dir(const std::string& name) {
   fs::path d = fs::temp_directory_path() / ("splinerl_test_" + name + "_" + std::to_string(getpid()));

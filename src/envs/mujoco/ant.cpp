@@ -35,10 +35,8 @@ Observation Ant::observe() const {
 }
 
 MujocoEnv::Outcome Ant::evaluate(const Transition& t) {
-  const double x_velocity = (data()->qpos[0] - t.qpos_before[0]) / dt();
-  double ctrl = 0.0;
-  for (double a : t.action) ctrl += a * a;
-  const double reward = kForwardRewardWeight * x_velocity + kHealthyReward - kCtrlCostWeight * ctrl;
+  const double reward =
+      kForwardRewardWeight * forward_velocity(t) + kHealthyReward - kCtrlCostWeight * squared_action(t);
   return {reward, !healthy()};
 }
 

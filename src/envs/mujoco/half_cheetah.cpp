@@ -22,10 +22,7 @@ Observation HalfCheetah::observe() const {
 }
 
 MujocoEnv::Outcome HalfCheetah::evaluate(const Transition& t) {
-  const double x_velocity = (data()->qpos[0] - t.qpos_before[0]) / dt();
-  double ctrl = 0.0;
-  for (double a : t.action) ctrl += a * a;
-  return {kForwardRewardWeight * x_velocity - kCtrlCostWeight * ctrl, false};
+  return {kForwardRewardWeight * forward_velocity(t) - kCtrlCostWeight * squared_action(t), false};
 }
 
 }  // namespace splinerl::envs::mujoco

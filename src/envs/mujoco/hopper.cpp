@@ -20,25 +20,17 @@ bool Hopper::healthy() const {
 }
 
 void Hopper::reset_model(Rng& rng) {
-  const mjModel* m = model();
-  mjData* d = data();
-  for (int i = 0; i < m->nq; ++i) d->qpos[i] = init_qpos()[i] + rng.uniform(-kResetNoise, kResetNoise);
-  for (int i = 0; i < m->nv; ++i) d->qvel[i] = rng.uniform(-kResetNoise, kResetNoise);
+  reset_qpos_uniform(rng, kResetNoise);
+  reset_qvel_uniform(rng, kResetNoise);
 }
 
 Observation Hopper::observe() const {
-  const mjModel* m = model();
-  const mjData* d = data();
-  Observation obs(d->qpos + 1, d->qpos + m->nq);
-  for (int i = 0; i < m->nv; ++i) obs.push_back(std::clamp(d->qvel[i], -10.0, 10.0));
-  return obs;
+  return planar_observation();
 }
 
 MujocoEnv::Outcome Hopper::evaluate(const Transition& t) {
-  const double x_velocity = (data()->qpos[0] - t.qpos_before[0]) / dt();
-  double ctrl = 0.0;
-  for (double a : t.action) ctrl += a * a;
-  const double reward = kForwardRewardWeight * x_velocity + kHealthyReward - kCtrlCostWeight * ctrl;
+  const double reward =
+      kForwardRewardWeight * forward_velocity(t) + kHealthyReward - kCtrlCostWeight * squared_action(t);
   return {reward, !healthy()};
 }
 

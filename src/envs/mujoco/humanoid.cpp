@@ -61,9 +61,7 @@ Observation Humanoid::observe() const {
 
 MujocoEnv::Outcome Humanoid::evaluate(const Transition& t) {
   const double x_velocity = (mass_center_x() - center_before_) / dt();
-  double ctrl = 0.0;
-  for (double a : t.action) ctrl += a * a;
-  const double reward = kForwardRewardWeight * x_velocity + kHealthyReward - kCtrlCostWeight * ctrl;
+  const double reward = kForwardRewardWeight * x_velocity + kHealthyReward - kCtrlCostWeight * squared_action(t);
   return {reward, !healthy()};
 }
 

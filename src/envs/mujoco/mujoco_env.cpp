@@ -248,6 +248,28 @@ StepResult MujocoEnv::step(const Action& action) {
   return r;
 }
 
+void MujocoEnv::reset_qpos_uniform(Rng& rng, double noise) {
+  for (int i = 0; i < m_->nq; ++i) d_->qpos[i] = m_->qpos0[i] + rng.uniform(-noise, noise);
+}
+
+void MujocoEnv::reset_qvel_uniform(Rng& rng, double noise) {
+  for (int i = 0; i < m_->nv; ++i) d_->qvel[i] = rng.uniform(-noise, noise);
+}
+
+double MujocoEnv::forward_velocity(const Transition& t) const { return (d_->qpos[0] - t.qpos_before[0]) / dt(); }
+
+double MujocoEnv::squared_action(const Transition& t) {
+  double ctrl = 0.0;
+  for (double a : t.action) ctrl += a * a;
+  return ctrl;
+}
+
+Observation MujocoEnv::planar_observation() const {
+  Observation obs(d_->qpos + 1, d_->qpos + m_->nq);
+  for (int i = 0; i < m_->nv; ++i) obs.push_back(std::clamp(d_->qvel[i], -10.0, 10.0));
+  return obs;
+}
+
 int MujocoEnv::body_id(const char* body) const {
   const int id = mj_name2id(m_, mjOBJ_BODY, body);
   if (id < 0) throw EnvError(name_ + ": model has no body '" + body + "'");

@@ -144,6 +144,19 @@ class MujocoEnv : public Env {
 
   // Initial qpos of the model (qpos0).
   const double* init_qpos() const { return m_->qpos0; }
+
+  // Shared pieces of the locomotion tasks (Gym's conventions):
+  // qpos = qpos0 + U(-noise, noise) in every coordinate.
+  void reset_qpos_uniform(Rng& rng, double noise);
+  // qvel = U(-noise, noise) in every coordinate.
+  void reset_qvel_uniform(Rng& rng, double noise);
+  // Forward speed of the root along x over the step: (x after - x before) / dt.
+  double forward_velocity(const Transition& t) const;
+  // Sum of squared action components (the control cost before its weight).
+  static double squared_action(const Transition& t);
+  // Planar walkers (Hopper, Walker2D): qpos without the root's x, then qvel clipped to
+  // [-10, 10].
+  Observation planar_observation() const;
   // Id of a named body or site; raises EnvError naming the task when absent.
   int body_id(const char* body) const;
   int site_id(const char* site) const;

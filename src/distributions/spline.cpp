@@ -125,7 +125,8 @@ __attribute__((target("avx2,fma"))) void mvec_exp(double* v, int64_t n) {
   for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_exp(_mm256_loadu_pd(v + i)));
 }
 __attribute__((target("avx2,fma"))) void mvec_log1p(double* v, int64_t n) {
-  for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_log1p(_mm256_loadu_pd(v + i)));
+  for (int64_t i = 0; i < n; i += 4)
+    _mm256_storeu_pd(v + i, _ZGVdN4v_log1p(_mm256_loadu_pd(v + i)));
 }
 __attribute__((target("avx2,fma"))) void mvec_atan(double* v, int64_t n) {
   for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_atan(_mm256_loadu_pd(v + i)));
@@ -399,7 +400,7 @@ inline Phi bin_phi_j0(double g, double d0, double d1, double J0) {
   const double inv_g = 1.0 / g;
   const double z = c * inv_g;
   Phi r{0.0, 0.0, 0.0, 0.0};
-  double dg_c, dd0_c, dc;  // partials at fixed (g, d0, c)
+  double dg_c, dd0_c, dc;       // partials at fixed (g, d0, c)
   if (use_series(g, d0, d1)) {  // the same test as the callers', so J0 is set otherwise
     static constexpr double m[] = {1.0,       1.0 / 6,    1.0 / 30,   1.0 / 140,
                                    1.0 / 630, 1.0 / 2772, 1.0 / 12012};
@@ -776,9 +777,7 @@ class SplineBackward : public torch::autograd::Node {
   int idx_q = -1, idx_mean = -1, idx_cvar = -1, idx_x = -1, idx_y = -1, idx_d = -1;
 
   std::string name() const override { return "SplineFunctionBackward"; }
-  void release_variables() override {
-    saved.reset();
-  }
+  void release_variables() override { saved.reset(); }
 
   variable_list apply(variable_list&& grads) override {
     TORCH_CHECK(saved.defined(),
@@ -841,13 +840,13 @@ void check_tau(const Tensor& t) {
 
 // Checks tau against the batch shape and returns it as [N] (shared by every row) or
 // [M, N], contiguous, with its values in [0, 1].
-Tensor prepare_tau(const Tensor& tau, c10::ScalarType dtype, c10::IntArrayRef batch,
-                   bool& shared) {
+Tensor prepare_tau(const Tensor& tau, c10::ScalarType dtype, c10::IntArrayRef batch, bool& shared) {
   TORCH_CHECK(tau.defined(), "spline: tau is undefined");
   TORCH_CHECK(tau.device().is_cpu(), "spline: tau must be a CPU tensor");
   TORCH_CHECK(tau.scalar_type() == dtype, "spline: tau has dtype ", tau.scalar_type(),
               " but the spline parameters have ", dtype, "; all inputs must share one dtype");
-  TORCH_CHECK(tau.dim() >= 1, "spline: tau must have shape broadcastable to [..., N], got a scalar");
+  TORCH_CHECK(tau.dim() >= 1,
+              "spline: tau must have shape broadcastable to [..., N], got a scalar");
   TORCH_CHECK(tau.dim() <= static_cast<int64_t>(batch.size()) + 1, "spline: tau has rank ",
               tau.dim(), " but the batch has rank ", batch.size(),
               "; tau must be broadcastable to [..., N]");
@@ -974,7 +973,8 @@ SplineQuantiles spline_quantiles_packed(const Tensor& params, const Tensor& tau,
   TORCH_CHECK(params.dim() >= 1, "spline: params must have shape [..., 3K+1], got a scalar");
   const int64_t L = params.size(-1);
   TORCH_CHECK(L >= 4 && (L - 1) % 3 == 0,
-              "spline: params must have shape [..., 3K+1] with K >= 1 bins, got last dimension ", L);
+              "spline: params must have shape [..., 3K+1] with K >= 1 bins, got last dimension ",
+              L);
   const int64_t K = (L - 1) / 3;
   options.validate(K);
   if (query.cvar_alpha) {
@@ -1002,8 +1002,8 @@ SplineQuantiles spline_quantiles_packed(const Tensor& params, const Tensor& tau,
         } else {
           what = col == 3 * K - 1 ? "log_scale" : "shift";
         }
-        TORCH_CHECK(false, "spline: params must be finite, found ", x, " at flat index ", i,
-                    " (", what, " of row ", row, ")");
+        TORCH_CHECK(false, "spline: params must be finite, found ", x, " at flat index ", i, " (",
+                    what, " of row ", row, ")");
       }
     });
   };
@@ -1058,10 +1058,9 @@ SplineQuantiles spline_quantiles(const Tensor& width_logits, const Tensor& heigh
   }
 
   // One packed [..., 3K+1] tensor; cat's backward hands each argument its gradient.
-  const Tensor packed =
-      torch::cat({width_logits, height_logits, derivative_logits, log_scale.unsqueeze(-1),
-                  shift.unsqueeze(-1)},
-                 -1);
+  const Tensor packed = torch::cat({width_logits, height_logits, derivative_logits,
+                                    log_scale.unsqueeze(-1), shift.unsqueeze(-1)},
+                                   -1);
   auto report = [&] {
     AT_DISPATCH_FLOATING_TYPES(dtype, "spline_check", [&] {
       for (const auto& [x, name] : all) {

@@ -433,12 +433,17 @@ TEST(Spline, PackedEqualsSixTensorApiWithGradients) {
   const sd::SplineQuery all{true, 0.3};
   auto six = sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, {}, all);
   auto one = sd::spline_quantiles_packed(packed, tau2, {}, all);
-  for (auto [a, b] : {std::pair{six.quantiles, one.quantiles}, {six.slopes, one.slopes},
-                      {six.mean, one.mean}, {six.cvar, one.cvar}, {six.x, one.x}, {six.y, one.y},
+  for (auto [a, b] : {std::pair{six.quantiles, one.quantiles},
+                      {six.slopes, one.slopes},
+                      {six.mean, one.mean},
+                      {six.cvar, one.cvar},
+                      {six.x, one.x},
+                      {six.y, one.y},
                       {six.d, one.d}}) {
     EXPECT_TRUE(torch::equal(a, b));
   }
-  Tensor wq = torch::randn({3, 2, 7}, torch::kFloat64), wk = torch::randn({3, 2, K + 1}, torch::kFloat64);
+  Tensor wq = torch::randn({3, 2, 7}, torch::kFloat64),
+         wk = torch::randn({3, 2, K + 1}, torch::kFloat64);
   auto objective = [&](const sd::SplineQuantiles& r) {
     return (r.quantiles * wq).sum() + r.mean.sum() * 0.7 - r.cvar.sum() * 0.2 + (r.y * wk).sum() +
            (r.d * wk).sum() - (r.x * wk).sum();
@@ -519,7 +524,10 @@ TEST(Spline, MeanSeriesAndClosedFormAgreeAroundTheSwitch) {
     Tensor analytic = p.grad().clone();
     torch::NoGradGuard ng;
     Tensor flat = p.detach().clone();
-    auto f = [&] { return sd::spline_quantiles_packed(flat, mid.narrow(0, 0, 0), o, {true, {}}).mean.item<double>(); };
+    auto f = [&] {
+      return sd::spline_quantiles_packed(flat, mid.narrow(0, 0, 0), o, {true, {}})
+          .mean.item<double>();
+    };
     Tensor numeric = finite_difference(f, flat, 1e-6);
     EXPECT_LT((analytic - numeric).abs().max().item<double>(), 1e-7)
         << "dz " << dz << "\nanalytic " << analytic << "\nnumeric " << numeric;
@@ -542,22 +550,32 @@ TEST(Spline, PackedInvalidInputsRaiseNamingTheArgument) {
   expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 5}, d), tau); }, "params");
   expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 1}, d), tau); }, "3K+1");
   expect_error([&] { sd::spline_quantiles_packed(torch::zeros({}, d), tau); }, "params");
-  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 7}, torch::kInt64), tau); },
-               "float32 or float64");
-  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 7}, d), tau.to(torch::kFloat32)); },
-               "tau");
-  expect_error([&] { sd::spline_quantiles_packed(torch::zeros({2, 7}, d), torch::tensor({1.5}, d)); },
-               "tau must lie in [0, 1]");
+  expect_error(
+      [&] {
+        sd::spline_quantiles_packed(torch::zeros({2, 7}, torch::kInt64), tau);
+      },
+      "float32 or float64");
+  expect_error(
+      [&] {
+        sd::spline_quantiles_packed(torch::zeros({2, 7}, d), tau.to(torch::kFloat32));
+      },
+      "tau");
+  expect_error(
+      [&] {
+        sd::spline_quantiles_packed(torch::zeros({2, 7}, d), torch::tensor({1.5}, d));
+      },
+      "tau must lie in [0, 1]");
   for (int64_t col = 0; col < 7; ++col) {
     Tensor p = torch::zeros({3, 7}, d);
     p[2][col] = std::nan("");
-    const char* what[] = {"width logit 0", "width logit 1", "height logit 0", "height logit 1",
-                          "derivative logit 0", "log_scale", "shift"};
+    const char* what[] = {"width logit 0",      "width logit 1", "height logit 0", "height logit 1",
+                          "derivative logit 0", "log_scale",     "shift"};
     expect_error([&] { sd::spline_quantiles_packed(p, tau); },
                  std::string("params must be finite, found nan at flat index ") +
                      std::to_string(14 + col) + " (" + what[col] + " of row 2)");
   }
   Tensor inf = torch::zeros({2, 7}, d);
   inf[0][3] = INFINITY;
-  expect_error([&] { sd::spline_quantiles_packed(inf.requires_grad_(), tau); }, "params must be finite");
+  expect_error([&] { sd::spline_quantiles_packed(inf.requires_grad_(), tau); },
+               "params must be finite");
 }

@@ -216,6 +216,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("num_quantiles", h.num_quantiles, 1, 4096);
     s.integer("num_bins", h.num_bins, 1, 1024);
     s.str("fractions", h.fractions, {"default", "uniform", "random"});
+    s.str("mean", h.mean, {"default", "exact", "quantiles"});
     s.number("huber_kappa", h.huber_kappa, 0, 1e12, true);
     s.integer("embedding_dim", h.embedding_dim, 1, 1 << 16);
     s.integer("mean_fractions", h.mean_fractions, 1, 1 << 16);
@@ -231,6 +232,13 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
       if (h.spline.min_bin_height * h.num_bins >= 1) fail("head.min_bin_height * head.num_bins must be < 1");
     }
     if (h.kind == "fqf" && h.num_quantiles < 2) fail("head.num_quantiles must be >= 2 for fqf");
+    if (h.mean == "exact" && h.kind != "spl" && h.kind != "ndqfn") {
+      fail("head.mean = \"exact\" is available for spl and ndqfn only (head.kind = \"" + h.kind + "\")");
+    }
+    if (h.mean == "quantiles" && h.kind != "spl" && h.kind != "ndqfn" && h.kind != "qr" && h.kind != "ncqr") {
+      fail("head.mean = \"quantiles\" is available for spl, ndqfn, qr and ncqr only (head.kind = \"" + h.kind +
+           "\")");
+    }
     try {
       heads::resolve_fractions(h);
     } catch (const std::invalid_argument& e) {
@@ -273,7 +281,7 @@ std::string to_toml(const RunConfig& c) {
                                           {"eval_epsilon", e.eval_epsilon}});
   const auto& h = c.head;
   root.insert("head", toml::table{{"kind", h.kind}, {"num_quantiles", h.num_quantiles}, {"num_bins", h.num_bins},
-                                   {"fractions", h.fractions}, {"huber_kappa", h.huber_kappa},
+                                   {"fractions", h.fractions}, {"mean", h.mean}, {"huber_kappa", h.huber_kappa},
                                    {"embedding_dim", h.embedding_dim}, {"mean_fractions", h.mean_fractions},
                                    {"fraction_lr", h.fraction_lr}, {"min_bin_width", h.spline.min_bin_width},
                                    {"min_bin_height", h.spline.min_bin_height},

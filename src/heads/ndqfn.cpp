@@ -2,7 +2,8 @@
 // continuous piecewise-linear quantile function on K uniformly spaced knots tau_k = k/K,
 // built from a baseline value plus K non-negative (softplus) increments; trained at
 // fractions drawn from U[0, 1] (or uniform midpoints, NDQFN-uni). The mean used for
-// acting is the exact integral of the piecewise-linear function (trapezoids).
+// acting is the exact integral of the piecewise-linear function (trapezoids), or with
+// head.mean = "quantiles" the average at the N uniform midpoints.
 #include "splinerl/heads/head.h"
 
 namespace splinerl::heads {
@@ -39,7 +40,11 @@ class NdqfnHead : public HeadImpl {
     }
     if (pass != Pass::Train) {
       const int64_t K = config_.num_bins;
-      r.mean = 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);
+      if (config_.mean == "quantiles") {
+        r.mean = interpolate(y, training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options())).mean(-1);
+      } else {
+        r.mean = 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);  // exact (trapezoids)
+      }
     }
     return r;
   }

@@ -2,7 +2,8 @@
 // |A| x (3K - 1) logits (K widths, K heights, K - 1 inner derivatives), the Bin Scale
 // Network to |A| x 2 values (alpha, beta); Eq. 12-13 and Eq. 11 make them a monotonic
 // spline quantile function. Trained at uniformly fixed fractions (Eq. 14-17), or random
-// ones (SPL-rnd, Appendix C); the mean used for acting is the exact integral.
+// ones (SPL-rnd, Appendix C); the mean used for acting is the exact integral, or with
+// head.mean = "quantiles" the average at the N uniform midpoints (Eq. 14's Z_q).
 //
 // Both networks are linear maps of the same features, so they are one nn::Linear here
 // ("out", F -> |A| (3K + 1)) whose output, viewed as [B, |A|, 3K + 1], is exactly the packed
@@ -55,26 +56,42 @@ class SplHead : public HeadImpl {
     q.mean = mean;
     return sd::spline_quantiles_packed(v, tau, config_.spline, q);
   }
+  // The fixed midpoints (2i + 1) / 2N, made once per dtype (read only: nobody writes
+  // into them).
+  void make_midpoints(const torch::Tensor& x) {
+    if (!uniform_.defined() || uniform_.scalar_type() != x.scalar_type()) {
+      uniform_ = training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options());
+      uniform_query_ = uniform_.squeeze(0);
+    }
+  }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
     ReturnSamples r;
     torch::Tensor query;
+    // head.mean = "quantiles": the mean of Eq. 14's Z_q, the average at the midpoints.
+    const bool midpoint_mean = config_.mean == "quantiles";
     if (pass == Pass::Act) {
-      query = torch::empty({0}, x.options());
+      if (midpoint_mean) make_midpoints(x);
+      query = midpoint_mean ? uniform_query_ : torch::empty({0}, x.options());
     } else if (regime_ == Fractions::Uniform) {
-      // The fixed midpoints, made once per dtype (read only: nobody writes into them).
-      if (!uniform_.defined() || uniform_.scalar_type() != x.scalar_type()) {
-        uniform_ = training_taus(regime_, 1, config_.num_quantiles, x.options());
-        uniform_query_ = uniform_.squeeze(0);
-      }
+      make_midpoints(x);
       r.taus = uniform_;
       query = uniform_query_;  // [N]
     } else {
       r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
       query = r.taus.unsqueeze(1);  // [B, 1, N]
     }
-    auto s = evaluate(x, query, pass != Pass::Train);
+    auto s = evaluate(x, query, pass != Pass::Train && !midpoint_mean);
     if (pass != Pass::Act) r.values = s.quantiles;
-    if (pass != Pass::Train) r.mean = s.mean;
+    if (pass != Pass::Train) {
+      if (!midpoint_mean) {
+        r.mean = s.mean;
+      } else if (pass == Pass::Act || regime_ == Fractions::Uniform) {
+        r.mean = s.quantiles.mean(-1);
+      } else {
+        make_midpoints(x);  // random training fractions: the midpoints separately
+        r.mean = evaluate(x, uniform_query_, false).quantiles.mean(-1);
+      }
+    }
     return r;
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {

@@ -22,6 +22,28 @@ TEST(Config, EveryPresetLoadsAndRoundTrips) {
   EXPECT_EQ(n, 12);
 }
 
+TEST(Config, GridworldPresetsFollowTable1) {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(std::string(SPLINERL_SOURCE_DIR) + "/configs/gridworld")) {
+    sc::RunConfig c = sc::load_config(e.path().string());
+    EXPECT_EQ(c.run.env, "WindyGridworld") << e.path();
+    EXPECT_EQ(c.agent.batch_size, 50) << e.path();
+    EXPECT_DOUBLE_EQ(c.agent.lr, 1e-3) << e.path();
+    EXPECT_DOUBLE_EQ(c.agent.gamma, 1.0) << e.path();
+    EXPECT_EQ(c.agent.hidden, (std::vector<int64_t>{20, 40, 80})) << e.path();
+    EXPECT_EQ(c.run.episodes, 30000) << e.path();
+    EXPECT_EQ(c.head.num_quantiles, 30) << e.path();
+    EXPECT_EQ(c.exploration.schedule, "halving") << e.path();
+    EXPECT_DOUBLE_EQ(c.exploration.epsilon_start, 0.3) << e.path();
+    EXPECT_DOUBLE_EQ(c.exploration.epsilon_min, 0.01) << e.path();
+    EXPECT_EQ(c.exploration.halve_every_episodes, 2000) << e.path();
+    EXPECT_DOUBLE_EQ(c.env.at("random_prob"), 0.1) << e.path();
+    if (c.head.kind == "spl" || c.head.kind == "ndqfn") EXPECT_EQ(c.head.num_bins, 30) << e.path();
+    ++n;
+  }
+  EXPECT_EQ(n, 4);
+}
+
 TEST(Config, OverridesApply) {
   sc::RunConfig c = sc::parse_config("[head]\nkind = \"qr\"\n", {"agent.lr=0.01", "head.kind=spl", "run.seed=4"});
   EXPECT_DOUBLE_EQ(c.agent.lr, 0.01);
@@ -53,6 +75,9 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[head]\nkind = \"c51\"\n", "head.kind"},
       {"[head]\nnum_quantiles = 0\n", "head.num_quantiles"},
       {"[head]\nkind = \"qr\"\nfractions = \"random\"\n", "head.fractions"},
+      {"[head]\nkind = \"qr\"\nmean = \"exact\"\n", "head.mean"},
+      {"[head]\nkind = \"iqn\"\nmean = \"quantiles\"\n", "head.mean"},
+      {"[head]\nmean = \"median\"\n", "head.mean"},
       {"[head]\nkind = \"spl\"\nnum_bins = 8\nmin_bin_width = 0.2\n", "head.min_bin_width"},
       {"[exploration]\nschedule = \"cosine\"\n", "exploration.schedule"},
       {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},

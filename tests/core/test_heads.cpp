@@ -43,6 +43,35 @@ TEST(Heads, OutputShapesForEveryKind) {
   }
 }
 
+// head.mean = "quantiles": the mean used for acting and for the target action is the
+// average of the quantile function at the N midpoints (Eq. 14's Z_q), not its integral.
+TEST(Heads, MidpointMeanIsTheAverageOfTheMidpointQuantiles) {
+  torch::manual_seed(1);
+  const int64_t B = 4, F = 16, A = 3, N = 8;
+  Tensor x = torch::randn({B, F}) * 3;
+  Tensor mid = (torch::arange(N, torch::kFloat32) + 0.5) / N;
+  for (const std::string kind : {"spl", "ndqfn"}) {
+    for (const std::string fractions : {"uniform", "random"}) {
+      sh::HeadConfig c = config_for(kind);
+      // NDQFN with K = N: the midpoints are the pieces' midpoints, where the average is the
+      // exact integral of a piecewise-linear function. K = 5 makes the two differ.
+      if (kind == "ndqfn") c.num_bins = 5;
+      c.fractions = fractions;
+      c.mean = "quantiles";
+      torch::manual_seed(2);
+      auto head = sh::make_head(c, F, A);
+      Tensor expected = head->quantile_function(x, mid).mean(-1);
+      EXPECT_TRUE(torch::allclose(head->forward(x, sh::Pass::Act).mean, expected, 1e-5, 1e-5)) << kind << fractions;
+      EXPECT_TRUE(torch::allclose(head->forward(x, sh::Pass::Target).mean, expected, 1e-5, 1e-5)) << kind << fractions;
+      // The exact integral differs from the midpoint average for a curved function.
+      c.mean = "default";
+      torch::manual_seed(2);
+      auto exact = sh::make_head(c, F, A);
+      EXPECT_FALSE(torch::allclose(exact->forward(x, sh::Pass::Act).mean, expected, 1e-4, 1e-4)) << kind << fractions;
+    }
+  }
+}
+
 TEST(Heads, MonotoneHeadsNeverCrossAndQrMay) {
   const int64_t F = 16, A = 2;
   Tensor grid = torch::linspace(0, 1, 201);

@@ -27,6 +27,12 @@ struct HeadConfig {
   int num_quantiles = 8;            // N: quantiles (or samples, MM) per action in the loss
   int num_bins = 8;                 // K: spline bins (spl) or linear pieces (ndqfn)
   std::string fractions = "default";  // uniform | random | default (the head's own, above)
+  // The mean used for acting and for choosing the target action: "exact" is the integral of
+  // the head's quantile function over [0, 1] (spl, ndqfn); "quantiles" the average of the
+  // values at the N uniform midpoints (2i + 1) / 2N, i.e. the mean of Eq. 14's projected
+  // distribution Z_q (what qr and ncqr use); "default" is the head's own (exact for spl and
+  // ndqfn).
+  std::string mean = "default";
   double huber_kappa = 1.0;         // eta of Eq. 7
   int embedding_dim = 64;           // cosine embedding size (iqn, fqf)
   int mean_fractions = 32;          // iqn: midpoint fractions used to estimate the mean

@@ -72,14 +72,22 @@ def plot_state(state, title, mc, learned, out):
     fig, ax = plt.subplots(figsize=(5.5, 4))
     taus, vals = zip(*sorted(mc[state]))
     ax.step(taus, vals, where="mid", color="k", lw=2, label="MC")
+    # The window is the Monte-Carlo range with a margin, so that one method far off does
+    # not flatten every other curve; a curve that leaves it says so in the legend.
+    pad = max(5.0, 0.5 * (max(vals) - min(vals)))
+    lo, hi = min(vals) - pad, max(vals) + pad
     methods = sorted(learned[state].keys(), key=lambda m: list(LABELS).index(m) if m in LABELS else 99)
     for m in methods:
         seeds = learned[state][m]
         for seed in sorted(seeds):
             t, v = zip(*sorted(seeds[seed]))
             bold = seed == min(seeds)
+            label = LABELS.get(m, m)
+            if min(v) < lo or max(v) > hi:
+                label += " (off scale: %.0f to %.0f)" % (min(v), max(v))
             ax.plot(t, v, color=COLORS.get(m, None), lw=1.8 if bold else 0.6, alpha=1.0 if bold else 0.45,
-                    label=LABELS.get(m, m) if bold else None)
+                    label=label if bold else None)
+    ax.set_ylim(lo, hi)
     ax.set_xlabel("tau")
     ax.set_ylabel("return quantile")
     ax.set_title(title)

@@ -273,25 +273,37 @@ struct BinValue {
   double slope;  // normalized df/dtau (only when asked)
 };
 
+// The pieces of Eq. 11 at tau inside bin k that the value and its partials share. Two
+// divisions (1 / W and 1 / den); everything else multiplies.
+struct BinPoint {
+  double inv_W, H, g, th, t, d0, d1, c, inv_den, ratio;  // ratio = the rational part of f
+};
+inline BinPoint bin_point(const Row& r, int64_t k, double tau) {
+  BinPoint p;
+  const double xk = r.x[k];
+  p.inv_W = 1.0 / (r.x[k + 1] - xk);
+  p.H = r.y[k + 1] - r.y[k];
+  p.g = p.H * p.inv_W;
+  // tau at the right edge (tau = 1 in the last bin) gives theta = 1 exactly.
+  const double th = tau >= r.x[k + 1] ? 1.0 : (tau - xk) * p.inv_W;
+  p.th = std::min(1.0, std::max(0.0, th));
+  p.t = p.th * (1.0 - p.th);
+  p.d0 = r.d[k];
+  p.d1 = r.d[k + 1];
+  p.c = p.d0 + p.d1 - 2.0 * p.g;
+  p.inv_den = 1.0 / (p.g + p.c * p.t);
+  p.ratio = p.H * (p.g * p.th * p.th + p.d0 * p.t) * p.inv_den;
+  return p;
+}
+
 template <bool kSlope>
 inline BinValue eval_bin(const Row& r, int64_t k, double tau) {
-  // Two divisions per call (1 / W and 1 / den); everything else multiplies.
-  const double xk = r.x[k], W = r.x[k + 1] - xk, inv_W = 1.0 / W;
-  const double H = r.y[k + 1] - r.y[k];
-  const double g = H * inv_W;
-  // tau at the right edge (tau = 1 in the last bin) gives theta = 1 exactly.
-  double th = tau >= r.x[k + 1] ? 1.0 : (tau - xk) * inv_W;
-  th = std::min(1.0, std::max(0.0, th));
-  const double t = th * (1.0 - th);
-  const double d0 = r.d[k], d1 = r.d[k + 1];
-  const double num = H * (g * th * th + d0 * t);
-  const double den = g + (d0 + d1 - 2.0 * g) * t;
-  const double inv_den = 1.0 / den;
+  const BinPoint p = bin_point(r, k, tau);
   BinValue e;
-  e.f = r.y[k] + num * inv_den;
+  e.f = r.y[k] + p.ratio;
   if constexpr (kSlope) {
-    const double om = 1.0 - th;
-    e.slope = g * g * (d1 * th * th + 2.0 * g * t + d0 * om * om) * (inv_den * inv_den);
+    const double om = 1.0 - p.th;
+    e.slope = p.g * p.g * (p.d1 * p.th * p.th + 2.0 * p.g * p.t + p.d0 * om * om) * (p.inv_den * p.inv_den);
   } else {
     e.slope = 0.0;
   }
@@ -301,17 +313,9 @@ inline BinValue eval_bin(const Row& r, int64_t k, double tau) {
 // Eq. 11 inside bin k with its partial derivatives: returns f and writes, into part[0..6],
 // df/dx_k, df/dx_{k+1}, df/dy_k, df/dy_{k+1}, df/dd_k, df/dd_{k+1} and df/dtau.
 inline double eval_bin_partials(const Row& r, int64_t k, double tau, double* part) {
-  const double xk = r.x[k], W = r.x[k + 1] - xk, inv_W = 1.0 / W;
-  const double H = r.y[k + 1] - r.y[k];
-  const double g = H * inv_W;
-  double th = tau >= r.x[k + 1] ? 1.0 : (tau - xk) * inv_W;
-  th = std::min(1.0, std::max(0.0, th));
-  const double t = th * (1.0 - th);
-  const double d0 = r.d[k], d1 = r.d[k + 1];
-  const double num = H * (g * th * th + d0 * t);
-  const double c = d0 + d1 - 2.0 * g;
-  const double inv_den = 1.0 / (g + c * t);
-  const double ratio = num * inv_den;
+  const BinPoint p = bin_point(r, k, tau);
+  const double inv_W = p.inv_W, H = p.H, g = p.g, th = p.th, t = p.t, d0 = p.d0, c = p.c;
+  const double inv_den = p.inv_den, ratio = p.ratio;
   const double omt = 1.0 - 2.0 * t;
   const double one_m_2th = 1.0 - 2.0 * th;
   const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;

@@ -22,6 +22,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "splinerl/common/files.h"
 #include "splinerl/config/config.h"
 #include "splinerl/envs/gridworld_analysis.h"
 #include "splinerl/envs/windy_gridworld.h"
@@ -35,26 +36,6 @@ namespace {
 namespace fs = std::filesystem;
 namespace windy = envs::windy;
 using envs::GridCell;
-
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) throw std::runtime_error("cannot read " + p.string());
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// Writes a whole file at once through a temporary name, so a reader never sees half.
-void write_text(const fs::path& p, const std::string& text) {
-  const fs::path tmp = p.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    if (!out) throw std::runtime_error("cannot write " + tmp.string());
-    out << text;
-    if (!out) throw std::runtime_error("failed writing " + tmp.string());
-  }
-  fs::rename(tmp, p);
-}
 
 std::string num(double v) {
   std::ostringstream s;
@@ -108,6 +89,7 @@ struct TrajectoryState {
   envs::StepQuantileFunction mc_quantiles;    // their empirical quantile function
   double bound_shortest = 0.0;                // -(deterministic shortest path length)
   double bound_any = 0.0;                     // -(fewest steps under any transitions)
+  std::array<double, windy::kNumActions> q;   // exact optimal action values of the cell
 };
 
 struct RunSpec {
@@ -121,7 +103,7 @@ int64_t finished_episodes(const fs::path& dir) {
   const fs::path s = dir / "summary.json";
   if (!fs::exists(s)) return -1;
   try {
-    return nlohmann::json::parse(read_text(s)).at("episodes").get<int64_t>();
+    return nlohmann::json::parse(read_text_file(s)).at("episodes").get<int64_t>();
   } catch (const std::exception&) {
     return -1;
   }
@@ -237,7 +219,7 @@ class Study {
     j["overrides"] = opt_.overrides;
     j["random_prob"] = env_options_.random_prob;
     j["max_steps"] = env_options_.max_steps;
-    write_text(dir_ / "study.json", j.dump(2) + "\n");
+    write_file_atomic(dir_ / "study.json", j.dump(2) + "\n");
   }
 
   // Step 1: the optimal policy, its trajectory and the Monte-Carlo ground truth.
@@ -261,6 +243,7 @@ class Study {
       s.mc_quantiles = envs::empirical_quantile_function(s.mc_returns);
       s.bound_shortest = windy::best_possible_return(s.cell, 0.0);
       s.bound_any = windy::best_possible_return(s.cell, p);
+      s.q = windy::action_values(optimal_values_, s.cell, p);
       const auto exact = windy::exact_return_distribution(policy_, s.cell, p);
       const double w1 = envs::w1_distance(s.mc_quantiles, windy::return_quantile_function(exact));
       const double ks = ks_distance(s.mc_returns, exact);
@@ -278,9 +261,9 @@ class Study {
     }
     // The goal closes the trajectory file (for the figure), without bounds.
     traj << path.size() - 1 << ',' << path.back().row << ',' << path.back().col << ",-1,0,0,0\n";
-    write_text(dir_ / "trajectory.csv", traj.str());
-    write_text(dir_ / "mc_quantiles.csv", mcq.str());
-    write_text(dir_ / "mc_check.csv", chk.str());
+    write_file_atomic(dir_ / "trajectory.csv", traj.str());
+    write_file_atomic(dir_ / "mc_quantiles.csv", mcq.str());
+    write_file_atomic(dir_ / "mc_check.csv", chk.str());
     say("ground truth: " + std::to_string(states_.size()) + " states on the optimal path, " +
         std::to_string(opt_.mc_rollouts) + " rollouts each");
   }
@@ -377,13 +360,12 @@ class Study {
       const torch::Tensor greedy = qv.argmax(1);
       int optimal_states = 0;
       RunStats st;
+      w1_by_state_[r.method].resize(S);
       for (int64_t i = 0; i < S; ++i) {
         const auto& s = states_[i];
         const int64_t a = greedy[i].item<int64_t>();
         // The greedy action is optimal when its exact Q is the best (ties count).
-        const auto qa = windy::action_values(optimal_values_, s.cell, env_options_.random_prob);
-        const double best = *std::max_element(qa.begin(), qa.end());
-        const bool optimal = qa[a] >= best - 1e-9;
+        const bool optimal = s.q[a] >= *std::max_element(s.q.begin(), s.q.end()) - 1e-9;
         optimal_states += optimal;
         std::vector<double> q(n);
         for (int k = 0; k < n; ++k) q[k] = qf[i][a][k].item<double>();
@@ -405,11 +387,10 @@ class Study {
         st.over_any += oa;
         st.over_shortest_tau1 += os1;
         st.states += 1;
-        w1_by_state_[r.method].resize(S);
         w1_by_state_[r.method][i].push_back(w1);
       }
       st.optimal_states = optimal_states;
-      nlohmann::json sum = nlohmann::json::parse(read_text(r.dir / "summary.json"));
+      nlohmann::json sum = nlohmann::json::parse(read_text_file(r.dir / "summary.json"));
       st.final_running_score = sum.at("final_running_score").get<double>();
       st.wall_seconds = sum.at("wall_seconds").get<double>();
       st.total_steps = sum.at("total_steps").get<int64_t>();
@@ -418,10 +399,10 @@ class Study {
            << num(st.wall_seconds) << ',' << optimal_states << '\n';
       stats_[r.method].push_back(st);
     }
-    write_text(dir_ / "learned_quantiles.csv", lq.str());
-    write_text(dir_ / "w1.csv", w1s.str());
-    write_text(dir_ / "overestimation.csv", over.str());
-    write_text(dir_ / "runs.csv", runs.str());
+    write_file_atomic(dir_ / "learned_quantiles.csv", lq.str());
+    write_file_atomic(dir_ / "w1.csv", w1s.str());
+    write_file_atomic(dir_ / "overestimation.csv", over.str());
+    write_file_atomic(dir_ / "runs.csv", runs.str());
   }
 
   void plot() {
@@ -583,7 +564,7 @@ class Study {
         << "![Figure 2c: the state next to the goal on the optimal path](fig2c_near_goal.png)\n\n"
         << "![Figure 6: a state in the middle of the path](fig6_mid.png)\n";
     }
-    write_text(dir_ / "report.md", r.str());
+    write_file_atomic(dir_ / "report.md", r.str());
   }
 
   struct RunStats {

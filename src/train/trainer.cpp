@@ -1,5 +1,7 @@
 #include "splinerl/train/trainer.h"
 
+#include "splinerl/common/files.h"
+
 #include <ATen/CPUGeneratorImpl.h>
 #include <unistd.h>
 
@@ -26,27 +28,6 @@ namespace {
 
 constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss";
 
-// Writes `content` to `path` through a temporary file and a rename.
-void write_atomic(const fs::path& path, const std::string& content) {
-  fs::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot write " + tmp.string());
-    out << content;
-    out.flush();
-    if (!out) throw std::runtime_error("failed writing " + tmp.string());
-  }
-  fs::rename(tmp, path);
-}
-
-std::string read_file(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot read " + p.string());
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t stream) {
   auto env = envs::make_env(c.run.env, c.env);
@@ -123,7 +104,7 @@ void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& e
 // Keeps the header and the first `rows` episodes of episodes.csv (the ones the
 // checkpoint covers); later rows are recomputed identically by the resumed run.
 void truncate_csv(const fs::path& csv, int64_t rows) {
-  std::istringstream in(read_file(csv));
+  std::istringstream in(read_text_file(csv));
   std::string line, out;
   int64_t n = -1;
   while (n < rows && std::getline(in, line)) {
@@ -134,7 +115,7 @@ void truncate_csv(const fs::path& csv, int64_t rows) {
     throw std::runtime_error(csv.string() + " has " + std::to_string(std::max<int64_t>(n, 0)) +
                              " episodes but the checkpoint covers " + std::to_string(rows));
   }
-  write_atomic(csv, out);
+  write_file_atomic(csv, out);
 }
 
 std::string format_double(double v) {
@@ -153,7 +134,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     if (!fs::exists(dir / "config.toml")) {
       throw std::runtime_error("cannot resume: " + (dir / "config.toml").string() + " does not exist");
     }
-    cfg = config::parse_config(read_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+    cfg = config::parse_config(read_text_file(dir / "config.toml"), {}, (dir / "config.toml").string());
     cfg.run.episodes = requested.run.episodes;
     cfg.run.steps = requested.run.steps;
   } else if (fs::exists(csv) || fs::exists(ckpt_dir / "latest.pt")) {
@@ -161,7 +142,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
                              " already holds a run; use --resume to continue it or choose another --out");
   }
   fs::create_directories(ckpt_dir);
-  if (!opt.resume) write_atomic(dir / "config.toml", config::to_toml(cfg));
+  if (!opt.resume) write_file_atomic(dir / "config.toml", config::to_toml(cfg));
 
   auto env = make_run_env(cfg, 10);
   auto agent = make_agent(cfg, *env);
@@ -172,7 +153,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     load_checkpoint(latest, *agent, *env, s);
     truncate_csv(csv, s.episode);
   } else {
-    write_atomic(csv, std::string(kCsvHeader) + "\n");
+    write_file_atomic(csv, std::string(kCsvHeader) + "\n");
   }
   std::ofstream log(csv, std::ios::app);
   if (!log) throw std::runtime_error("cannot append to " + csv.string());
@@ -248,7 +229,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
                       {"updates_per_second", sum.updates_per_second},
                       {"steps_per_second", sum.steps_per_second},
                       {"threads", torch::get_num_threads()}};
-  write_atomic(dir / "summary.json", j.dump(2) + "\n");
+  write_file_atomic(dir / "summary.json", j.dump(2) + "\n");
   return sum;
 }
 
@@ -256,7 +237,7 @@ LoadedRun load_run(const std::string& run_dir) {
   const fs::path dir(run_dir);
   if (!fs::exists(dir / "config.toml")) throw std::runtime_error("no run at " + dir.string() + " (config.toml missing)");
   LoadedRun run;
-  run.config = config::parse_config(read_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+  run.config = config::parse_config(read_text_file(dir / "config.toml"), {}, (dir / "config.toml").string());
   auto env = make_run_env(run.config, 99);
   run.agent = make_agent(run.config, *env);
   const fs::path latest = dir / "checkpoints" / "latest.pt";

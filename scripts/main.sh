@@ -3,7 +3,7 @@
 # (configs/cartpole/spl.toml: Table 2 of the paper, 800 episodes), then evaluates it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/build.sh splinerl
+bash scripts/build.sh --target splinerl
 out=${1:-runs/cartpole-spl-seed0}
 if [ -e "$out/episodes.csv" ]; then
   echo "main.sh: $out already holds a run; pass another directory as the first argument" >&2

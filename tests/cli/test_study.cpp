@@ -190,6 +190,10 @@ TEST(StudyGridworldInput, BadInputIsNamed) {
   r = run("study gridworld --out " + d.string() + " --episodes 1 --set agent.lr=-1 --methods qr");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("agent.lr"), std::string::npos) << r.output;
+  r = run("study gridworld --out " + d.string() + " --episodes 1 --methods spl --configs " + SPLINERL_SOURCE_DIR +
+          "/configs/cartpole");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("not WindyGridworld"), std::string::npos) << r.output;
   r = run("study gridworld --seeds 1");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("--out"), std::string::npos) << r.output;

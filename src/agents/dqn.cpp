@@ -101,14 +101,18 @@ UpdateStats DqnAgent::update() {
   const int64_t N = online.values.size(-1);
   Tensor pred = online.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
 
-  // Target: r + gamma Z'(s', a*), a* = argmax of the target head's mean; no bootstrap
-  // from terminal states (truncated transitions do bootstrap).
+  // Target: r + gamma Z'(s', a*), a* = argmax of the target head's mean (of the online
+  // head's with agent.double_q, van Hasselt et al. 2016); no bootstrap from terminal
+  // states (truncated transitions do bootstrap).
   Tensor target;
   {
     torch::NoGradGuard ng;
     heads::ReturnSamples next = target_->head->forward(target_->features(b.next_obs), heads::Pass::Target);
     const int64_t M = next.values.size(-1);
-    Tensor best = next.mean.argmax(1).view({B, 1, 1}).expand({B, 1, M});
+    Tensor chooser = config_.double_q
+                         ? online_->head->forward(online_->features(b.next_obs), heads::Pass::Act).mean
+                         : next.mean;
+    Tensor best = chooser.argmax(1).view({B, 1, 1}).expand({B, 1, M});
     Tensor z = next.values.gather(1, best).squeeze(1);
     target = b.rewards.unsqueeze(1) + config_.gamma * (1.0 - b.terminated).unsqueeze(1) * z;
   }
@@ -116,12 +120,19 @@ UpdateStats DqnAgent::update() {
   Tensor loss = online_->head->loss(pred, online.taus, target).mean();
   optimizer_->zero_grad();
   loss.backward();
+  UpdateStats stats;
+  const std::vector<Tensor>& params = optimizer_->param_groups()[0].params();
   if (config_.max_grad_norm > 0) {
-    torch::nn::utils::clip_grad_norm_(optimizer_->param_groups()[0].params(), config_.max_grad_norm);
+    stats.grad_norm = torch::nn::utils::clip_grad_norm_(params, config_.max_grad_norm);  // the norm before clipping
+  } else {
+    std::vector<Tensor> norms;
+    for (const auto& p : params) {
+      if (p.grad().defined()) norms.push_back(p.grad().norm());
+    }
+    stats.grad_norm = norms.empty() ? 0.0 : torch::stack(norms).norm().item<double>();
   }
   optimizer_->step();
 
-  UpdateStats stats;
   stats.loss = loss.item<double>();
   if (aux_optimizer_) {
     Tensor aux = online_->head->auxiliary_loss(features.detach(), actions, online).mean();

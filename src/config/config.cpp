@@ -68,6 +68,12 @@ class Section {
     integer(k, v, 0, std::numeric_limits<int64_t>::max());
     out = static_cast<uint64_t>(v);
   }
+  void boolean(const std::string& k, bool& out) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    if (!n->is_boolean()) fail(key(k) + " must be true or false, got " + type_name(*n));
+    out = n->value<bool>().value();
+  }
   // lo_open / hi_open make the bound exclusive.
   void number(const std::string& k, double& out, double lo, double hi, bool lo_open = false, bool hi_open = false) {
     const toml::node* n = get(k);
@@ -194,6 +200,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("train_every", a.train_every, 1, kMax);
     s.integer("target_update_interval", a.target_update_interval, 1, kMax);
     s.number("max_grad_norm", a.max_grad_norm, 0, 1e12);
+    s.boolean("double_q", a.double_q);
     s.int_list("hidden", a.hidden, 1, 1 << 16);
     s.finish();
   }
@@ -273,7 +280,8 @@ std::string to_toml(const RunConfig& c) {
                                     {"batch_size", a.batch_size}, {"replay_capacity", a.replay_capacity},
                                     {"learning_starts", a.learning_starts}, {"train_every", a.train_every},
                                     {"target_update_interval", a.target_update_interval},
-                                    {"max_grad_norm", a.max_grad_norm}, {"hidden", hidden}});
+                                    {"max_grad_norm", a.max_grad_norm}, {"double_q", a.double_q},
+                                    {"hidden", hidden}});
   const auto& e = c.exploration;
   root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
                                           {"epsilon_min", e.epsilon_min}, {"decay", e.decay},

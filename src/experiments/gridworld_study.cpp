@@ -460,7 +460,9 @@ class Study {
       << " a step moves in a direction drawn uniformly from all four without wind; otherwise the chosen move is "
          "made with the wind; move plus wind is clipped to the grid once. Time limit "
       << env_options_.max_steps
-      << " steps (truncation). Inputs are the coordinates (row / 6, col / 9) when normalize_obs = 1. Full "
+      << " steps (truncation). Inputs are the coordinates: (row, column), or (row / 6, column / 9) when normalize_obs "
+         "= 1 (this study: "
+      << (env_options_.normalize_obs ? "scaled" : "raw") << "). Full "
          "semantics: `include/splinerl/envs/windy_gridworld.h`.\n\n";
 
     r << "## Ground truth\n\n"

@@ -26,7 +26,7 @@ using agents::derive_seed;
 
 namespace {
 
-constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss";
+constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss,grad_norm,max_grad_norm";
 
 
 std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t stream) {
@@ -106,7 +106,12 @@ void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& e
 void truncate_csv(const fs::path& csv, int64_t rows) {
   std::istringstream in(read_text_file(csv));
   std::string line, out;
-  int64_t n = -1;
+  if (!std::getline(in, line) || line != kCsvHeader) {
+    throw std::runtime_error(csv.string() + " does not start with the header this version writes (" +
+                             std::string(kCsvHeader) + "); it was written by another splinerl version");
+  }
+  out = line + "\n";
+  int64_t n = 0;
   while (n < rows && std::getline(in, line)) {
     out += line + "\n";
     ++n;
@@ -170,7 +175,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
 
   while (!done()) {
     envs::Observation obs = env->reset();
-    double ret = 0.0, loss_sum = 0.0;
+    double ret = 0.0, loss_sum = 0.0, grad_sum = 0.0, grad_max = 0.0;
     int64_t steps = 0, losses = 0;
     const double eps_start = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
     while (true) {
@@ -182,7 +187,10 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
       ++steps;
       ++s.total_steps;
       if (agent->ready() && s.total_steps % cfg.agent.train_every == 0) {
-        loss_sum += agent->update().loss;
+        const agents::UpdateStats u = agent->update();
+        loss_sum += u.loss;
+        grad_sum += u.grad_norm;
+        grad_max = std::max(grad_max, u.grad_norm);
         ++losses;
       }
       obs = std::move(r.observation);
@@ -196,7 +204,8 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     const double wall = s.wall_seconds + elapsed();
     log << s.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s.running_score) << ','
         << format_double(eps_start) << ',' << s.total_steps << ',' << agent->updates() << ','
-        << format_double(s.last_loss) << '\n';
+        << format_double(s.last_loss) << ',' << format_double(losses > 0 ? grad_sum / losses : 0.0) << ','
+        << format_double(grad_max) << '\n';
     log.flush();
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
     if (s.episode % cfg.run.checkpoint_interval == 0 || done()) {

@@ -1,4 +1,4 @@
-// End-to-end runs of `splinerl train` / `eval`: determinism, resume, bad input.
+// End-to-end runs of `splinerl train` / `eval` / `quantiles`: determinism, resume, bad input.
 #include <gtest/gtest.h>
 
 #include "cli/cli_run.h"
@@ -6,8 +6,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace fs = std::filesystem;
 
@@ -37,7 +39,7 @@ TEST(Train, SameSeedGivesIdenticalEpisodesDifferentSeedDiffers) {
   ASSERT_EQ(run(quick() + " --episodes 20 --seed 3 --out " + b.string()).code, 0);
   ASSERT_EQ(run(quick() + " --episodes 20 --seed 4 --out " + c.string()).code, 0);
   const std::string ea = slurp(a / "episodes.csv");
-  EXPECT_EQ(ea.substr(0, ea.find('\n')), "episode,steps,return,running_score,epsilon,total_steps,updates,loss");
+  EXPECT_EQ(ea.substr(0, ea.find('\n')), "episode,steps,return,running_score,epsilon,total_steps,updates,loss,grad_norm,max_grad_norm");
   EXPECT_EQ(std::count(ea.begin(), ea.end(), '\n'), 21);
   EXPECT_EQ(ea, slurp(b / "episodes.csv"));
   EXPECT_NE(ea, slurp(c / "episodes.csv"));
@@ -54,7 +56,7 @@ TEST(Train, ResumeEqualsUninterruptedRunForEveryHead) {
     ASSERT_EQ(run(quick(head) + " --episodes 24 --out " + whole.string()).code, 0);
     ASSERT_EQ(run(quick(head) + " --episodes 13 --out " + split.string()).code, 0);
     // Simulate a run cut off after its checkpoint: episodes written past it are redone.
-    { std::ofstream(split / "episodes.csv", std::ios::app) << "14,1,1,1,1,1,1,1\n"; }
+    { std::ofstream(split / "episodes.csv", std::ios::app) << "14,1,1,1,1,1,1,1,1,1\n"; }
     Result r = run("train --resume --quiet --episodes 24 --out " + split.string());
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << head;
@@ -75,6 +77,44 @@ TEST(Train, RefusesToOverwriteAndReportsBadCheckpoint) {
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("checkpoint"), std::string::npos) << bad.output;
   EXPECT_EQ(slurp(d / "episodes.csv"), before) << "a failed resume must not touch the run's data";
+  fs::remove_all(d);
+}
+
+TEST(Train, ResumeRefusesAnEpisodesFileWithAnotherHeader) {
+  fs::path d = fresh_dir("old_header");
+  ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);
+  // An episodes.csv from before the gradient-norm columns.
+  const std::string old = "episode,steps,return,running_score,epsilon,total_steps,updates,loss\n1,9,9,0.45,1,9,0,0\n";
+  { std::ofstream(d / "episodes.csv", std::ios::trunc) << old; }
+  Result r = run("train --resume --quiet --episodes 6 --out " + d.string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("header"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(d / "episodes.csv"), old) << "a refused resume must not touch the run's data";
+  fs::remove_all(d);
+}
+
+TEST(Train, LogsTheGradientNormBeforeClipping) {
+  fs::path d = fresh_dir("gradnorm");
+  // A clip far below any real gradient norm: the logged norm must still be the unclipped one.
+  Result r = run(quick("qr") + " --episodes 12 --set agent.max_grad_norm=1e-6 --out " + d.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::istringstream in(slurp(d / "episodes.csv"));
+  std::string line;
+  std::getline(in, line);
+  int with_updates = 0;
+  while (std::getline(in, line)) {
+    std::vector<double> v;
+    std::istringstream row(line);
+    for (std::string cell; std::getline(row, cell, ',');) v.push_back(std::stod(cell));
+    ASSERT_EQ(v.size(), 10u) << line;
+    const double mean = v[8], largest = v[9];
+    EXPECT_GE(largest, mean) << line;
+    if (v[6] > 0 && mean > 0) {
+      ++with_updates;
+      EXPECT_GT(mean, 1e-3) << "the logged norm looks clipped: " << line;
+    }
+  }
+  EXPECT_GT(with_updates, 0) << "no episode made updates; the test checks nothing";
   fs::remove_all(d);
 }
 
@@ -103,5 +143,40 @@ TEST(Eval, RunsTheSavedPolicy) {
   Result r = run("eval --run " + d.string() + " --episodes 3");
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("mean_return"), std::string::npos) << r.output;
+  fs::remove_all(d);
+}
+
+TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {
+  fs::path d = fresh_dir("quantiles");
+  const std::string cfg = std::string("train --config ") + SPLINERL_SOURCE_DIR +
+                          "/configs/gridworld/spl.toml --quiet --episodes 3 --set agent.learning_starts=50 --out " +
+                          d.string();
+  ASSERT_EQ(run(cfg).code, 0);
+  Result r = run("quantiles --run " + d.string() + " --obs 0.5,0 --taus 5 --ends");
+  ASSERT_EQ(r.code, 0) << r.output;
+  auto j = nlohmann::json::parse(r.output);
+  ASSERT_EQ(j["taus"].size(), 7u);
+  EXPECT_EQ(j["taus"][0], 0.0);
+  EXPECT_DOUBLE_EQ(j["taus"][1].get<double>(), 0.1);
+  EXPECT_EQ(j["taus"][6], 1.0);
+  ASSERT_EQ(j["actions"].size(), 4u);
+  int64_t best = 0;
+  for (int64_t a = 0; a < 4; ++a) {
+    const auto& q = j["actions"][a]["quantiles"];
+    ASSERT_EQ(q.size(), 7u);
+    for (size_t i = 1; i < q.size(); ++i) EXPECT_LE(q[i - 1].get<double>(), q[i].get<double>()) << "SPL is monotonic";
+    if (j["actions"][a]["mean"].get<double>() > j["actions"][best]["mean"].get<double>()) best = a;
+  }
+  EXPECT_EQ(j["greedy"].get<int64_t>(), best);
+
+  Result wrong_size = run("quantiles --run " + d.string() + " --obs 0.5");
+  EXPECT_NE(wrong_size.code, 0);
+  EXPECT_NE(wrong_size.output.find("--obs has 1 values"), std::string::npos) << wrong_size.output;
+  Result not_number = run("quantiles --run " + d.string() + " --obs 0.5,x");
+  EXPECT_NE(not_number.code, 0);
+  EXPECT_NE(not_number.output.find("'x' is not a number"), std::string::npos) << not_number.output;
+  Result no_run = run("quantiles --run " + (d / "missing").string() + " --obs 0.5,0");
+  EXPECT_NE(no_run.code, 0);
+  EXPECT_NE(no_run.output.find("config.toml missing"), std::string::npos) << no_run.output;
   fs::remove_all(d);
 }

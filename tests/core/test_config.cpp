@@ -38,7 +38,9 @@ TEST(Config, GridworldPresetsFollowTable1) {
     EXPECT_DOUBLE_EQ(c.exploration.epsilon_min, 0.01) << e.path();
     EXPECT_EQ(c.exploration.halve_every_episodes, 2000) << e.path();
     EXPECT_DOUBLE_EQ(c.env.at("random_prob"), 0.1) << e.path();
-    if (c.head.kind == "spl" || c.head.kind == "ndqfn") EXPECT_EQ(c.head.num_bins, 30) << e.path();
+    if (c.head.kind == "spl" || c.head.kind == "ndqfn") {
+      EXPECT_EQ(c.head.num_bins, 30) << e.path();
+    }
     ++n;
   }
   EXPECT_EQ(n, 4);
@@ -48,6 +50,9 @@ TEST(Config, OverridesApply) {
   sc::RunConfig c = sc::parse_config("[head]\nkind = \"qr\"\n", {"agent.lr=0.01", "head.kind=spl", "run.seed=4"});
   EXPECT_DOUBLE_EQ(c.agent.lr, 0.01);
   EXPECT_EQ(c.head.kind, "spl");
+  EXPECT_FALSE(c.agent.double_q);
+  sc::RunConfig d = sc::parse_config(sc::to_toml(sc::parse_config("", {"agent.double_q=true"})));
+  EXPECT_TRUE(d.agent.double_q) << "agent.double_q survives to_toml";
   EXPECT_EQ(c.run.seed, 4u);
 }
 
@@ -71,6 +76,7 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[agent]\nhidden = []\n", "agent.hidden"},
       {"[agent]\nhidden = [128, -1]\n", "agent.hidden"},
       {"[agent]\ngamma = 1.5\n", "agent.gamma"},
+      {"[agent]\ndouble_q = 1\n", "agent.double_q"},
       {"[agent]\nlearning_rate = 0.1\n", "agent.learning_rate"},
       {"[head]\nkind = \"c51\"\n", "head.kind"},
       {"[head]\nnum_quantiles = 0\n", "head.num_quantiles"},

@@ -151,3 +151,29 @@ TEST(Heads, BanditLearnsBimodalRewardDistribution) {
     std::cout << "[bandit] " << kind << " seed " << seed << " W1 = " << w1 << (collapsed ? " (collapsed)" : "") << "\n";
   }
 }
+
+// agent.double_q: the online net picks a*. While online and target are equal (the first
+// update) the two targets agree; once the online net has moved they must part.
+TEST(Heads, DoubleQChoosesTheTargetActionWithTheOnlineNet) {
+  auto losses = [](bool double_q) {
+    splinerl::agents::DqnConfig dc;
+    dc.gamma = 0.9;
+    dc.batch_size = 16;
+    dc.learning_starts = 16;
+    dc.target_update_interval = 1000000;
+    dc.hidden = {16};
+    dc.double_q = double_q;
+    splinerl::agents::DqnAgent agent(dc, config_for("qr"), 1, 3, 5);
+    std::mt19937_64 rng(9);
+    for (int i = 0; i < 256; ++i) {
+      const double s = static_cast<double>(rng() % 8) / 8.0, s2 = static_cast<double>(rng() % 8) / 8.0;
+      agent.observe({s}, static_cast<int64_t>(rng() % 3), static_cast<double>(rng() % 5), {s2}, false);
+    }
+    std::vector<double> out;
+    for (int i = 0; i < 60; ++i) out.push_back(agent.update().loss);
+    return out;
+  };
+  const std::vector<double> plain = losses(false), dq = losses(true);
+  EXPECT_DOUBLE_EQ(plain[0], dq[0]);
+  EXPECT_NE(plain, dq) << "agent.double_q made no difference";
+}

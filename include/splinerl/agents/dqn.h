@@ -26,6 +26,9 @@ struct DqnConfig {
   int64_t train_every = 1;                 // env steps per update
   int64_t target_update_interval = 100;    // updates between hard target copies
   double max_grad_norm = 0.0;              // gradient-norm clip; 0 = off
+  bool double_q = false;                   // Double DQN: the online net picks the target
+                                           // action a*, the target net evaluates it (not in
+                                           // the paper; off by default)
   std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
 };
 
@@ -43,6 +46,8 @@ TORCH_MODULE(QNetwork);
 struct UpdateStats {
   double loss = 0.0;
   double auxiliary_loss = 0.0;
+  // L2 norm of the main optimizer's gradient before any clipping (agent.max_grad_norm).
+  double grad_norm = 0.0;
 };
 
 class DqnAgent {
@@ -73,6 +78,7 @@ class DqnAgent {
 
   int64_t updates() const { return updates_; }
   int64_t num_actions() const { return num_actions_; }
+  int64_t obs_dim() const { return obs_dim_; }
   const DqnConfig& config() const { return config_; }
 
  private:

@@ -1,6 +1,10 @@
 // The training loop and what a run leaves on disk (DESIGN.md "Data that flows through it"):
 //   DIR/config.toml      the resolved configuration
-//   DIR/episodes.csv     episode,steps,return,running_score,epsilon,total_steps,updates,loss
+//   DIR/episodes.csv     episode,steps,return,running_score,epsilon,total_steps,updates,loss,
+//                        grad_norm,max_grad_norm
+//                        loss: mean over the episode's updates (the last one's if it made none);
+//                        grad_norm / max_grad_norm: mean and largest gradient norm of those
+//                        updates, measured before agent.max_grad_norm clips (0 if none)
 //                        (no wall times, so that one seed gives the same file byte for byte)
 //   DIR/summary.json     final and best running score, wall time, updates per second, ...
 //   DIR/checkpoints/latest.pt  everything needed to continue exactly (written atomically)

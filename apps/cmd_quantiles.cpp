@@ -1,0 +1,82 @@
+// `splinerl quantiles --run DIR --obs V,V,...`: the return distribution a trained run's
+// online network assigns to every action at one observation, as JSON on stdout:
+//   {"run": DIR, "episodes": E, "obs": [...], "taus": [...],
+//    "actions": [{"action": a, "mean": m, "quantiles": [...]}, ...], "greedy": a*}
+// The fractions are the N midpoints (2i + 1) / 2N (--taus N, default the head's
+// num_quantiles), plus 0 and 1 with --ends (the ends of a spline's range: beta and
+// beta + exp(alpha) for SPL). `mean` is what the agent acts on (head.mean). --obs is the
+// observation exactly as the env produces it (for the gridworld with normalize_obs = 1,
+// (row / 6, col / 9)). Heads with N fixed quantiles (QR, NC-QR, MM) answer with their step
+// function: the value of quantile i on [i/N, (i+1)/N).
+#include <cstdlib>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "command.h"
+#include "splinerl/agents/dqn.h"
+#include "splinerl/train/trainer.h"
+
+namespace {
+
+std::vector<double> parse_obs(const std::string& text) {
+  std::vector<double> v;
+  std::istringstream in(text);
+  for (std::string cell; std::getline(in, cell, ',');) {
+    char* end = nullptr;
+    const double x = std::strtod(cell.c_str(), &end);
+    if (cell.empty() || end == cell.c_str() || *end != '\0') {
+      throw std::invalid_argument("--obs: '" + cell + "' is not a number (expected comma-separated numbers)");
+    }
+    v.push_back(x);
+  }
+  if (v.empty()) throw std::invalid_argument("--obs is empty");
+  return v;
+}
+
+splinerl::cli::RegisterCommand reg({"quantiles", "Print a trained run's return quantiles per action at an observation",
+                                    [](CLI::App& sub) {
+  auto run = std::make_shared<std::string>();
+  auto obs = std::make_shared<std::string>();
+  auto taus = std::make_shared<int64_t>(0);
+  auto ends = std::make_shared<bool>(false);
+  sub.add_option("--run", *run, "Run directory")->required();
+  sub.add_option("--obs", *obs, "Observation, comma-separated, as the env produces it")->required();
+  sub.add_option("--taus", *taus, "Number N of midpoint fractions (2i+1)/2N (default: head.num_quantiles)")
+      ->check(CLI::PositiveNumber);
+  sub.add_flag("--ends", *ends, "Also evaluate at tau = 0 and tau = 1");
+  return [=]() -> int {
+    const std::vector<double> o = parse_obs(*obs);
+    splinerl::train::LoadedRun r = splinerl::train::load_run(*run);
+    const int64_t n = *taus > 0 ? *taus : r.config.head.num_quantiles;
+    std::vector<double> t;
+    if (*ends) t.push_back(0.0);
+    for (int64_t i = 0; i < n; ++i) t.push_back((2.0 * i + 1.0) / (2.0 * n));
+    if (*ends) t.push_back(1.0);
+    torch::Tensor x = torch::tensor(o, torch::kFloat64).view({1, -1});
+    if (x.size(1) != r.agent->obs_dim()) {
+      throw std::invalid_argument("--obs has " + std::to_string(x.size(1)) + " values, but the run's env " +
+                                  r.config.run.env + " has " + std::to_string(r.agent->obs_dim()) + "-value observations");
+    }
+    torch::Tensor q = r.agent->quantile_function(x, torch::tensor(t, torch::kFloat64)).to(torch::kFloat64);
+    torch::Tensor m = r.agent->q_values(x).to(torch::kFloat64);
+    nlohmann::json j = {{"run", *run}, {"obs", o}, {"taus", t}};
+    nlohmann::json actions = nlohmann::json::array();
+    const int64_t A = m.size(1);
+    for (int64_t a = 0; a < A; ++a) {
+      torch::Tensor qa = q[0][a].contiguous();
+      std::vector<double> values(qa.data_ptr<double>(), qa.data_ptr<double>() + qa.numel());
+      actions.push_back({{"action", a}, {"mean", m[0][a].item<double>()}, {"quantiles", values}});
+    }
+    j["actions"] = actions;
+    j["greedy"] = m.argmax(1).item<int64_t>();
+    std::cout << j.dump() << "\n";
+    return 0;
+  };
+}});
+
+}  // namespace

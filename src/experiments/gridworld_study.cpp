@@ -280,6 +280,8 @@ class Study {
         todo.push_back(r);
       }
     }
+    // Seed by seed: a study stopped part way has every method for its first seeds.
+    std::stable_sort(todo.begin(), todo.end(), [](const RunSpec& a, const RunSpec& b) { return a.seed < b.seed; });
     say(std::to_string(runs_.size() - todo.size()) + " of " + std::to_string(runs_.size()) +
         " runs already complete; training " + std::to_string(todo.size()) + " with " + std::to_string(opt_.jobs) +
         " at a time");

@@ -15,8 +15,8 @@ uint64_t derive_seed(uint64_t seed, uint64_t stream) {
 }
 
 QNetworkImpl::QNetworkImpl(int64_t obs_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
-                           const heads::HeadConfig& head_config) {
-  body = register_module("body", nets::Mlp(obs_dim, hidden));
+                           const heads::HeadConfig& head_config, const std::string& activation) {
+  body = register_module("body", nets::Mlp(obs_dim, hidden, activation));
   head = register_module("head", heads::make_head(head_config, body->output_dim(), num_actions));
 }
 
@@ -42,8 +42,8 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
       replay_(config.replay_capacity, obs_dim, 1, derive_seed(seed, 1)),
       explore_rng_(derive_seed(seed, 2)) {
   torch::manual_seed(derive_seed(seed, 3));
-  online_ = QNetwork(obs_dim, num_actions, config.hidden, head);
-  target_ = QNetwork(obs_dim, num_actions, config.hidden, head);
+  online_ = QNetwork(obs_dim, num_actions, config.hidden, head, config.activation);
+  target_ = QNetwork(obs_dim, num_actions, config.hidden, head, config.activation);
   nets::hard_update(*target_, *online_);
   for (auto& p : target_->parameters()) p.set_requires_grad(false);
   // The body and the head's main parameters go to Adam; an auxiliary network (FQF's

@@ -201,6 +201,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("target_update_interval", a.target_update_interval, 1, kMax);
     s.number("max_grad_norm", a.max_grad_norm, 0, 1e12);
     s.boolean("double_q", a.double_q);
+    s.str("activation", a.activation, {"relu", "leaky_relu", "elu", "tanh"});
     s.int_list("hidden", a.hidden, 1, 1 << 16);
     s.finish();
   }
@@ -281,7 +282,7 @@ std::string to_toml(const RunConfig& c) {
                                     {"learning_starts", a.learning_starts}, {"train_every", a.train_every},
                                     {"target_update_interval", a.target_update_interval},
                                     {"max_grad_norm", a.max_grad_norm}, {"double_q", a.double_q},
-                                    {"hidden", hidden}});
+                                    {"activation", a.activation}, {"hidden", hidden}});
   const auto& e = c.exploration;
   root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
                                           {"epsilon_min", e.epsilon_min}, {"decay", e.decay},

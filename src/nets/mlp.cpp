@@ -4,8 +4,20 @@
 
 namespace splinerl::nets {
 
-MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden) : output_dim_(input_dim) {
+MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation)
+    : output_dim_(input_dim) {
   if (hidden.empty()) throw std::invalid_argument("network.hidden must list at least one layer size");
+  if (activation == "relu") {
+    activation_ = Activation::Relu;
+  } else if (activation == "leaky_relu") {
+    activation_ = Activation::LeakyRelu;
+  } else if (activation == "elu") {
+    activation_ = Activation::Elu;
+  } else if (activation == "tanh") {
+    activation_ = Activation::Tanh;
+  } else {
+    throw std::invalid_argument("unknown activation '" + activation + "' (relu, leaky_relu, elu, tanh)");
+  }
   int64_t in = input_dim;
   for (size_t i = 0; i < hidden.size(); ++i) {
     if (hidden[i] < 1) throw std::invalid_argument("network.hidden sizes must be >= 1");
@@ -16,7 +28,15 @@ MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden) : output
 }
 
 torch::Tensor MlpImpl::forward(torch::Tensor x) {
-  for (auto& l : layers_) x = torch::relu(l->forward(x));
+  for (auto& l : layers_) {
+    x = l->forward(x);
+    switch (activation_) {
+      case Activation::Relu: x = torch::relu(x); break;
+      case Activation::LeakyRelu: x = torch::leaky_relu(x, 0.01); break;
+      case Activation::Elu: x = torch::elu(x); break;
+      case Activation::Tanh: x = torch::tanh(x); break;
+    }
+  }
   return x;
 }
 

@@ -77,6 +77,7 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[agent]\nhidden = [128, -1]\n", "agent.hidden"},
       {"[agent]\ngamma = 1.5\n", "agent.gamma"},
       {"[agent]\ndouble_q = 1\n", "agent.double_q"},
+      {"[agent]\nactivation = \"gelu\"\n", "agent.activation"},
       {"[agent]\nlearning_rate = 0.1\n", "agent.learning_rate"},
       {"[head]\nkind = \"c51\"\n", "head.kind"},
       {"[head]\nnum_quantiles = 0\n", "head.num_quantiles"},

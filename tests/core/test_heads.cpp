@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <map>
 #include <random>
 
 #include "splinerl/agents/dqn.h"
@@ -176,4 +177,25 @@ TEST(Heads, DoubleQChoosesTheTargetActionWithTheOnlineNet) {
   const std::vector<double> plain = losses(false), dq = losses(true);
   EXPECT_DOUBLE_EQ(plain[0], dq[0]);
   EXPECT_NE(plain, dq) << "agent.double_q made no difference";
+}
+
+// The feature extractor's activations: relu and leaky_relu agree above 0 and differ below
+// (slope 0.01); elu is bounded below by -1, tanh lies in (-1, 1); an unknown name throws.
+TEST(Heads, MlpActivations) {
+  torch::manual_seed(1);
+  Tensor x = torch::randn({64, 3}) * 5;
+  std::map<std::string, Tensor> out;
+  for (std::string a : {"relu", "leaky_relu", "elu", "tanh"}) {
+    torch::manual_seed(2);  // the same weights for every activation
+    splinerl::nets::Mlp net(3, {8}, a);
+    out[a] = net->forward(x).detach();
+  }
+  Tensor pos = out["relu"] > 0;
+  EXPECT_TRUE(out["leaky_relu"].masked_select(pos).equal(out["relu"].masked_select(pos)));
+  Tensor pre = out["leaky_relu"].masked_select(~pos) / 0.01;  // the pre-activations below 0
+  EXPECT_TRUE((pre <= 0).all().item<bool>());
+  EXPECT_GT((pre < -1e-3).sum().item<int64_t>(), 0) << "no negative pre-activations: the test checks nothing";
+  EXPECT_TRUE(torch::allclose(out["elu"].masked_select(~pos), torch::expm1(pre)));
+  EXPECT_TRUE(torch::allclose(out["tanh"], torch::tanh(torch::where(pos, out["relu"], pre))));
+  EXPECT_THROW(splinerl::nets::Mlp(3, {8}, "gelu"), std::invalid_argument);
 }

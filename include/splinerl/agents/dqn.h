@@ -30,13 +30,14 @@ struct DqnConfig {
                                            // action a*, the target net evaluates it (not in
                                            // the paper; off by default)
   std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
+  std::string activation = "relu";         // its activation (nets::Mlp; not in the paper)
 };
 
 // Features + head, the unit copied into the target network.
 class QNetworkImpl : public torch::nn::Module {
  public:
   QNetworkImpl(int64_t obs_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
-               const heads::HeadConfig& head);
+               const heads::HeadConfig& head, const std::string& activation = "relu");
   torch::Tensor features(const torch::Tensor& obs) { return body->forward(obs); }
   nets::Mlp body{nullptr};
   heads::Head head;

@@ -1,22 +1,26 @@
 // The feature extractor shared by every method (Table 1, Table 2): stacked
-// fully-connected layers with ReLU.
+// fully-connected layers, each followed by the activation (the paper does not name one):
+// "relu" (default), "leaky_relu" (slope 0.01 below 0), "elu" or "tanh".
 #pragma once
 
 #include <torch/torch.h>
 
+#include <string>
 #include <vector>
 
 namespace splinerl::nets {
 
 class MlpImpl : public torch::nn::Module {
  public:
-  MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden);
+  MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation = "relu");
   torch::Tensor forward(torch::Tensor x);
   int64_t output_dim() const { return output_dim_; }
 
  private:
+  enum class Activation { Relu, LeakyRelu, Elu, Tanh };
   std::vector<torch::nn::Linear> layers_;
   int64_t output_dim_;
+  Activation activation_ = Activation::Relu;
 };
 TORCH_MODULE(Mlp);
 

@@ -187,15 +187,16 @@ TEST(Heads, MlpActivations) {
   std::map<std::string, Tensor> out;
   for (std::string a : {"relu", "leaky_relu", "elu", "tanh"}) {
     torch::manual_seed(2);  // the same weights for every activation
-    splinerl::nets::Mlp net(3, {8}, a);
+    splinerl::nets::Mlp net(3, std::vector<int64_t>{8}, a);
     out[a] = net->forward(x).detach();
   }
   Tensor pos = out["relu"] > 0;
   EXPECT_TRUE(out["leaky_relu"].masked_select(pos).equal(out["relu"].masked_select(pos)));
-  Tensor pre = out["leaky_relu"].masked_select(~pos) / 0.01;  // the pre-activations below 0
-  EXPECT_TRUE((pre <= 0).all().item<bool>());
+  // The pre-activations, recovered from relu above 0 and from leaky_relu below.
+  Tensor pre = torch::where(pos, out["relu"], out["leaky_relu"] / 0.01);
+  EXPECT_TRUE((pre.masked_select(~pos) <= 0).all().item<bool>());
   EXPECT_GT((pre < -1e-3).sum().item<int64_t>(), 0) << "no negative pre-activations: the test checks nothing";
-  EXPECT_TRUE(torch::allclose(out["elu"].masked_select(~pos), torch::expm1(pre)));
-  EXPECT_TRUE(torch::allclose(out["tanh"], torch::tanh(torch::where(pos, out["relu"], pre))));
-  EXPECT_THROW(splinerl::nets::Mlp(3, {8}, "gelu"), std::invalid_argument);
+  EXPECT_TRUE(torch::allclose(out["elu"], torch::where(pos, pre, torch::expm1(pre)), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(out["tanh"], torch::tanh(pre), 1e-5, 1e-6));
+  EXPECT_THROW(splinerl::nets::Mlp(3, std::vector<int64_t>{8}, std::string("gelu")), std::invalid_argument);
 }

@@ -140,6 +140,7 @@ class Study {
     train_all();
     analyze();
     wall_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    accumulate_wall_time();
     plot();
     write_report();
     say("study written to " + dir_.string() + " (" + fixed(wall_seconds_, 1) + " s)");
@@ -335,6 +336,28 @@ class Study {
   }
 
   // Step 3: learned quantile functions, W1 and overestimation for every run.
+  // Appends this invocation's wall time to study_time.csv (one line per invocation), so
+  // that a study continued over several runs of the command reports its whole time.
+  void accumulate_wall_time() {
+    const fs::path f = dir_ / "study_time.csv";
+    std::string text = fs::exists(f) ? read_text_file(f) : std::string("invocation,wall_seconds\n");
+    std::istringstream in(text);
+    std::string line;
+    std::getline(in, line);
+    total_wall_seconds_ = 0.0;
+    invocations_ = 0;
+    while (std::getline(in, line)) {
+      const size_t comma = line.find(',');
+      if (comma == std::string::npos) continue;
+      total_wall_seconds_ += std::stod(line.substr(comma + 1));
+      ++invocations_;
+    }
+    ++invocations_;
+    total_wall_seconds_ += wall_seconds_;
+    text += std::to_string(invocations_) + "," + num(wall_seconds_) + "\n";
+    write_file_atomic(f, text);
+  }
+
   void analyze() {
     std::ostringstream lq, w1s, over, runs;
     lq << "method,seed,state,row,col,action,optimal_action,tau,value\n";
@@ -396,6 +419,20 @@ class Study {
       st.final_running_score = sum.at("final_running_score").get<double>();
       st.wall_seconds = sum.at("wall_seconds").get<double>();
       st.total_steps = sum.at("total_steps").get<int64_t>();
+      st.seed = r.seed;
+      {
+        // The last episode's loss and gradient norm (episodes.csv columns 8 and 9).
+        const std::string csv = read_text_file(r.dir / "episodes.csv");
+        const size_t end = csv.find_last_not_of('\n');
+        const size_t start = csv.rfind('\n', end);
+        std::istringstream last(csv.substr(start == std::string::npos ? 0 : start + 1, end - start));
+        std::vector<std::string> cells;
+        for (std::string c; std::getline(last, c, ',');) cells.push_back(c);
+        if (cells.size() >= 9) {
+          st.final_loss = std::stod(cells[7]);
+          st.final_grad_norm = std::stod(cells[8]);
+        }
+      }
       runs << r.method << ',' << r.seed << ',' << sum.at("episodes").get<int64_t>() << ',' << st.total_steps << ','
            << sum.at("updates").get<int64_t>() << ',' << num(st.final_running_score) << ','
            << num(st.wall_seconds) << ',' << optimal_states << '\n';
@@ -451,9 +488,10 @@ class Study {
       for (const auto& s : opt_.overrides) r << " `" << s << "`";
       r << ".";
     }
-    r << "\n- Whole study: " << fixed(wall_seconds_, 0) << " s of wall time with " << opt_.jobs
-      << " training runs at a time (one LibTorch thread each); the training runs' own wall times are in "
-         "`runs.csv` and below.\n\n";
+    r << "\n- Whole study: " << fixed(total_wall_seconds_, 0) << " s of wall time over " << invocations_
+      << " invocation(s) of the command (this one: " << fixed(wall_seconds_, 0) << " s; `study_time.csv`), with "
+      << opt_.jobs << " training runs at a time (one LibTorch thread each); the training runs' own wall times "
+         "are in `runs.csv` and below. A study stopped and continued counts only the time it ran.\n\n";
 
     r << "## The task\n\n"
       << "7 x 10 grid, upward wind 0 0 0 1 1 1 2 2 1 0 per column (the column moved from), start (3, 0), goal "
@@ -488,12 +526,18 @@ class Study {
          "MC| over [0, 1] (for QR's crossing quantiles, the L1 distance between the curves as drawn). Mean over "
          "states and seeds, and the spread across seeds (sd of each seed's mean over states):\n\n";
     r << "| method | mean W1 | sd over seeds | start state | state next to goal | runs | greedy action optimal "
-         "(states) | final running score |\n|---|---|---|---|---|---|---|---|\n";
+         "(states) | final running score | runs that learned | mean W1 of those |\n"
+         "|---|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& m : opt_.methods) {
       const auto& v = stats_.at(m);
-      std::vector<double> all, per_seed, opt_states, score;
+      std::vector<double> all, per_seed, opt_states, score, learned_w1;
+      int learned = 0;
       for (const auto& s : v) {
         all.insert(all.end(), s.w1.begin(), s.w1.end());
+        if (s.learned()) {
+          ++learned;
+          learned_w1.insert(learned_w1.end(), s.w1.begin(), s.w1.end());
+        }
         per_seed.push_back(mean_of(s.w1));
         opt_states.push_back(s.optimal_states);
         score.push_back(s.final_running_score);
@@ -501,7 +545,21 @@ class Study {
       const auto& bs = w1_by_state_.at(m);
       r << "| " << label(m) << " | " << fixed(mean_of(all), 3) << " | " << fixed(sd_of(per_seed), 3) << " | "
         << fixed(mean_of(bs.front()), 3) << " | " << fixed(mean_of(bs.back()), 3) << " | " << v.size() << " | "
-        << fixed(mean_of(opt_states), 1) << " / " << states_.size() << " | " << fixed(mean_of(score), 2) << " |\n";
+        << fixed(mean_of(opt_states), 1) << " / " << states_.size() << " | " << fixed(mean_of(score), 2) << " | "
+        << learned << " / " << v.size() << " | " << (learned ? fixed(mean_of(learned_w1), 3) : "-") << " |\n";
+    }
+    r << "\nA run *learned* when its final running score is at least " << fixed(kLearnedScore, 0)
+      << " (an epsilon-greedy optimal policy scores about -18 to -19 at the end; the time limit gives -200).\n\n"
+      << "Every run (last episode's mean loss and gradient norm from its `episodes.csv`):\n\n"
+      << "| method | seed | final running score | learned | greedy action optimal (states) | mean W1 | final loss "
+         "| final gradient norm | env steps |\n|---|---|---|---|---|---|---|---|---|\n";
+    for (const auto& m : opt_.methods) {
+      for (const auto& s : stats_.at(m)) {
+        r << "| " << label(m) << " | " << s.seed << " | " << fixed(s.final_running_score, 2) << " | "
+          << (s.learned() ? "yes" : "**no**") << " | " << s.optimal_states << " / " << states_.size() << " | "
+          << fixed(mean_of(s.w1), 3) << " | " << fixed(s.final_loss, 3) << " | " << fixed(s.final_grad_norm, 2)
+          << " | " << s.total_steps << " |\n";
+      }
     }
     r << "\nPer state (mean W1 over seeds):\n\n| state | cell |";
     for (const auto& m : opt_.methods) r << " " << label(m) << " |";
@@ -538,20 +596,24 @@ class Study {
          "The largest value is taken over the N training fractions; the last column also includes the value at "
          "tau = 1 (the top of SPL's and NDQFN's continuous quantile functions).\n\n";
     r << "| method | quantile functions | over shortest path | over any path | over shortest path incl. tau = 1 | "
-         "paper (shortest path) |\n|---|---|---|---|---|---|\n";
+         "over shortest path, runs that learned | paper (shortest path) |\n|---|---|---|---|---|---|---|\n";
     for (const auto& m : opt_.methods) {
-      int n = 0, os = 0, oa = 0, os1 = 0;
+      int n = 0, os = 0, oa = 0, os1 = 0, ln = 0, los = 0;
       for (const auto& s : stats_.at(m)) {
         n += s.states;
         os += s.over_shortest;
         oa += s.over_any;
         os1 += s.over_shortest_tau1;
+        if (s.learned()) {
+          ln += s.states;
+          los += s.over_shortest;
+        }
       }
       std::string paper = "not reported";
       if (m == "ndqfn") paper = "55 / 150 (36.7%)";
       if (m == "spl") paper = "6 / 150 (4%)";
       r << "| " << label(m) << " | " << n << " | " << os << " (" << fixed(100.0 * os / n, 1) << "%) | " << oa
-        << " | " << os1 << " | " << paper << " |\n";
+        << " | " << os1 << " | " << los << " / " << ln << " | " << paper << " |\n";
     }
     if (opt_.seeds != 10) {
       r << "\nThe paper counts over 10 seeds x 15 states = 150; this study has " << opt_.seeds
@@ -574,9 +636,15 @@ class Study {
   struct RunStats {
     std::vector<double> w1;
     int over_shortest = 0, over_any = 0, over_shortest_tau1 = 0, states = 0, optimal_states = 0;
-    double final_running_score = 0.0, wall_seconds = 0.0;
+    double final_running_score = 0.0, wall_seconds = 0.0, final_loss = 0.0, final_grad_norm = 0.0;
     int64_t total_steps = 0;
+    int seed = 0;
+    // The run learned the task: its final running score is at least kLearnedScore (an
+    // epsilon-greedy optimal policy scores about -18 to -19 here; the 200-step time limit
+    // gives -200).
+    bool learned() const { return final_running_score >= kLearnedScore; }
   };
+  static constexpr double kLearnedScore = -50.0;
 
   GridworldStudyOptions opt_;
   fs::path dir_;
@@ -591,7 +659,8 @@ class Study {
   std::vector<RunSpec> runs_;
   std::map<std::string, std::vector<RunStats>> stats_;
   std::map<std::string, std::vector<std::vector<double>>> w1_by_state_;
-  double wall_seconds_ = 0.0;
+  double wall_seconds_ = 0.0, total_wall_seconds_ = 0.0;
+  int invocations_ = 0;
   std::string plot_note_;
 };
 

@@ -103,6 +103,10 @@ TEST_F(StudyGridworld, WritesEveryFileWithItsColumns) {
   const std::string report = slurp(dir_ / "report.md");
   EXPECT_NE(report.find("--episodes 3"), std::string::npos) << "the report names its command";
   EXPECT_NE(report.find("55 / 150"), std::string::npos) << "the paper's figure beside ours";
+  // One row per run in the per-run table, each saying whether the run learned.
+  for (const char* row : {"| SPL | 0 | ", "| NC-QR | 0 | ", "| NDQFN | 0 | ", "| QR | 0 | "}) {
+    EXPECT_NE(report.find(row), std::string::npos) << row;
+  }
   for (const char* m : {"spl", "ncqr", "ndqfn", "qr"}) {
     EXPECT_TRUE(fs::exists(dir_ / "runs" / m / "seed0" / "episodes.csv")) << m;
   }
@@ -173,6 +177,10 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   const std::string after = slurp(csv);
   EXPECT_EQ(after.substr(0, before.size()), before);
   EXPECT_EQ(std::count(after.begin(), after.end(), '\n'), 6);
+  // Three invocations, each timed in study_time.csv and summed in the report.
+  const std::string times = slurp(dir_ / "study_time.csv");
+  EXPECT_EQ(std::count(times.begin(), times.end(), '\n'), 4) << times;
+  EXPECT_NE(slurp(dir_ / "report.md").find("over 3 invocation(s)"), std::string::npos);
 }
 
 TEST(StudyGridworldInput, BadInputIsNamed) {

@@ -25,6 +25,15 @@ fs::path fresh_dir(const std::string& name) {
   return d;
 }
 
+// Resuming the run in `d` must fail with `needle` in its message and leave episodes.csv
+// exactly as `csv`.
+void expect_resume_refused(const fs::path& d, const std::string& needle, const std::string& csv) {
+  Result r = run("train --resume --quiet --episodes 6 --out " + d.string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find(needle), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(d / "episodes.csv"), csv) << "a refused resume must not touch the run's data";
+}
+
 // A short CartPole run that updates early so that learning affects the episodes.
 std::string quick(const std::string& head = "spl") {
   return std::string("train --config ") + SPLINERL_SOURCE_DIR + "/configs/cartpole/" + head +
@@ -73,10 +82,7 @@ TEST(Train, RefusesToOverwriteAndReportsBadCheckpoint) {
   EXPECT_NE(again.code, 0);
   EXPECT_NE(again.output.find("--resume"), std::string::npos) << again.output;
   { std::ofstream(d / "checkpoints" / "latest.pt", std::ios::trunc) << "not a checkpoint"; }
-  Result bad = run("train --resume --quiet --episodes 6 --out " + d.string());
-  EXPECT_NE(bad.code, 0);
-  EXPECT_NE(bad.output.find("checkpoint"), std::string::npos) << bad.output;
-  EXPECT_EQ(slurp(d / "episodes.csv"), before) << "a failed resume must not touch the run's data";
+  expect_resume_refused(d, "checkpoint", before);
   fs::remove_all(d);
 }
 
@@ -86,10 +92,7 @@ TEST(Train, ResumeRefusesAnEpisodesFileWithAnotherHeader) {
   // An episodes.csv from before the gradient-norm columns.
   const std::string old = "episode,steps,return,running_score,epsilon,total_steps,updates,loss\n1,9,9,0.45,1,9,0,0\n";
   { std::ofstream(d / "episodes.csv", std::ios::trunc) << old; }
-  Result r = run("train --resume --quiet --episodes 6 --out " + d.string());
-  EXPECT_NE(r.code, 0);
-  EXPECT_NE(r.output.find("header"), std::string::npos) << r.output;
-  EXPECT_EQ(slurp(d / "episodes.csv"), old) << "a refused resume must not touch the run's data";
+  expect_resume_refused(d, "header", old);
   fs::remove_all(d);
 }
 

@@ -1,5 +1,7 @@
 #include "splinerl/config/config.h"
 
+#include "splinerl/nets/activation.h"
+
 #include <toml++/toml.h>
 
 #include <cmath>
@@ -201,7 +203,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("target_update_interval", a.target_update_interval, 1, kMax);
     s.number("max_grad_norm", a.max_grad_norm, 0, 1e12);
     s.boolean("double_q", a.double_q);
-    s.str("activation", a.activation, {"relu", "leaky_relu", "elu", "tanh"});
+    s.str("activation", a.activation, nets::activation_names());
     s.int_list("hidden", a.hidden, 1, 1 << 16);
     s.finish();
   }
@@ -229,6 +231,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("embedding_dim", h.embedding_dim, 1, 1 << 16);
     s.integer("mean_fractions", h.mean_fractions, 1, 1 << 16);
     s.number("fraction_lr", h.fraction_lr, 0, 1, true);
+    s.number("initial_spread", h.initial_spread, 0, 1e6);
     s.number("min_bin_width", h.spline.min_bin_width, 0, 1, true, true);
     s.number("min_bin_height", h.spline.min_bin_height, 0, 1, true, true);
     s.number("min_derivative", h.spline.min_derivative, 0, 1e6);
@@ -240,6 +243,9 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
       if (h.spline.min_bin_height * h.num_bins >= 1) fail("head.min_bin_height * head.num_bins must be < 1");
     }
     if (h.kind == "fqf" && h.num_quantiles < 2) fail("head.num_quantiles must be >= 2 for fqf");
+    if (h.initial_spread > 0 && h.kind != "ndqfn") {
+      fail("head.initial_spread is available for ndqfn only (head.kind = \"" + h.kind + "\")");
+    }
     if (h.mean == "exact" && h.kind != "spl" && h.kind != "ndqfn") {
       fail("head.mean = \"exact\" is available for spl and ndqfn only (head.kind = \"" + h.kind + "\")");
     }
@@ -292,7 +298,8 @@ std::string to_toml(const RunConfig& c) {
   root.insert("head", toml::table{{"kind", h.kind}, {"num_quantiles", h.num_quantiles}, {"num_bins", h.num_bins},
                                    {"fractions", h.fractions}, {"mean", h.mean}, {"huber_kappa", h.huber_kappa},
                                    {"embedding_dim", h.embedding_dim}, {"mean_fractions", h.mean_fractions},
-                                   {"fraction_lr", h.fraction_lr}, {"min_bin_width", h.spline.min_bin_width},
+                                   {"fraction_lr", h.fraction_lr}, {"initial_spread", h.initial_spread},
+                                   {"min_bin_width", h.spline.min_bin_width},
                                    {"min_bin_height", h.spline.min_bin_height},
                                    {"min_derivative", h.spline.min_derivative},
                                    {"boundary_derivative", h.spline.boundary_derivative},

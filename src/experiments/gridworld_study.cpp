@@ -49,6 +49,31 @@ std::string fixed(double v, int digits) {
   return s.str();
 }
 
+// A number read back from one of the study's own files, with an error naming the file,
+// the line and the column when the content is not a number (a hand-edited file, say).
+double number_in(const std::string& cell, const fs::path& file, size_t line, const char* column) {
+  size_t used = 0;
+  double v = 0.0;
+  try {
+    v = std::stod(cell, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || cell.find_first_not_of(" \t\r", used) != std::string::npos) {
+    throw std::runtime_error(file.string() + ", line " + std::to_string(line) + ": " + column + " is '" + cell +
+                             "', not a number");
+  }
+  return v;
+}
+
+nlohmann::json json_file(const fs::path& file) {
+  try {
+    return nlohmann::json::parse(read_text_file(file));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(file.string() + " is not valid JSON: " + e.what());
+  }
+}
+
 double mean_of(const std::vector<double>& v) {
   return v.empty() ? NAN : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
 }
@@ -346,10 +371,14 @@ class Study {
     std::getline(in, line);
     total_wall_seconds_ = 0.0;
     invocations_ = 0;
-    while (std::getline(in, line)) {
+    for (size_t line_no = 2; std::getline(in, line); ++line_no) {
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       const size_t comma = line.find(',');
-      if (comma == std::string::npos) continue;
-      total_wall_seconds_ += std::stod(line.substr(comma + 1));
+      if (comma == std::string::npos) {
+        throw std::runtime_error(f.string() + ", line " + std::to_string(line_no) + ": '" + line +
+                                 "' is not 'invocation,wall_seconds'");
+      }
+      total_wall_seconds_ += number_in(line.substr(comma + 1), f, line_no, "wall_seconds");
       ++invocations_;
     }
     ++invocations_;
@@ -415,22 +444,24 @@ class Study {
         w1_by_state_[r.method][i].push_back(w1);
       }
       st.optimal_states = optimal_states;
-      nlohmann::json sum = nlohmann::json::parse(read_text_file(r.dir / "summary.json"));
+      nlohmann::json sum = json_file(r.dir / "summary.json");
       st.final_running_score = sum.at("final_running_score").get<double>();
       st.wall_seconds = sum.at("wall_seconds").get<double>();
       st.total_steps = sum.at("total_steps").get<int64_t>();
       st.seed = r.seed;
       {
         // The last episode's loss and gradient norm (episodes.csv columns 8 and 9).
-        const std::string csv = read_text_file(r.dir / "episodes.csv");
+        const fs::path file = r.dir / "episodes.csv";
+        const std::string csv = read_text_file(file);
         const size_t end = csv.find_last_not_of('\n');
         const size_t start = csv.rfind('\n', end);
         std::istringstream last(csv.substr(start == std::string::npos ? 0 : start + 1, end - start));
         std::vector<std::string> cells;
         for (std::string c; std::getline(last, c, ',');) cells.push_back(c);
         if (cells.size() >= 9) {
-          st.final_loss = std::stod(cells[7]);
-          st.final_grad_norm = std::stod(cells[8]);
+          const size_t line_no = static_cast<size_t>(std::count(csv.begin(), csv.begin() + (start == std::string::npos ? 0 : start + 1), '\n')) + 1;
+          st.final_loss = number_in(cells[7], file, line_no, "loss");
+          st.final_grad_norm = number_in(cells[8], file, line_no, "grad_norm");
         }
       }
       runs << r.method << ',' << r.seed << ',' << sum.at("episodes").get<int64_t>() << ',' << st.total_steps << ','

@@ -6,6 +6,8 @@
 // head.mean = "quantiles" the average at the N uniform midpoints.
 #include "splinerl/heads/head.h"
 
+#include <cmath>
+
 namespace splinerl::heads {
 namespace {
 
@@ -13,6 +15,13 @@ class NdqfnHead : public HeadImpl {
  public:
   NdqfnHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a), regime_(resolve_fractions(c)) {
     out_ = register_module("out", torch::nn::Linear(f, a * (c.num_bins + 1)));
+    if (c.initial_spread > 0) {
+      // softplus(b) = spread / K for every increment (see HeadConfig::initial_spread).
+      torch::NoGradGuard ng;
+      const double inc = c.initial_spread / c.num_bins;
+      const double b = inc > 20 ? inc : std::log(std::expm1(inc));
+      out_->bias.view({a, c.num_bins + 1}).narrow(1, 1, c.num_bins).fill_(b);
+    }
   }
   // Knot values [B, A, K+1]: baseline, then baseline + cumulative increments.
   torch::Tensor knots(const torch::Tensor& x) {

@@ -7,17 +7,13 @@ namespace splinerl::nets {
 MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation)
     : output_dim_(input_dim) {
   if (hidden.empty()) throw std::invalid_argument("network.hidden must list at least one layer size");
-  if (activation == "relu") {
-    activation_ = Activation::Relu;
-  } else if (activation == "leaky_relu") {
-    activation_ = Activation::LeakyRelu;
-  } else if (activation == "elu") {
-    activation_ = Activation::Elu;
-  } else if (activation == "tanh") {
-    activation_ = Activation::Tanh;
-  } else {
-    throw std::invalid_argument("unknown activation '" + activation + "' (relu, leaky_relu, elu, tanh)");
+  const auto parsed = parse_activation(activation);
+  if (!parsed) {
+    std::string list;
+    for (const auto& n : activation_names()) list += (list.empty() ? "" : ", ") + n;
+    throw std::invalid_argument("unknown activation '" + activation + "' (" + list + ")");
   }
+  activation_ = *parsed;
   int64_t in = input_dim;
   for (size_t i = 0; i < hidden.size(); ++i) {
     if (hidden[i] < 1) throw std::invalid_argument("network.hidden sizes must be >= 1");

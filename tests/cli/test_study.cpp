@@ -183,6 +183,56 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   EXPECT_NE(slurp(dir_ / "report.md").find("over 3 invocation(s)"), std::string::npos);
 }
 
+// A study's own files edited into something malformed: the next invocation names the file,
+// the line and the column, and leaves the runs' data as they were.
+TEST_F(StudyGridworld, MalformedStudyFilesAreNamed) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_malformed_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  fs::copy(dir_, d, fs::copy_options::recursive);
+  const auto write = [](const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::trunc) << text; };
+  // The fixture's runs have 3 episodes, or 5 once RerunKeepsFinishedRunsAndExtendsThem ran.
+  const std::string summary = slurp(d / "runs" / "qr" / "seed0" / "summary.json");
+  const size_t at = summary.find("\"episodes\":");
+  ASSERT_NE(at, std::string::npos) << summary;
+  const int episodes = std::stoi(summary.substr(at + 11));
+  const std::string cmd =
+      "study gridworld --out " + d.string() + " --episodes " + std::to_string(episodes) + " --no-plots" + kReduced;
+
+  write(d / "study_time.csv", "invocation,wall_seconds\n1,abc\n");
+  Result r = run(cmd);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("study_time.csv, line 2: wall_seconds is 'abc', not a number"), std::string::npos)
+      << r.output;
+  write(d / "study_time.csv", "invocation,wall_seconds\n1 2.5\n");
+  r = run(cmd);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("study_time.csv, line 2: '1 2.5' is not 'invocation,wall_seconds'"), std::string::npos)
+      << r.output;
+  fs::remove(d / "study_time.csv");
+
+  const fs::path csv = d / "runs" / "qr" / "seed0" / "episodes.csv";
+  std::string text = slurp(csv);
+  const size_t last = text.rfind('\n', text.size() - 2) + 1;  // the last line: loss is column 8
+  std::vector<std::string> cells;
+  std::stringstream ls(text.substr(last, text.size() - 1 - last));
+  for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
+  ASSERT_GE(cells.size(), 9u);
+  cells[7] = "1.5x";
+  std::string line;
+  for (const auto& c : cells) line += (line.empty() ? "" : ",") + c;
+  text = text.substr(0, last) + line + "\n";
+  write(csv, text);
+  r = run(cmd);
+  EXPECT_NE(r.code, 0);
+  const auto line_no = std::count(text.begin(), text.begin() + last, '\n') + 1;
+  EXPECT_NE(r.output.find("episodes.csv, line " + std::to_string(line_no) + ": loss is '1.5x', not a number"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(slurp(csv), text) << "the run's log was changed";
+  fs::remove_all(d);
+}
+
 TEST(StudyGridworldInput, BadInputIsNamed) {
   const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_bad_" + std::to_string(getpid()));
   fs::remove_all(d);

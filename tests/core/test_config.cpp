@@ -85,6 +85,8 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[head]\nkind = \"qr\"\nmean = \"exact\"\n", "head.mean"},
       {"[head]\nkind = \"iqn\"\nmean = \"quantiles\"\n", "head.mean"},
       {"[head]\nmean = \"median\"\n", "head.mean"},
+      {"[head]\nkind = \"ndqfn\"\ninitial_spread = -1\n", "head.initial_spread"},
+      {"[head]\nkind = \"spl\"\ninitial_spread = 1\n", "head.initial_spread"},
       {"[head]\nkind = \"spl\"\nnum_bins = 8\nmin_bin_width = 0.2\n", "head.min_bin_width"},
       {"[exploration]\nschedule = \"cosine\"\n", "exploration.schedule"},
       {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},

@@ -44,6 +44,29 @@ TEST(Heads, OutputShapesForEveryKind) {
   }
 }
 
+// head.initial_spread (ndqfn): with zero features only the biases speak, so every action's
+// untrained quantile function rises by exactly the spread over [0, 1], in K equal steps;
+// by default it rises by about softplus(0) K.
+TEST(Heads, NdqfnInitialSpreadSetsTheUntrainedWidth) {
+  torch::manual_seed(3);
+  const int64_t F = 16, A = 3;
+  Tensor zero = torch::zeros({2, F});
+  auto c = config_for("ndqfn");
+  c.num_bins = 30;
+  Tensor t = torch::linspace(0, 1, 31);
+  Tensor q0 = sh::make_head(c, F, A)->quantile_function(zero, t);
+  Tensor width0 = q0.select(-1, 30) - q0.select(-1, 0);
+  // Default init: the increments' biases are U(-1/4, 1/4) here, so each step is near 0.69.
+  EXPECT_GT(width0.min().item<double>(), 30 * 0.57);
+  EXPECT_LT(width0.max().item<double>(), 30 * 0.83);
+  for (double spread : {1.0, 0.05, 1000.0}) {
+    c.initial_spread = spread;
+    Tensor q = sh::make_head(c, F, A)->quantile_function(zero, t);
+    Tensor steps = q.narrow(-1, 1, 30) - q.narrow(-1, 0, 30);
+    EXPECT_TRUE(torch::allclose(steps, torch::full_like(steps, spread / 30), 1e-4, 1e-6)) << spread << " " << steps;
+  }
+}
+
 // head.mean = "quantiles": the mean used for acting and for the target action is the
 // average of the quantile function at the N midpoints (Eq. 14's Z_q), not its integral.
 TEST(Heads, MidpointMeanIsTheAverageOfTheMidpointQuantiles) {

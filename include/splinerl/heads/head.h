@@ -37,6 +37,11 @@ struct HeadConfig {
   int embedding_dim = 64;           // cosine embedding size (iqn, fqf)
   int mean_fractions = 32;          // iqn: midpoint fractions used to estimate the mean
   double fraction_lr = 2.5e-9;      // fqf: RMSProp learning rate of the fraction network (A.2)
+  // ndqfn: when > 0, the K increments' biases start at softplus^-1(initial_spread / K), so
+  // that for zero features the untrained quantile function rises by initial_spread over
+  // [0, 1]. 0 keeps the default initialization, under which each increment starts near
+  // softplus(0) = 0.69 and the whole function spans about 0.69 K (21 at K = 30).
+  double initial_spread = 0.0;
   distributions::SplineOptions spline;  // spl: minimum width/height/derivative, end slopes
 };
 

@@ -1,9 +1,11 @@
 // The feature extractor shared by every method (Table 1, Table 2): stacked
 // fully-connected layers, each followed by the activation (the paper does not name one):
-// "relu" (default), "leaky_relu" (slope 0.01 below 0), "elu" or "tanh".
+// one of kActivations (activation.h), "relu" by default.
 #pragma once
 
 #include <torch/torch.h>
+
+#include "splinerl/nets/activation.h"
 
 #include <string>
 #include <vector>
@@ -17,7 +19,6 @@ class MlpImpl : public torch::nn::Module {
   int64_t output_dim() const { return output_dim_; }
 
  private:
-  enum class Activation { Relu, LeakyRelu, Elu, Tanh };
   std::vector<torch::nn::Linear> layers_;
   int64_t output_dim_;
   Activation activation_ = Activation::Relu;

@@ -297,14 +297,25 @@ class Study {
   // Step 2: every (method, seed) run, `jobs` child processes at a time.
   void train_all() {
     std::vector<RunSpec> todo;
+    std::vector<std::string> longer;  // finished runs with more episodes than asked for
     for (const auto& m : opt_.methods) {
       for (int s = 0; s < opt_.seeds; ++s) {
         RunSpec r{m, s, dir_ / "runs" / m / ("seed" + std::to_string(s)), {}};
         r.log = dir_ / "runs" / m / ("seed" + std::to_string(s) + ".log");
         runs_.push_back(r);
-        if (finished_episodes(r.dir) == episodes_) continue;
+        const int64_t done = finished_episodes(r.dir);
+        if (done == episodes_) continue;
+        if (done > episodes_) longer.push_back(m + " seed " + std::to_string(s) + " (" + std::to_string(done) + ")");
         todo.push_back(r);
       }
+    }
+    if (!longer.empty()) {
+      // Training cannot shorten a run, and the analysis compares runs at one episode count.
+      std::string list;
+      for (const auto& l : longer) list += (list.empty() ? "" : ", ") + l;
+      throw std::runtime_error("study gridworld: " + std::to_string(longer.size()) + " run(s) in " + dir_.string() +
+                               " already have more episodes than --episodes " + std::to_string(episodes_) + ": " +
+                               list + ". Pass --episodes at least that large, or another --out.");
     }
     // Seed by seed: a study stopped part way has every method for its first seeds.
     std::stable_sort(todo.begin(), todo.end(), [](const RunSpec& a, const RunSpec& b) { return a.seed < b.seed; });

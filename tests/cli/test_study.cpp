@@ -181,6 +181,15 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   const std::string times = slurp(dir_ / "study_time.csv");
   EXPECT_EQ(std::count(times.begin(), times.end(), '\n'), 4) << times;
   EXPECT_NE(slurp(dir_ / "report.md").find("over 3 invocation(s)"), std::string::npos);
+  // Fewer episodes than the runs have: refused before any training, the runs untouched.
+  Result fewer = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced);
+  EXPECT_NE(fewer.code, 0);
+  EXPECT_NE(fewer.output.find("4 run(s) in " + dir_.string() + " already have more episodes than --episodes 3: "
+                              "spl seed 0 (5)"),
+            std::string::npos)
+      << fewer.output;
+  EXPECT_EQ(fewer.output.find("training"), std::string::npos) << fewer.output;
+  EXPECT_EQ(slurp(csv), after);
 }
 
 // A study's own files edited into something malformed: the next invocation names the file,

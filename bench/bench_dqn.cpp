@@ -8,6 +8,7 @@
 #include "splinerl/agents/dqn.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
+#include "splinerl/nets/mlp.h"
 
 namespace {
 
@@ -34,6 +35,21 @@ void BM_Act(benchmark::State& state, std::string preset) {
   for (auto _ : state) benchmark::DoNotOptimize(agent.greedy(s));
 }
 
+// What logging the gradient norm adds to an update when nothing clips it (every CartPole
+// preset): nets::grad_norm over the gradients of a [128, 128] extractor and a QR head's
+// output layer (N = 8, 2 actions), the parameters the update/qr row trains.
+void BM_GradNorm(benchmark::State& state) {
+  torch::set_num_threads(1);
+  torch::manual_seed(0);
+  splinerl::nets::Mlp mlp(4, std::vector<int64_t>{128, 128});
+  torch::nn::Linear out(128, 16);
+  torch::Tensor y = out->forward(mlp->forward(torch::randn({32, 4})));
+  y.pow(2).mean().backward();
+  std::vector<torch::Tensor> params = mlp->parameters();
+  for (const auto& p : out->parameters()) params.push_back(p);
+  for (auto _ : state) benchmark::DoNotOptimize(splinerl::nets::grad_norm(params));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -42,6 +58,7 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark(("update/" + p).c_str(), BM_DqnUpdate, p)->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark(("act/" + p).c_str(), BM_Act, p)->Unit(benchmark::kMicrosecond);
   }
+  benchmark::RegisterBenchmark("grad_norm/qr", BM_GradNorm)->Unit(benchmark::kMicrosecond);
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
 }

@@ -125,11 +125,7 @@ UpdateStats DqnAgent::update() {
   if (config_.max_grad_norm > 0) {
     stats.grad_norm = torch::nn::utils::clip_grad_norm_(params, config_.max_grad_norm);  // the norm before clipping
   } else {
-    std::vector<Tensor> norms;
-    for (const auto& p : params) {
-      if (p.grad().defined()) norms.push_back(p.grad().norm());
-    }
-    stats.grad_norm = norms.empty() ? 0.0 : torch::stack(norms).norm().item<double>();
+    stats.grad_norm = nets::grad_norm(params);
   }
   optimizer_->step();
 

@@ -52,4 +52,13 @@ void soft_update(torch::nn::Module& to, const torch::nn::Module& from, double si
   for (size_t i = 0; i < tp.size(); ++i) tp[i].mul_(1.0 - sigma).add_(fp[i], sigma);
 }
 
+double grad_norm(const std::vector<torch::Tensor>& params) {
+  std::vector<torch::Tensor> norms;
+  norms.reserve(params.size());
+  for (const auto& p : params) {
+    if (p.grad().defined()) norms.push_back(p.grad().norm());
+  }
+  return norms.empty() ? 0.0 : torch::stack(norms).norm().item<double>();
+}
+
 }  // namespace splinerl::nets

@@ -7,6 +7,7 @@
 
 #include "splinerl/agents/dqn.h"
 #include "splinerl/heads/head.h"
+#include "splinerl/nets/mlp.h"
 
 namespace sh = splinerl::heads;
 using torch::Tensor;
@@ -222,4 +223,22 @@ TEST(Heads, MlpActivations) {
   EXPECT_TRUE(torch::allclose(out["elu"], torch::where(pos, pre, torch::expm1(pre)), 1e-5, 1e-6));
   EXPECT_TRUE(torch::allclose(out["tanh"], torch::tanh(pre), 1e-5, 1e-6));
   EXPECT_THROW(splinerl::nets::Mlp(3, std::vector<int64_t>{8}, std::string("gelu")), std::invalid_argument);
+}
+
+// nets::grad_norm, the norm logged when nothing clips: the norm of all gradients together,
+// as clip_grad_norm_ reports it; a parameter without a gradient counts 0.
+TEST(Nets, GradNormIsTheNormOfAllGradients) {
+  torch::manual_seed(4);
+  splinerl::nets::Mlp mlp(3, std::vector<int64_t>{5, 4});
+  torch::nn::Linear unused(2, 2);
+  mlp->forward(torch::randn({6, 3})).sum().backward();
+  std::vector<Tensor> params = mlp->parameters();
+  double expect = 0.0;
+  for (const auto& p : params) expect += p.grad().pow(2).sum().item<double>();
+  for (const auto& p : unused->parameters()) params.push_back(p);
+  const double n = splinerl::nets::grad_norm(params);
+  EXPECT_GT(n, 0.0);
+  EXPECT_NEAR(n, std::sqrt(expect), 1e-5 * std::sqrt(expect));
+  EXPECT_NEAR(n, torch::nn::utils::clip_grad_norm_(mlp->parameters(), 1e9), 1e-5 * n);
+  EXPECT_EQ(splinerl::nets::grad_norm(unused->parameters()), 0.0);
 }

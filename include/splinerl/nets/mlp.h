@@ -29,5 +29,9 @@ TORCH_MODULE(Mlp);
 void hard_update(torch::nn::Module& to, const torch::nn::Module& from);
 // to <- sigma * from + (1 - sigma) * to, for continuous-control target networks.
 void soft_update(torch::nn::Module& to, const torch::nn::Module& from, double sigma);
+// The L2 norm of all the gradients of `params` together (those with none count 0), as
+// clip_grad_norm_ measures it but without clipping: what the update logs when
+// agent.max_grad_norm is 0.
+double grad_norm(const std::vector<torch::Tensor>& params);
 
 }  // namespace splinerl::nets

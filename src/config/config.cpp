@@ -215,6 +215,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.number("epsilon_min", e.epsilon_min, 0, 1);
     s.number("decay", e.decay, 0, 1);
     s.integer("halve_every_episodes", e.halve_every_episodes, 1, kMax);
+    s.integer("random_steps", e.random_steps, 0, kMax);
     s.number("eval_epsilon", e.eval_epsilon, 0, 1);
     s.finish();
     if (e.epsilon_min > e.epsilon_start) fail("exploration.epsilon_min must be <= exploration.epsilon_start");
@@ -293,6 +294,7 @@ std::string to_toml(const RunConfig& c) {
   root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
                                           {"epsilon_min", e.epsilon_min}, {"decay", e.decay},
                                           {"halve_every_episodes", e.halve_every_episodes},
+                                          {"random_steps", e.random_steps},
                                           {"eval_epsilon", e.eval_epsilon}});
   const auto& h = c.head;
   root.insert("head", toml::table{{"kind", h.kind}, {"num_quantiles", h.num_quantiles}, {"num_bins", h.num_bins},
@@ -310,6 +312,7 @@ std::string to_toml(const RunConfig& c) {
 }
 
 double epsilon_at(const ExplorationSection& e, int64_t steps, int64_t episodes) {
+  if (steps < e.random_steps) return 1.0;
   if (e.schedule == "halving") {
     return std::max(e.epsilon_min, e.epsilon_start * std::pow(0.5, static_cast<double>(episodes / e.halve_every_episodes)));
   }

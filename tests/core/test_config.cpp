@@ -66,6 +66,15 @@ TEST(Config, EpsilonSchedules) {
   EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 1999), 0.3);
   EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 2000), 0.15);
   EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 30000), 0.01);
+  // exploration.random_steps: uniform actions for the first steps, then the schedule.
+  e.random_steps = 5000;
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 0, 0), 1.0);
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 4999, 30000), 1.0);
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 5000, 0), 0.3);
+  EXPECT_DOUBLE_EQ(sc::epsilon_at(e, 5000, 2000), 0.15);
+  const auto c = sc::parse_config("[exploration]\nrandom_steps = 123\n");
+  EXPECT_EQ(c.exploration.random_steps, 123);
+  EXPECT_EQ(sc::parse_config(sc::to_toml(c)).exploration.random_steps, 123) << "random_steps survives to_toml";
 }
 
 TEST(Config, BadValuesNameTheirKey) {
@@ -89,6 +98,7 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[head]\nkind = \"spl\"\ninitial_spread = 1\n", "head.initial_spread"},
       {"[head]\nkind = \"spl\"\nnum_bins = 8\nmin_bin_width = 0.2\n", "head.min_bin_width"},
       {"[exploration]\nschedule = \"cosine\"\n", "exploration.schedule"},
+      {"[exploration]\nrandom_steps = -1\n", "exploration.random_steps"},
       {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},
       {"[run]\nepisodes = 0\nsteps = 0\n", "run.episodes"},
       {"[run]\nseed = -3\n", "run.seed"},

@@ -36,6 +36,8 @@ struct ExplorationSection {
   double epsilon_min = 0.1;            // A.2
   double decay = 0.00005;              // A.2: per step (linear)
   int64_t halve_every_episodes = 2000; // A.1 (halving)
+  int64_t random_steps = 0;            // splinerl: epsilon = 1 (uniform actions) for the first
+                                       // this many env steps, then the schedule (0: none)
   double eval_epsilon = 0.0;           // epsilon of `splinerl eval`
 };
 

@@ -464,6 +464,21 @@ class Study {
         // The last episode's loss and gradient norm (episodes.csv columns 8 and 9).
         const fs::path file = r.dir / "episodes.csv";
         const std::string csv = read_text_file(file);
+        {
+          // How many of the first kEarlyEpisodes episodes ended before the time limit
+          // (column 2, steps): the runs that failed are the ones that rarely did
+          // (docs/results/gridworld-collapse).
+          std::istringstream in(csv);
+          std::string line;
+          std::getline(in, line);  // header
+          for (size_t line_no = 2; st.early_episodes < kEarlyEpisodes && std::getline(in, line); ++line_no) {
+            const size_t a = line.find(','), b = a == std::string::npos ? a : line.find(',', a + 1);
+            if (b == std::string::npos) continue;
+            const double steps = number_in(line.substr(a + 1, b - a - 1), file, line_no, "steps");
+            ++st.early_episodes;
+            if (steps < env_options_.max_steps) ++st.early_before_limit;
+          }
+        }
         const size_t end = csv.find_last_not_of('\n');
         const size_t start = csv.rfind('\n', end);
         std::istringstream last(csv.substr(start == std::string::npos ? 0 : start + 1, end - start));
@@ -592,14 +607,19 @@ class Study {
     }
     r << "\nA run *learned* when its final running score is at least " << fixed(kLearnedScore, 0)
       << " (an epsilon-greedy optimal policy scores about -18 to -19 at the end; the time limit gives -200).\n\n"
-      << "Every run (last episode's mean loss and gradient norm from its `episodes.csv`):\n\n"
-      << "| method | seed | final running score | learned | greedy action optimal (states) | mean W1 | final loss "
-         "| final gradient norm | env steps |\n|---|---|---|---|---|---|---|---|---|\n";
+      << "Every run (from its `episodes.csv`: how many of its first " << kEarlyEpisodes
+      << " episodes ended before the time limit, and the last episode's mean loss and gradient norm). The runs "
+         "that fail are the ones that rarely reach the goal early (`docs/results/gridworld-collapse/` in the "
+         "repository):\n\n"
+      << "| method | seed | final running score | learned | greedy action optimal (states) | mean W1 "
+         "| first episodes ending before the limit | final loss | final gradient norm | env steps |\n"
+         "|---|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& m : opt_.methods) {
       for (const auto& s : stats_.at(m)) {
         r << "| " << label(m) << " | " << s.seed << " | " << fixed(s.final_running_score, 2) << " | "
           << (s.learned() ? "yes" : "**no**") << " | " << s.optimal_states << " / " << states_.size() << " | "
-          << fixed(mean_of(s.w1), 3) << " | " << fixed(s.final_loss, 3) << " | " << fixed(s.final_grad_norm, 2)
+          << fixed(mean_of(s.w1), 3) << " | " << s.early_before_limit << " / " << s.early_episodes << " | "
+          << fixed(s.final_loss, 3) << " | " << fixed(s.final_grad_norm, 2)
           << " | " << s.total_steps << " |\n";
       }
     }
@@ -681,12 +701,15 @@ class Study {
     double final_running_score = 0.0, wall_seconds = 0.0, final_loss = 0.0, final_grad_norm = 0.0;
     int64_t total_steps = 0;
     int seed = 0;
+    int early_episodes = 0, early_before_limit = 0;  // of the first kEarlyEpisodes episodes
     // The run learned the task: its final running score is at least kLearnedScore (an
     // epsilon-greedy optimal policy scores about -18 to -19 here; the 200-step time limit
     // gives -200).
     bool learned() const { return final_running_score >= kLearnedScore; }
   };
   static constexpr double kLearnedScore = -50.0;
+  // The early episodes counted in the every-run table.
+  static constexpr int kEarlyEpisodes = 100;
 
   GridworldStudyOptions opt_;
   fs::path dir_;

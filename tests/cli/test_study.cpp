@@ -132,6 +132,22 @@ TEST_F(StudyGridworld, ValuesAreConsistent) {
     const bool over = r.at("over_shortest_path") == "1";
     EXPECT_EQ(over, std::stod(r.at("max_value")) > std::stod(r.at("bound_shortest_path")) + 1e-6);
   }
+  // The every-run table counts, per run, the first (up to 100) episodes that ended before
+  // the time limit (60 here), as its episodes.csv has them.
+  const std::string report = slurp(dir_ / "report.md");
+  EXPECT_NE(report.find("| first episodes ending before the limit |"), std::string::npos);
+  for (const auto& [method, label] : std::vector<std::pair<std::string, std::string>>{
+           {"spl", "SPL"}, {"ncqr", "NC-QR"}, {"ndqfn", "NDQFN"}, {"qr", "QR"}}) {
+    const Rows eps = read_csv(dir_ / "runs" / method / "seed0" / "episodes.csv", &h);
+    const size_t n = std::min<size_t>(100, eps.size());
+    size_t k = 0;
+    for (size_t i = 0; i < n; ++i) k += std::stoi(eps[i].at("steps")) < 60 ? 1 : 0;
+    const size_t at = report.find("| " + label + " | 0 | ");
+    ASSERT_NE(at, std::string::npos) << label;
+    const std::string row = report.substr(at, report.find('\n', at) - at);
+    EXPECT_NE(row.find(" | " + std::to_string(k) + " / " + std::to_string(n) + " | "), std::string::npos)
+        << row << " (expected " << k << " / " << n << ")";
+  }
 }
 
 // The Monte-Carlo quantile function of the start state agrees with the exact return

@@ -371,7 +371,6 @@ class Study {
     }
   }
 
-  // Step 3: learned quantile functions, W1 and overestimation for every run.
   // Appends this invocation's wall time to study_time.csv (one line per invocation), so
   // that a study continued over several runs of the command reports its whole time.
   void accumulate_wall_time() {
@@ -398,6 +397,7 @@ class Study {
     write_file_atomic(f, text);
   }
 
+  // Step 3: learned quantile functions, W1 and overestimation for every run.
   void analyze() {
     std::ostringstream lq, w1s, over, runs;
     lq << "method,seed,state,row,col,action,optimal_action,tau,value\n";
@@ -461,33 +461,33 @@ class Study {
       st.total_steps = sum.at("total_steps").get<int64_t>();
       st.seed = r.seed;
       {
-        // The last episode's loss and gradient norm (episodes.csv columns 8 and 9).
+        // One pass over episodes.csv: how many of the first kEarlyEpisodes episodes ended
+        // before the time limit (column 2, steps; the runs that fail are the ones that
+        // rarely did, docs/results/gridworld-collapse), and the last episode's loss and
+        // gradient norm (columns 8 and 9).
         const fs::path file = r.dir / "episodes.csv";
-        const std::string csv = read_text_file(file);
-        {
-          // How many of the first kEarlyEpisodes episodes ended before the time limit
-          // (column 2, steps): the runs that failed are the ones that rarely did
-          // (docs/results/gridworld-collapse).
-          std::istringstream in(csv);
-          std::string line;
-          std::getline(in, line);  // header
-          for (size_t line_no = 2; st.early_episodes < kEarlyEpisodes && std::getline(in, line); ++line_no) {
-            const size_t a = line.find(','), b = a == std::string::npos ? a : line.find(',', a + 1);
-            if (b == std::string::npos) continue;
-            const double steps = number_in(line.substr(a + 1, b - a - 1), file, line_no, "steps");
-            ++st.early_episodes;
-            if (steps < env_options_.max_steps) ++st.early_before_limit;
-          }
+        std::istringstream in(read_text_file(file));
+        std::string line, last;
+        size_t line_no = 1, last_no = 0;
+        std::getline(in, line);  // header
+        for (; std::getline(in, line);) {
+          ++line_no;
+          if (line.empty()) continue;
+          last = line;
+          last_no = line_no;
+          if (st.early_episodes == kEarlyEpisodes) continue;
+          const size_t a = line.find(','), b = a == std::string::npos ? a : line.find(',', a + 1);
+          if (b == std::string::npos) continue;
+          const double steps = number_in(line.substr(a + 1, b - a - 1), file, line_no, "steps");
+          ++st.early_episodes;
+          if (steps < env_options_.max_steps) ++st.early_before_limit;
         }
-        const size_t end = csv.find_last_not_of('\n');
-        const size_t start = csv.rfind('\n', end);
-        std::istringstream last(csv.substr(start == std::string::npos ? 0 : start + 1, end - start));
+        std::istringstream cols(last);
         std::vector<std::string> cells;
-        for (std::string c; std::getline(last, c, ',');) cells.push_back(c);
+        for (std::string c; std::getline(cols, c, ',');) cells.push_back(c);
         if (cells.size() >= 9) {
-          const size_t line_no = static_cast<size_t>(std::count(csv.begin(), csv.begin() + (start == std::string::npos ? 0 : start + 1), '\n')) + 1;
-          st.final_loss = number_in(cells[7], file, line_no, "loss");
-          st.final_grad_norm = number_in(cells[8], file, line_no, "grad_norm");
+          st.final_loss = number_in(cells[7], file, last_no, "loss");
+          st.final_grad_norm = number_in(cells[8], file, last_no, "grad_norm");
         }
       }
       runs << r.method << ',' << r.seed << ',' << sum.at("episodes").get<int64_t>() << ',' << st.total_steps << ','

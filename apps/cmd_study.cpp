@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "command.h"
+#include "splinerl/common/strings.h"
 #include "splinerl/experiments/gridworld_study.h"
 
 namespace {
@@ -17,12 +18,6 @@ std::string self_executable() {
   if (n <= 0) throw std::runtime_error("cannot find the splinerl executable (/proc/self/exe)");
   buf[n] = '\0';
   return buf;
-}
-
-std::string join(const std::vector<std::string>& v, const std::string& sep) {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
-  return s;
 }
 
 splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (subcommand: gridworld)", [](CLI::App& sub) {
@@ -64,7 +59,7 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
     if (*no_plots) o->plot_script.clear();
     std::string cmd = "splinerl study gridworld --out " + o->out_dir + " --seeds " + std::to_string(o->seeds);
     if (o->episodes > 0) cmd += " --episodes " + std::to_string(o->episodes);
-    cmd += " --methods " + join(o->methods, ",") + " --jobs " + std::to_string(o->jobs) + " --mc-rollouts " +
+    cmd += " --methods " + splinerl::join(o->methods, ",") + " --jobs " + std::to_string(o->jobs) + " --mc-rollouts " +
            std::to_string(o->mc_rollouts);
     for (const auto& s : o->overrides) cmd += " --set " + s;
     o->command_line = cmd;

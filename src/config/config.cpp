@@ -1,4 +1,5 @@
 #include "splinerl/config/config.h"
+#include "splinerl/common/strings.h"
 
 #include "splinerl/nets/activation.h"
 
@@ -46,9 +47,7 @@ class Section {
     if (!n->is_string()) fail(key(k) + " must be a string, got " + type_name(*n));
     std::string v = n->value<std::string>().value();
     if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), v) == allowed.end()) {
-      std::string list;
-      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(key(k) + " = \"" + v + "\" is not one of: " + list);
+      fail(key(k) + " = \"" + v + "\" is not one of: " + join(allowed));
     }
     out = v;
   }

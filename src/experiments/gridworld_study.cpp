@@ -23,6 +23,7 @@
 #include <stdexcept>
 
 #include "splinerl/common/files.h"
+#include "splinerl/common/strings.h"
 #include "splinerl/config/config.h"
 #include "splinerl/envs/gridworld_analysis.h"
 #include "splinerl/envs/windy_gridworld.h"
@@ -311,11 +312,9 @@ class Study {
     }
     if (!longer.empty()) {
       // Training cannot shorten a run, and the analysis compares runs at one episode count.
-      std::string list;
-      for (const auto& l : longer) list += (list.empty() ? "" : ", ") + l;
       throw std::runtime_error("study gridworld: " + std::to_string(longer.size()) + " run(s) in " + dir_.string() +
                                " already have more episodes than --episodes " + std::to_string(episodes_) + ": " +
-                               list + ". Pass --episodes at least that large, or another --out.");
+                               join(longer) + ". Pass --episodes at least that large, or another --out.");
     }
     // Seed by seed: a study stopped part way has every method for its first seeds.
     std::stable_sort(todo.begin(), todo.end(), [](const RunSpec& a, const RunSpec& b) { return a.seed < b.seed; });

@@ -1,5 +1,7 @@
 #include "splinerl/nets/mlp.h"
 
+#include "splinerl/common/strings.h"
+
 #include <stdexcept>
 
 namespace splinerl::nets {
@@ -9,9 +11,7 @@ MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const st
   if (hidden.empty()) throw std::invalid_argument("network.hidden must list at least one layer size");
   const auto parsed = parse_activation(activation);
   if (!parsed) {
-    std::string list;
-    for (const auto& n : activation_names()) list += (list.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("unknown activation '" + activation + "' (" + list + ")");
+    throw std::invalid_argument("unknown activation '" + activation + "' (" + join(activation_names()) + ")");
   }
   activation_ = *parsed;
   int64_t in = input_dim;

@@ -226,6 +226,19 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   sum.wall_seconds = s.wall_seconds + run_wall;
   sum.updates_per_second = run_wall > 0 ? (agent->updates() - start_updates) / run_wall : 0.0;
   sum.steps_per_second = run_wall > 0 ? (s.total_steps - start_steps) / run_wall : 0.0;
+  const fs::path summary_file = dir / "summary.json";
+  if (s.total_steps == start_steps && fs::exists(summary_file)) {
+    // Resumed with nothing left to do: keep the rates of the invocation that trained, and
+    // its wall time (the checkpoint's is taken before the final save and summary).
+    try {
+      const nlohmann::json old = nlohmann::json::parse(read_text_file(summary_file));
+      sum.wall_seconds = std::max(sum.wall_seconds, old.value("wall_seconds", 0.0));
+      sum.updates_per_second = old.value("updates_per_second", sum.updates_per_second);
+      sum.steps_per_second = old.value("steps_per_second", sum.steps_per_second);
+    } catch (const std::exception&) {
+      // An unreadable old summary is replaced; its rates are unknown (0).
+    }
+  }
   nlohmann::json j = {{"env", cfg.run.env},
                       {"head", cfg.head.kind},
                       {"seed", cfg.run.seed},
@@ -238,7 +251,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
                       {"updates_per_second", sum.updates_per_second},
                       {"steps_per_second", sum.steps_per_second},
                       {"threads", torch::get_num_threads()}};
-  write_file_atomic(dir / "summary.json", j.dump(2) + "\n");
+  write_file_atomic(summary_file, j.dump(2) + "\n");
   return sum;
 }
 

@@ -74,6 +74,22 @@ TEST(Train, ResumeEqualsUninterruptedRunForEveryHead) {
   }
 }
 
+TEST(Train, ResumingAFinishedRunKeepsItsSummary) {
+  fs::path d = fresh_dir("finished");
+  ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);
+  const nlohmann::json before = nlohmann::json::parse(slurp(d / "summary.json"));
+  ASSERT_GT(before.at("steps_per_second").get<double>(), 0.0);
+  Result r = run("train --resume --quiet --episodes 3 --out " + d.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  const nlohmann::json after = nlohmann::json::parse(slurp(d / "summary.json"));
+  // Nothing was trained: the rates are the training invocation's, not 0.
+  EXPECT_EQ(after.at("steps_per_second"), before.at("steps_per_second"));
+  EXPECT_EQ(after.at("updates_per_second"), before.at("updates_per_second"));
+  EXPECT_EQ(after.at("total_steps"), before.at("total_steps"));
+  EXPECT_GE(after.at("wall_seconds").get<double>(), before.at("wall_seconds").get<double>());
+  fs::remove_all(d);
+}
+
 TEST(Train, RefusesToOverwriteAndReportsBadCheckpoint) {
   fs::path d = fresh_dir("guard");
   ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);

@@ -44,6 +44,8 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
   gw->add_option("--set", o->overrides, "Override a config value in every run: section.key=value (repeatable)");
   gw->add_flag("--no-plots", *no_plots, "Do not draw the PNG figures");
   gw->add_flag("--quiet", o->quiet, "No progress lines");
+  gw->add_flag("--analyze-only", o->analyze_only,
+               "Train nothing: analyze the runs that have reached --episodes, name the rest as missing");
   return [o, methods, no_plots]() -> int {
     o->methods.clear();
     std::string m;
@@ -62,6 +64,7 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
     cmd += " --methods " + splinerl::join(o->methods, ",") + " --jobs " + std::to_string(o->jobs) + " --mc-rollouts " +
            std::to_string(o->mc_rollouts);
     for (const auto& s : o->overrides) cmd += " --set " + s;
+    if (o->analyze_only) cmd += " --analyze-only";
     o->command_line = cmd;
     splinerl::experiments::run_gridworld_study(*o);
     return 0;

@@ -125,6 +125,16 @@ struct RunSpec {
 };
 
 // Reads summary.json's episode count; -1 when there is none (run not finished).
+// Episodes written to a run's episodes.csv so far (its lines after the header); -1 when
+// there is no such file.
+int64_t logged_episodes(const fs::path& csv) {
+  if (!fs::exists(csv)) return -1;
+  std::ifstream in(csv);
+  int64_t lines = 0;
+  for (std::string line; std::getline(in, line);) lines += !line.empty();
+  return std::max<int64_t>(lines - 1, 0);
+}
+
 int64_t finished_episodes(const fs::path& dir) {
   const fs::path s = dir / "summary.json";
   if (!fs::exists(s)) return -1;
@@ -163,7 +173,11 @@ class Study {
     load_presets();
     write_study_json();
     ground_truth();
-    train_all();
+    if (opt_.analyze_only) {
+      collect_complete_runs();
+    } else {
+      train_all();
+    }
     analyze();
     wall_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     accumulate_wall_time();
@@ -244,6 +258,7 @@ class Study {
     j["mc_seed"] = opt_.mc_seed;
     j["jobs"] = opt_.jobs;
     j["overrides"] = opt_.overrides;
+    j["analyze_only"] = opt_.analyze_only;
     j["random_prob"] = env_options_.random_prob;
     j["max_steps"] = env_options_.max_steps;
     write_file_atomic(dir_ / "study.json", j.dump(2) + "\n");
@@ -293,6 +308,43 @@ class Study {
     write_file_atomic(dir_ / "mc_check.csv", chk.str());
     say("ground truth: " + std::to_string(states_.size()) + " states on the optimal path, " +
         std::to_string(opt_.mc_rollouts) + " rollouts each");
+  }
+
+  // Step 2 with analyze_only: the runs that have reached the episode count; the others are
+  // listed in missing_ (with how far they got) and left alone, even while they train.
+  void collect_complete_runs() {
+    std::vector<std::string> analyzed;
+    for (const auto& m : opt_.methods) {
+      int complete = 0;
+      for (int s = 0; s < opt_.seeds; ++s) {
+        RunSpec r{m, s, dir_ / "runs" / m / ("seed" + std::to_string(s)), {}};
+        r.log = dir_ / "runs" / m / ("seed" + std::to_string(s) + ".log");
+        const int64_t done = finished_episodes(r.dir);
+        if (done == episodes_) {
+          runs_.push_back(r);
+          ++complete;
+          continue;
+        }
+        std::string why = done < 0 ? "not finished" : "finished at " + std::to_string(done) + " episodes";
+        const int64_t logged = logged_episodes(r.dir / "episodes.csv");
+        if (logged >= 0) why += ", " + std::to_string(logged) + " logged";
+        missing_.push_back(m + " seed " + std::to_string(s) + " (" + why + ")");
+      }
+      if (complete > 0) {
+        analyzed.push_back(m);
+      } else {
+        unanalyzed_methods_.push_back(m);
+      }
+    }
+    if (analyzed.empty()) {
+      throw std::runtime_error("study gridworld --analyze-only: no run in " + dir_.string() + " has reached " +
+                               std::to_string(episodes_) + " episodes (" + join(missing_, "; ") + ")");
+    }
+    // A method without a complete run has no row in the tables; the report names it.
+    opt_.methods = analyzed;
+    say("analyze only: " + std::to_string(runs_.size()) + " of " +
+        std::to_string(runs_.size() + missing_.size()) + " runs have reached " +
+        std::to_string(episodes_) + " episodes");
   }
 
   // Step 2: every (method, seed) run, `jobs` child processes at a time.
@@ -533,7 +585,20 @@ class Study {
     for (size_t i = 0; i < opt_.methods.size(); ++i) r << (i ? ", " : "") << label(opt_.methods[i]);
     r << "; seeds 0.." << opt_.seeds - 1 << "; " << episodes_ << " training episodes per run";
     if (episodes_ != 30000) r << " (**the paper trains 30,000**)";
-    r << ".\n- Presets: ";
+    r << ".\n";
+    if (opt_.analyze_only) {
+      r << "- **Analysis only (`--analyze-only`)**: the tables cover the " << runs_.size()
+        << " runs that had reached " << episodes_ << " episodes when this report was written";
+      if (missing_.empty()) {
+        r << ", which is every run.\n";
+      } else {
+        r << ". Missing (" << missing_.size() << "): " << join(missing_, "; ") << ".\n";
+      }
+      if (!unanalyzed_methods_.empty()) {
+        r << "- Left out of every table, no run complete: " << join(unanalyzed_methods_) << ".\n";
+      }
+    }
+    r << "- Presets: ";
     for (size_t i = 0; i < opt_.methods.size(); ++i) {
       r << (i ? ", " : "") << "`" << preset_paths_.at(opt_.methods[i]).filename().string() << "`";
     }
@@ -676,9 +741,9 @@ class Study {
       r << "| " << label(m) << " | " << n << " | " << os << " (" << fixed(100.0 * os / n, 1) << "%) | " << oa
         << " | " << os1 << " | " << los << " / " << ln << " | " << paper << " |\n";
     }
-    if (opt_.seeds != 10) {
-      r << "\nThe paper counts over 10 seeds x 15 states = 150; this study has " << opt_.seeds
-        << " seed(s), so the counts are over fewer quantile functions.\n";
+    if (opt_.seeds != 10 || !missing_.empty()) {
+      r << "\nThe paper counts over 10 seeds x 15 states = 150; here the counts are over the quantile functions "
+           "in the second column (the runs analyzed).\n";
     }
 
     r << "\n## Figures\n\n";
@@ -721,6 +786,8 @@ class Study {
   std::vector<TrajectoryState> states_;
   std::vector<std::array<double, 4>> mc_check_;
   std::vector<RunSpec> runs_;
+  std::vector<std::string> missing_;  // with analyze_only: runs not yet at episodes_
+  std::vector<std::string> unanalyzed_methods_;  // with analyze_only: methods with no complete run
   std::map<std::string, std::vector<RunStats>> stats_;
   std::map<std::string, std::vector<std::vector<double>>> w1_by_state_;
   double wall_seconds_ = 0.0, total_wall_seconds_ = 0.0;

@@ -258,6 +258,56 @@ TEST_F(StudyGridworld, MalformedStudyFilesAreNamed) {
   fs::remove_all(d);
 }
 
+// --analyze-only on a study with one run still training: the others are analyzed, the
+// unfinished one is named as missing and left untouched, nothing is trained.
+TEST_F(StudyGridworld, AnalyzeOnlyCoversTheCompleteRunsAndNamesTheRest) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_partial_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  fs::copy(dir_, d, fs::copy_options::recursive);
+  const std::string summary = slurp(d / "runs" / "qr" / "seed0" / "summary.json");
+  const size_t at = summary.find("\"episodes\":");
+  ASSERT_NE(at, std::string::npos) << summary;
+  const int episodes = std::stoi(summary.substr(at + 11));
+  // NC-QR seed 0 looks like a run still training: a log, a checkpoint, no summary yet. Seed
+  // 1 of every method was never started (--seeds 2).
+  const fs::path ncqr = d / "runs" / "ncqr" / "seed0";
+  fs::remove(ncqr / "summary.json");
+  const std::string log = slurp(ncqr / "episodes.csv");
+  std::string two_seeds = kReduced;
+  two_seeds.replace(two_seeds.find("--seeds 1"), 9, "--seeds 2");
+  const std::string cmd = "study gridworld --out " + d.string() + " --episodes " + std::to_string(episodes) +
+                          " --no-plots --analyze-only" + two_seeds;
+  Result r = run(cmd);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("analyze only: 3 of 8 runs have reached " + std::to_string(episodes) + " episodes"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(r.output.find("training"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(ncqr / "summary.json")) << "analyze-only trained a run";
+  EXPECT_EQ(slurp(ncqr / "episodes.csv"), log);
+  std::string header;
+  std::map<std::string, int> rows_by_method;
+  for (const auto& row : read_csv(d / "w1.csv", &header)) ++rows_by_method[row.at("method")];
+  EXPECT_EQ(rows_by_method.count("ncqr"), 0u);
+  for (const std::string m : {"spl", "ndqfn", "qr"}) EXPECT_EQ(rows_by_method[m], 15) << m;
+  const std::string report = slurp(d / "report.md");
+  EXPECT_NE(report.find("Missing (5): spl seed 1 (not finished); ncqr seed 0 (not finished, " +
+                        std::to_string(episodes) + " logged); ncqr seed 1 (not finished)"),
+            std::string::npos)
+      << report;
+  EXPECT_NE(report.find("Left out of every table, no run complete: ncqr."), std::string::npos) << report;
+  EXPECT_EQ(report.find("| NC-QR |"), std::string::npos) << "NC-QR has a row without a complete run";
+  EXPECT_NE(report.find("| NDQFN |"), std::string::npos) << report;
+  // No complete run at all: refused, naming what was found.
+  r = run("study gridworld --out " + d.string() + " --episodes " + std::to_string(episodes) +
+          " --no-plots --analyze-only --methods ncqr" + kReduced);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("no run in " + d.string() + " has reached"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(ncqr / "summary.json"));
+  fs::remove_all(d);
+}
+
 TEST(StudyGridworldInput, BadInputIsNamed) {
   const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_bad_" + std::to_string(getpid()));
   fs::remove_all(d);

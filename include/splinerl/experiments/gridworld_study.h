@@ -14,6 +14,7 @@
 //      action's, at the N training fractions), its 1-Wasserstein distance to the
 //      Monte-Carlo quantile function, and the overestimation statistic;
 //   4. the CSV files, report.md and the figures (scripts/plot_gridworld.py).
+// With analyze_only, step 2 trains nothing and steps 3-4 cover the complete runs only.
 // Files written (see docs/gridworld-study.md for every column):
 //   trajectory.csv, mc_quantiles.csv, mc_check.csv, learned_quantiles.csv, w1.csv,
 //   overestimation.csv, runs.csv, study.json, report.md, fig2a_grid.png,
@@ -41,6 +42,9 @@ struct GridworldStudyOptions {
   std::string plot_script;            // scripts/plot_gridworld.py; empty: no figures
   std::string python = "/usr/bin/python3";
   bool quiet = false;
+  // Train nothing: analyze only the runs that have reached `episodes`, and name the others
+  // in the report as missing (a look at a study that is still training, or partial).
+  bool analyze_only = false;
 };
 
 // Runs (or continues) the study. Raises std::runtime_error naming what was wrong: a bad

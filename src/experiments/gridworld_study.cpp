@@ -171,7 +171,9 @@ class Study {
     validate();
     fs::create_directories(dir_ / "runs");
     load_presets();
-    write_study_json();
+    // An analysis beside a training invocation leaves that one's study.json until its own
+    // report is written; every invocation rewrites it with its report.
+    if (!opt_.analyze_only) write_study_json();
     ground_truth();
     if (opt_.analyze_only) {
       collect_complete_runs();
@@ -183,6 +185,7 @@ class Study {
     accumulate_wall_time();
     plot();
     write_report();
+    write_study_json();
     say("study written to " + dir_.string() + " (" + fixed(wall_seconds_, 1) + " s)");
   }
 

@@ -299,6 +299,7 @@ TEST_F(StudyGridworld, AnalyzeOnlyCoversTheCompleteRunsAndNamesTheRest) {
   EXPECT_NE(report.find("Left out of every table, no run complete: ncqr."), std::string::npos) << report;
   EXPECT_EQ(report.find("| NC-QR |"), std::string::npos) << "NC-QR has a row without a complete run";
   EXPECT_NE(report.find("| NDQFN |"), std::string::npos) << report;
+  EXPECT_NE(slurp(d / "study.json").find("\"analyze_only\": true"), std::string::npos);
   // No complete run at all: refused, naming what was found.
   r = run("study gridworld --out " + d.string() + " --episodes " + std::to_string(episodes) +
           " --no-plots --analyze-only --methods ncqr" + kReduced);

@@ -3,6 +3,7 @@
 stochastic Windy Gridworld, against a study's Monte-Carlo truth and learned functions.
 
     scripts/gridworld_projected_dp.py STUDY_DIR [--kappas 1,0.1,0] [--n 30]
+    scripts/gridworld_projected_dp.py --self-test
 
 What a quantile head trained to convergence with the quantile Huber loss (Eq. 6-7,
 threshold kappa) can at best reach, with no function approximation and no sampling: for
@@ -132,7 +133,42 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
+def self_test():
+    """Checks that could fail; run by ctest (tests/CMakeLists.txt)."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=401)
+    w = np.full(len(x), 1.0 / len(x))
+    taus = np.array([0.1, 0.5, 0.9])
+    # kappa = 0: the weighted quantile (inverted CDF) of the atoms.
+    q0 = huber_quantiles(x, w, taus, 0.0)
+    assert np.allclose(q0, np.quantile(x, taus, method="inverted_cdf")), q0
+    # A tiny kappa approaches the quantile; a huge one gives expectiles, whose tau = 0.5 is the mean.
+    assert np.allclose(huber_quantiles(x, w, taus, 1e-6), q0, atol=1e-2)
+    qe = huber_quantiles(x, w, taus, 1e6)
+    assert abs(qe[1] - x.mean()) < 1e-6, (qe[1], x.mean())
+    assert qe[0] > q0[0] and qe[2] < q0[2], "expectiles should lie inside the quantiles"
+    # Without random moves the return is deterministic: every value of every state is minus
+    # its shortest windy path length, whatever kappa.
+    v, policy = value_iteration(0.0)
+    for kappa in (0.0, 1.0):
+        theta, _ = projected_fixed_point(policy, 0.0, 5, kappa)
+        for cell in CELLS:
+            assert np.allclose(theta[cell], v[cell], atol=1e-6), (kappa, cell, theta[cell], v[cell])
+    assert abs(v[START] + 15) < 1e-9, v[START]  # Sutton & Barto's 15-step windy path
+    # With random moves, the kappa = 0 fixed point's mean at the start is near the exact
+    # optimal value (-17.02, mc_check.csv), and kappa = 1's lies below it (the downward shift).
+    v1, policy1 = value_iteration(0.1)
+    assert abs(v1[START] + 17.024) < 1e-3, v1[START]
+    m0 = projected_fixed_point(policy1, 0.1, 30, 0.0)[0][START].mean()
+    m1 = projected_fixed_point(policy1, 0.1, 30, 1.0)[0][START].mean()
+    assert abs(m0 - v1[START]) < 0.5 and m1 < v1[START] - 0.5, (m0, m1, v1[START])
+    print("gridworld_projected_dp self-test passed")
+
+
 def main():
+    if sys.argv[1:] == ["--self-test"]:
+        self_test()
+        return
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("study")
     ap.add_argument("--kappas", default="1,0.1,0")

@@ -37,3 +37,8 @@ foreach(_t test_cli test_slow)
     add_dependencies(${_t} splinerl)
   endif()
 endforeach()
+
+# The analysis scripts' own checks (Debian's python3-numpy, from scripts/install-deps.sh).
+add_test(NAME gridworld_projected_dp_self_test
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/gridworld_projected_dp.py --self-test)
+set_tests_properties(gridworld_projected_dp_self_test PROPERTIES LABELS unit TIMEOUT 300)

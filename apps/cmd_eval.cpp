@@ -10,7 +10,7 @@ splinerl::cli::RegisterCommand reg({"eval", "Evaluate the policy of a run direct
   auto run = std::make_shared<std::string>();
   auto episodes = std::make_shared<int64_t>(10);
   sub.add_option("--run", *run, "Run directory")->required();
-  sub.add_option("--episodes", *episodes, "Episodes to run")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--episodes", *episodes, "Episodes to run")->check(splinerl::cli::at_least(1))->capture_default_str();
   return [run, episodes]() -> int {
     auto r = splinerl::train::evaluate(*run, *episodes);
     std::cout << "episodes " << r.episodes << "  mean_return " << r.mean_return << "  std_return " << r.std_return

@@ -47,7 +47,7 @@ splinerl::cli::RegisterCommand reg({"quantiles", "Print a trained run's return q
   sub.add_option("--run", *run, "Run directory")->required();
   sub.add_option("--obs", *obs, "Observation, comma-separated, as the env produces it")->required();
   sub.add_option("--taus", *taus, "Number N of midpoint fractions (2i+1)/2N (default: head.num_quantiles)")
-      ->check(CLI::PositiveNumber);
+      ->check(splinerl::cli::at_least(1));
   sub.add_flag("--ends", *ends, "Also evaluate at tau = 0 and tau = 1");
   return [=]() -> int {
     const std::vector<double> o = parse_obs(*obs);

@@ -33,7 +33,7 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
   gw->add_option("--out", o->out_dir, "Study directory (an interrupted study there is continued)")->required();
   gw->add_option("--seeds", o->seeds, "Seeds per method (0..N-1)")->check(CLI::Range(1, 1000))->capture_default_str();
   gw->add_option("--episodes", o->episodes, "Training episodes per run (default: the presets', 30000)")
-      ->check(CLI::PositiveNumber);
+      ->check(splinerl::cli::at_least(1));
   gw->add_option("--methods", *methods, "Comma-separated methods; each needs CONFIGS/<method>.toml")
       ->capture_default_str();
   gw->add_option("--configs", o->config_dir, "Directory of the presets")->capture_default_str();

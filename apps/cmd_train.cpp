@@ -17,11 +17,11 @@ struct TrainArgs {
 splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config", [](CLI::App& sub) {
   auto a = std::make_shared<TrainArgs>();
   sub.add_option("--config", a->config, "TOML config (a preset in configs/); not needed with --resume");
-  sub.add_option("--seed", a->seed, "Run seed (overrides run.seed)")->check(CLI::NonNegativeNumber);
+  sub.add_option("--seed", a->seed, "Run seed (overrides run.seed)")->check(splinerl::cli::at_least(0));
   auto* ep = sub.add_option("--episodes", a->episodes, "Episodes to train (overrides run.episodes)")
-                 ->check(CLI::PositiveNumber);
+                 ->check(splinerl::cli::at_least(1));
   sub.add_option("--steps", a->steps, "Env steps to train (overrides run.steps)")
-      ->check(CLI::PositiveNumber)
+      ->check(splinerl::cli::at_least(1))
       ->excludes(ep);
   sub.add_option("--set", a->sets, "Override a config value: section.key=value (repeatable)");
   sub.add_option("--out", a->out, "Run directory (default runs/<env>-<head>-seed<seed>)");

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,29 @@ struct Command {
 };
 
 std::vector<Command>& commands();
+
+// A check for whole-number options: "--episodes: must be >= 1, got 0" (CLI11's own
+// PositiveNumber prints its range up to the largest double).
+inline CLI::Validator at_least(long long lo) {
+  return CLI::Validator(
+      [lo](std::string& text) -> std::string {
+        long long v = 0;
+        size_t used = 0;
+        try {
+          v = std::stoll(text, &used);
+        } catch (const std::out_of_range&) {
+          // Beyond long long: fine when positive (the option's own type then decides).
+          if (!text.empty() && text[0] != '-') return {};
+          return "must be >= " + std::to_string(lo) + ", got " + text;
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != text.size()) return "must be a whole number, got '" + text + "'";
+        if (v < lo) return "must be >= " + std::to_string(lo) + ", got " + text;
+        return {};
+      },
+      ">= " + std::to_string(lo));
+}
 
 struct RegisterCommand {
   explicit RegisterCommand(Command c) { commands().push_back(std::move(c)); }

@@ -153,6 +153,17 @@ TEST(Train, BadConfigAndArgumentsFailNamingTheKey) {
   EXPECT_NE(r4.output.find("/nonexistent.toml"), std::string::npos) << r4.output;
   Result r5 = run(quick() + " --episodes -4");
   EXPECT_NE(r5.code, 0);
+  EXPECT_NE(r5.output.find("--episodes: must be >= 1, got -4"), std::string::npos) << r5.output;
+  Result r6 = run(quick() + " --episodes 0 --out " + d.string());
+  EXPECT_NE(r6.code, 0);
+  EXPECT_NE(r6.output.find("--episodes: must be >= 1, got 0"), std::string::npos) << r6.output;
+  Result r7 = run(quick() + " --episodes 3x --out " + d.string());
+  EXPECT_NE(r7.code, 0);
+  EXPECT_NE(r7.output.find("must be a whole number, got '3x'"), std::string::npos) << r7.output;
+  Result r8 = run(quick() + " --seed -1 --episodes 2 --out " + d.string());
+  EXPECT_NE(r8.code, 0);
+  EXPECT_NE(r8.output.find("--seed: must be >= 0, got -1"), std::string::npos) << r8.output;
+  EXPECT_FALSE(fs::exists(d / "episodes.csv")) << "a refused command started a run";
   fs::remove_all(d);
 }
 

@@ -124,7 +124,6 @@ struct RunSpec {
   fs::path dir, log;
 };
 
-// Reads summary.json's episode count; -1 when there is none (run not finished).
 // Episodes written to a run's episodes.csv so far (its lines after the header); -1 when
 // there is no such file.
 int64_t logged_episodes(const fs::path& csv) {
@@ -135,6 +134,7 @@ int64_t logged_episodes(const fs::path& csv) {
   return std::max<int64_t>(lines - 1, 0);
 }
 
+// Reads summary.json's episode count; -1 when there is none (run not finished).
 int64_t finished_episodes(const fs::path& dir) {
   const fs::path s = dir / "summary.json";
   if (!fs::exists(s)) return -1;
@@ -313,6 +313,13 @@ class Study {
         std::to_string(opt_.mc_rollouts) + " rollouts each");
   }
 
+  // The run directory of (method, seed) and its log beside it.
+  RunSpec run_spec(const std::string& method, int seed) const {
+    const fs::path base = dir_ / "runs" / method;
+    const std::string name = "seed" + std::to_string(seed);
+    return RunSpec{method, seed, base / name, base / (name + ".log")};
+  }
+
   // Step 2 with analyze_only: the runs that have reached the episode count; the others are
   // listed in missing_ (with how far they got) and left alone, even while they train.
   void collect_complete_runs() {
@@ -320,8 +327,7 @@ class Study {
     for (const auto& m : opt_.methods) {
       int complete = 0;
       for (int s = 0; s < opt_.seeds; ++s) {
-        RunSpec r{m, s, dir_ / "runs" / m / ("seed" + std::to_string(s)), {}};
-        r.log = dir_ / "runs" / m / ("seed" + std::to_string(s) + ".log");
+        const RunSpec r = run_spec(m, s);
         const int64_t done = finished_episodes(r.dir);
         if (done == episodes_) {
           runs_.push_back(r);
@@ -356,8 +362,7 @@ class Study {
     std::vector<std::string> longer;  // finished runs with more episodes than asked for
     for (const auto& m : opt_.methods) {
       for (int s = 0; s < opt_.seeds; ++s) {
-        RunSpec r{m, s, dir_ / "runs" / m / ("seed" + std::to_string(s)), {}};
-        r.log = dir_ / "runs" / m / ("seed" + std::to_string(s) + ".log");
+        const RunSpec r = run_spec(m, s);
         runs_.push_back(r);
         const int64_t done = finished_episodes(r.dir);
         if (done == episodes_) continue;

@@ -139,30 +139,20 @@ TEST(Train, LogsTheGradientNormBeforeClipping) {
 
 TEST(Train, BadConfigAndArgumentsFailNamingTheKey) {
   fs::path d = fresh_dir("bad");
-  Result r1 = run(quick() + " --episodes 2 --set agent.lr=-1 --out " + d.string());
-  EXPECT_NE(r1.code, 0);
-  EXPECT_NE(r1.output.find("agent.lr"), std::string::npos) << r1.output;
-  Result r2 = run(quick() + " --episodes 2 --set agent.colour=3 --out " + d.string());
-  EXPECT_NE(r2.code, 0);
-  EXPECT_NE(r2.output.find("agent.colour"), std::string::npos) << r2.output;
-  Result r3 = run(quick() + " --episodes 2 --set env.gravity=3 --out " + d.string());
-  EXPECT_NE(r3.code, 0);
-  EXPECT_NE(r3.output.find("gravity"), std::string::npos) << r3.output;
-  Result r4 = run("train --config /nonexistent.toml --out " + d.string());
-  EXPECT_NE(r4.code, 0);
-  EXPECT_NE(r4.output.find("/nonexistent.toml"), std::string::npos) << r4.output;
-  Result r5 = run(quick() + " --episodes -4");
-  EXPECT_NE(r5.code, 0);
-  EXPECT_NE(r5.output.find("--episodes: must be >= 1, got -4"), std::string::npos) << r5.output;
-  Result r6 = run(quick() + " --episodes 0 --out " + d.string());
-  EXPECT_NE(r6.code, 0);
-  EXPECT_NE(r6.output.find("--episodes: must be >= 1, got 0"), std::string::npos) << r6.output;
-  Result r7 = run(quick() + " --episodes 3x --out " + d.string());
-  EXPECT_NE(r7.code, 0);
-  EXPECT_NE(r7.output.find("must be a whole number, got '3x'"), std::string::npos) << r7.output;
-  Result r8 = run(quick() + " --seed -1 --episodes 2 --out " + d.string());
-  EXPECT_NE(r8.code, 0);
-  EXPECT_NE(r8.output.find("--seed: must be >= 0, got -1"), std::string::npos) << r8.output;
+  // Each command must fail, and its output must contain `needle`.
+  const auto expect_refused = [](const std::string& command, const std::string& needle) {
+    Result r = run(command);
+    EXPECT_NE(r.code, 0) << command;
+    EXPECT_NE(r.output.find(needle), std::string::npos) << command << "\n" << r.output;
+  };
+  expect_refused(quick() + " --episodes 2 --set agent.lr=-1 --out " + d.string(), "agent.lr");
+  expect_refused(quick() + " --episodes 2 --set agent.colour=3 --out " + d.string(), "agent.colour");
+  expect_refused(quick() + " --episodes 2 --set env.gravity=3 --out " + d.string(), "gravity");
+  expect_refused("train --config /nonexistent.toml --out " + d.string(), "/nonexistent.toml");
+  expect_refused(quick() + " --episodes -4", "--episodes: must be >= 1, got -4");
+  expect_refused(quick() + " --episodes 0 --out " + d.string(), "--episodes: must be >= 1, got 0");
+  expect_refused(quick() + " --episodes 3x --out " + d.string(), "must be a whole number, got '3x'");
+  expect_refused(quick() + " --seed -1 --episodes 2 --out " + d.string(), "--seed: must be >= 0, got -1");
   EXPECT_FALSE(fs::exists(d / "episodes.csv")) << "a refused command started a run";
   fs::remove_all(d);
 }

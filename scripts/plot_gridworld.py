@@ -9,12 +9,15 @@ Reads trajectory.csv, mc_quantiles.csv and learned_quantiles.csv written by
   fig2b_start.png      quantile functions at the start state
   fig2c_near_goal.png  quantile functions at the state next to the goal on the path
   fig6_mid.png         quantile functions at a state in the middle of the path
+  fig_learning.png     learning curves from learning_curves.csv (when the study wrote it)
+                       one column per method, the whole range and the range near the optimum
 Each quantile figure: the Monte-Carlo quantile function (black) and one curve per method
 at its N training fractions, seed 0 bold, other seeds thin.
 Run with Debian's /usr/bin/python3 (python3-matplotlib).
 """
 import csv
 import os
+import statistics
 import sys
 from collections import defaultdict
 
@@ -98,6 +101,41 @@ def plot_state(state, title, mc, learned, out):
     plt.close(fig)
 
 
+def plot_learning(curves, out):
+    """Mean return per window against episodes, one column per method: every seed thin,
+    the median over seeds bold; top the whole range (a run that fails sits at minus the
+    time limit), bottom the range near the optimum."""
+    methods = sorted(curves.keys(), key=lambda m: list(LABELS).index(m) if m in LABELS else 99)
+    fig, axes = plt.subplots(2, len(methods), figsize=(3.4 * len(methods), 5.8), sharex=True, squeeze=False)
+    for col, m in enumerate(methods):
+        seeds = curves[m]
+        color = COLORS.get(m, None)
+        by_end = defaultdict(list)
+        for pts in seeds.values():
+            for x, y in pts:
+                by_end[x].append(y)
+        xs = sorted(by_end)
+        med = [statistics.median(by_end[x]) for x in xs]
+        for row, ax in enumerate(axes[:, col]):
+            for seed in sorted(seeds):
+                x, y = zip(*seeds[seed])
+                ax.plot(x, y, color="0.45", lw=0.5, alpha=0.5)
+            ax.plot(xs, med, color=color, lw=1.6)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title("%s: %d seeds, median bold" % (LABELS.get(m, m), len(seeds)), fontsize=10)
+                ax.set_ylim(-205, -5)
+            else:
+                ax.set_ylim(-30, -14)
+                ax.axhline(-17.02, color="k", lw=0.8, ls="--")
+                ax.set_xlabel("episode")
+            if col == 0:
+                ax.set_ylabel("mean return per window" if row == 0 else "near the optimum (-17.02 dashed)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def main():
     if len(sys.argv) != 2:
         sys.exit("usage: plot_gridworld.py STUDY_DIR")
@@ -118,6 +156,12 @@ def main():
     mid = n // 2
     plot_state(mid, "Mid path, state %d %s (Fig. 6)" % (mid, cell(mid)), mc, learned,
                os.path.join(d, "fig6_mid.png"))
+    curves_csv = os.path.join(d, "learning_curves.csv")
+    if os.path.exists(curves_csv):
+        curves = defaultdict(lambda: defaultdict(list))
+        for r in read(curves_csv):
+            curves[r["method"]][int(r["seed"])].append((int(r["last_episode"]), float(r["mean_return"])))
+        plot_learning(curves, os.path.join(d, "fig_learning.png"))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ function(splinerl_test_dir dir label uses_torch)
 endfunction()
 
 splinerl_test_dir(envs unit OFF)         # CartPole, Windy Gridworld, gridworld analytics
+splinerl_test_dir(common unit OFF)       # torch-free helpers: reading run logs back
 splinerl_test_dir(mujoco unit OFF)       # the MuJoCo tasks and noise wrapper
 splinerl_test_dir(core unit ON)          # spline, losses, heads, agents, config
 splinerl_test_dir(cli integration ON)    # the splinerl binary, end to end

@@ -22,6 +22,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "splinerl/common/episode_log.h"
 #include "splinerl/common/files.h"
 #include "splinerl/common/strings.h"
 #include "splinerl/config/config.h"
@@ -48,23 +49,6 @@ std::string fixed(double v, int digits) {
   std::ostringstream s;
   s << std::fixed << std::setprecision(digits) << v;
   return s.str();
-}
-
-// A number read back from one of the study's own files, with an error naming the file,
-// the line and the column when the content is not a number (a hand-edited file, say).
-double number_in(const std::string& cell, const fs::path& file, size_t line, const char* column) {
-  size_t used = 0;
-  double v = 0.0;
-  try {
-    v = std::stod(cell, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || cell.find_first_not_of(" \t\r", used) != std::string::npos) {
-    throw std::runtime_error(file.string() + ", line " + std::to_string(line) + ": " + column + " is '" + cell +
-                             "', not a number");
-  }
-  return v;
 }
 
 nlohmann::json json_file(const fs::path& file) {
@@ -447,7 +431,7 @@ class Study {
         throw std::runtime_error(f.string() + ", line " + std::to_string(line_no) + ": '" + line +
                                  "' is not 'invocation,wall_seconds'");
       }
-      total_wall_seconds_ += number_in(line.substr(comma + 1), f, line_no, "wall_seconds");
+      total_wall_seconds_ += csv_number(line.substr(comma + 1), f, line_no, "wall_seconds");
       ++invocations_;
     }
     ++invocations_;
@@ -458,12 +442,16 @@ class Study {
 
   // Step 3: learned quantile functions, W1 and overestimation for every run.
   void analyze() {
-    std::ostringstream lq, w1s, over, runs;
+    std::ostringstream lq, w1s, over, runs, curves;
     lq << "method,seed,state,row,col,action,optimal_action,tau,value\n";
     w1s << "method,seed,state,row,col,w1\n";
     over << "method,seed,state,row,col,max_value,value_at_tau1,bound_shortest_path,bound_any_path,"
             "over_shortest_path,over_any_path,over_shortest_path_tau1\n";
     runs << "method,seed,episodes,total_steps,updates,final_running_score,wall_seconds,greedy_optimal_states\n";
+    curves << "method,seed,first_episode,last_episode,mean_return,mean_steps,before_limit,mean_loss\n";
+    // Learning curves: about kCurvePoints windows per run, so that 30,000 episodes fit in a
+    // small file (each run's full episodes.csv is 2.4 MB at that length).
+    const int64_t window = curve_window();
     for (const auto& r : runs_) {
       train::LoadedRun run = train::load_run(r.dir.string());
       const auto& head = run.config.head;
@@ -521,32 +509,20 @@ class Study {
       st.seed = r.seed;
       {
         // One pass over episodes.csv: how many of the first kEarlyEpisodes episodes ended
-        // before the time limit (column 2, steps; the runs that fail are the ones that
-        // rarely did, docs/results/gridworld-collapse), and the last episode's loss and
-        // gradient norm (columns 8 and 9).
+        // before the time limit (the runs that fail are the ones that rarely did,
+        // docs/results/gridworld-collapse), the last episode's loss and gradient norm, and
+        // the learning curve.
         const fs::path file = r.dir / "episodes.csv";
-        std::istringstream in(read_text_file(file));
-        std::string line, last;
-        size_t line_no = 1, last_no = 0;
-        std::getline(in, line);  // header
-        for (; std::getline(in, line);) {
-          ++line_no;
-          if (line.empty()) continue;
-          last = line;
-          last_no = line_no;
-          if (st.early_episodes == kEarlyEpisodes) continue;
-          const size_t a = line.find(','), b = a == std::string::npos ? a : line.find(',', a + 1);
-          if (b == std::string::npos) continue;
-          const double steps = number_in(line.substr(a + 1, b - a - 1), file, line_no, "steps");
-          ++st.early_episodes;
-          if (steps < env_options_.max_steps) ++st.early_before_limit;
-        }
-        std::istringstream cols(last);
-        std::vector<std::string> cells;
-        for (std::string c; std::getline(cols, c, ',');) cells.push_back(c);
-        if (cells.size() >= 9) {
-          st.final_loss = number_in(cells[7], file, last_no, "loss");
-          st.final_grad_norm = number_in(cells[8], file, last_no, "grad_norm");
+        const EpisodeLogSummary log =
+            summarize_episode_log(read_text_file(file), file, window, env_options_.max_steps, kEarlyEpisodes);
+        st.early_episodes = static_cast<int>(log.early_episodes);
+        st.early_before_limit = static_cast<int>(log.early_before_limit);
+        st.final_loss = log.final_loss;
+        st.final_grad_norm = log.final_grad_norm;
+        for (const auto& w : log.windows) {
+          curves << r.method << ',' << r.seed << ',' << w.first_episode << ',' << w.last_episode << ','
+                 << num(w.mean_return) << ',' << num(w.mean_steps) << ',' << num(w.before_limit) << ','
+                 << (std::isnan(w.mean_loss) ? std::string("nan") : num(w.mean_loss)) << '\n';
         }
       }
       runs << r.method << ',' << r.seed << ',' << sum.at("episodes").get<int64_t>() << ',' << st.total_steps << ','
@@ -558,6 +534,7 @@ class Study {
     write_file_atomic(dir_ / "w1.csv", w1s.str());
     write_file_atomic(dir_ / "overestimation.csv", over.str());
     write_file_atomic(dir_ / "runs.csv", runs.str());
+    write_file_atomic(dir_ / "learning_curves.csv", curves.str());
   }
 
   void plot() {
@@ -756,13 +733,20 @@ class Study {
 
     r << "\n## Figures\n\n";
     if (!plot_note_.empty()) {
-      r << plot_note_ << "\n";
+      r << plot_note_ << "\n\nLearning curves: `learning_curves.csv` (windows of " << curve_window()
+        << " episode(s)).\n";
     } else if (!opt_.plot_script.empty()) {
       r << "Seed 0 of each method; thin lines are the other seeds.\n\n"
         << "![Figure 2a: the grid, the wind and the optimal path](fig2a_grid.png)\n\n"
         << "![Figure 2b: the start state](fig2b_start.png)\n\n"
         << "![Figure 2c: the state next to the goal on the optimal path](fig2c_near_goal.png)\n\n"
-        << "![Figure 6: a state in the middle of the path](fig6_mid.png)\n";
+        << "![Figure 6: a state in the middle of the path](fig6_mid.png)\n\n"
+        << "Learning curves (`learning_curves.csv`: each run's mean return, steps, share of episodes ending "
+           "before the time limit and mean loss over windows of "
+        << curve_window() << " episode(s)); thin lines are the seeds, bold their median:\n\n"
+        << "![Learning curves](fig_learning.png)\n";
+    } else {
+      r << "Learning curves: `learning_curves.csv` (windows of " << curve_window() << " episode(s)).\n";
     }
     write_file_atomic(dir_ / "report.md", r.str());
   }
@@ -779,7 +763,11 @@ class Study {
     // gives -200).
     bool learned() const { return final_running_score >= kLearnedScore; }
   };
+  // Episodes per window of learning_curves.csv.
+  int64_t curve_window() const { return std::max<int64_t>(1, (episodes_ + kCurvePoints - 1) / kCurvePoints); }
   static constexpr double kLearnedScore = -50.0;
+  // Windows per run in learning_curves.csv (fewer for runs shorter than this).
+  static constexpr int64_t kCurvePoints = 200;
   // The early episodes counted in the every-run table.
   static constexpr int kEarlyEpisodes = 100;
 

@@ -80,7 +80,8 @@ TEST_F(StudyGridworld, WritesEveryFileWithItsColumns) {
       {"overestimation.csv",
        "method,seed,state,row,col,max_value,value_at_tau1,bound_shortest_path,bound_any_path,over_shortest_path,"
        "over_any_path,over_shortest_path_tau1"},
-      {"runs.csv", "method,seed,episodes,total_steps,updates,final_running_score,wall_seconds,greedy_optimal_states"}};
+      {"runs.csv", "method,seed,episodes,total_steps,updates,final_running_score,wall_seconds,greedy_optimal_states"},
+      {"learning_curves.csv", "method,seed,first_episode,last_episode,mean_return,mean_steps,before_limit,mean_loss"}};
   std::map<std::string, size_t> counts;
   for (const auto& [file, expected] : headers) {
     std::string header;
@@ -96,8 +97,10 @@ TEST_F(StudyGridworld, WritesEveryFileWithItsColumns) {
   EXPECT_EQ(counts["w1.csv"], 4u * 15u);
   EXPECT_EQ(counts["overestimation.csv"], 4u * 15u);
   EXPECT_EQ(counts["runs.csv"], 4u);
+  // 3 episodes are under the 200 windows a run's curve has at most: one window per episode.
+  EXPECT_EQ(counts["learning_curves.csv"], 4u * 3u);
   for (const char* f : {"report.md", "study.json", "fig2a_grid.png", "fig2b_start.png", "fig2c_near_goal.png",
-                        "fig6_mid.png"}) {
+                        "fig6_mid.png", "fig_learning.png"}) {
     EXPECT_TRUE(fs::exists(dir_ / f)) << f << "\n" << slurp(dir_ / "plot.log");
   }
   const std::string report = slurp(dir_ / "report.md");
@@ -131,6 +134,24 @@ TEST_F(StudyGridworld, ValuesAreConsistent) {
   for (const auto& r : read_csv(dir_ / "overestimation.csv", &h)) {
     const bool over = r.at("over_shortest_path") == "1";
     EXPECT_EQ(over, std::stod(r.at("max_value")) > std::stod(r.at("bound_shortest_path")) + 1e-6);
+  }
+  // Each learning-curve window (one episode each here) holds that episode's return, steps
+  // and time-limit flag as episodes.csv has them.
+  const Rows curves = read_csv(dir_ / "learning_curves.csv", &h);
+  for (const char* method : {"spl", "ncqr", "ndqfn", "qr"}) {
+    const Rows eps = read_csv(dir_ / "runs" / method / "seed0" / "episodes.csv", &h);
+    Rows mine;
+    for (const auto& c : curves) {
+      if (c.at("method") == method) mine.push_back(c);
+    }
+    ASSERT_EQ(mine.size(), eps.size()) << method;
+    for (size_t i = 0; i < eps.size(); ++i) {
+      EXPECT_EQ(mine[i].at("first_episode"), eps[i].at("episode")) << method;
+      EXPECT_EQ(mine[i].at("last_episode"), eps[i].at("episode")) << method;
+      EXPECT_DOUBLE_EQ(std::stod(mine[i].at("mean_return")), std::stod(eps[i].at("return"))) << method;
+      EXPECT_DOUBLE_EQ(std::stod(mine[i].at("mean_steps")), std::stod(eps[i].at("steps"))) << method;
+      EXPECT_DOUBLE_EQ(std::stod(mine[i].at("before_limit")), std::stoi(eps[i].at("steps")) < 60 ? 1.0 : 0.0);
+    }
   }
   // The every-run table counts, per run, the first (up to 100) episodes that ended before
   // the time limit (60 here), as its episodes.csv has them.

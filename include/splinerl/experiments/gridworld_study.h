@@ -17,8 +17,8 @@
 // With analyze_only, step 2 trains nothing and steps 3-4 cover the complete runs only.
 // Files written (see docs/gridworld-study.md for every column):
 //   trajectory.csv, mc_quantiles.csv, mc_check.csv, learned_quantiles.csv, w1.csv,
-//   overestimation.csv, runs.csv, study.json, report.md, fig2a_grid.png,
-//   fig2b_start.png, fig2c_near_goal.png, fig6_mid.png.
+//   overestimation.csv, runs.csv, learning_curves.csv, study.json, report.md,
+//   fig2a_grid.png, fig2b_start.png, fig2c_near_goal.png, fig6_mid.png, fig_learning.png.
 #pragma once
 
 #include <cstdint>

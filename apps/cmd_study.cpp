@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "command.h"
+#include "splinerl/common/runtime.h"
 #include "splinerl/common/strings.h"
 #include "splinerl/experiments/gridworld_study.h"
 
@@ -66,6 +67,9 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
     for (const auto& s : o->overrides) cmd += " --set " + s;
     if (o->analyze_only) cmd += " --analyze-only";
     o->command_line = cmd;
+    // Ctrl-C or a plain kill stops the runs in progress at a checkpoint of their own.
+    splinerl::install_stop_handlers();
+    o->stop = &splinerl::stop_flag();
     splinerl::experiments::run_gridworld_study(*o);
     return 0;
   };

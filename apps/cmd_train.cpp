@@ -1,7 +1,9 @@
 // splinerl train: trains an agent from a TOML config into a run directory.
+#include <csignal>
 #include <iostream>
 
 #include "command.h"
+#include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
 #include "splinerl/train/trainer.h"
 
@@ -51,7 +53,21 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
     opt.out_dir = out;
     opt.resume = a->resume;
     opt.quiet = a->quiet;
+    // Ctrl-C or a plain kill: finish the episode, checkpoint, and say how to continue.
+    install_stop_handlers();
+    opt.stop = &stop_flag();
     auto s = train::train(cfg, opt);
+    if (s.interrupted) {
+      const std::string total = cfg.run.steps > 0 ? "--steps " + std::to_string(cfg.run.steps)
+                                                  : "--episodes " + std::to_string(cfg.run.episodes);
+      const std::string sig = s.interrupted == SIGINT    ? "SIGINT"
+                              : s.interrupted == SIGTERM ? "SIGTERM"
+                                                         : "signal " + std::to_string(s.interrupted);
+      std::cerr << "splinerl: train stopped by " << sig << " after episode " << s.episodes << "; checkpoint written to " << out
+                << "/checkpoints/latest.pt. Continue with: splinerl train --resume --out " << out << " " << total
+                << "\n";
+      return 128 + s.interrupted;
+    }
     std::cout << "run " << out << ": " << s.episodes << " episodes, " << s.total_steps << " steps, final running score "
               << s.final_running_score << ", best " << s.best_running_score << ", " << s.updates_per_second
               << " updates/s\n";

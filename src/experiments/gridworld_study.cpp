@@ -2,6 +2,7 @@
 #include "splinerl/experiments/gridworld_study.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -21,6 +22,7 @@
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "splinerl/common/episode_log.h"
 #include "splinerl/common/files.h"
@@ -129,7 +131,9 @@ int64_t finished_episodes(const fs::path& dir) {
   }
 }
 
-// Starts `binary args...` with stdout and stderr appended to `log`; returns its pid.
+// Starts `binary args...` with stdout and stderr appended to `log`; returns its pid. The
+// child stays in the study's process group, so that a Ctrl-C, a hangup or a kill of the
+// group reaches it too.
 pid_t spawn(const std::string& binary, const std::vector<std::string>& args, const fs::path& log) {
   std::vector<char*> argv;
   argv.push_back(const_cast<char*>(binary.c_str()));
@@ -366,11 +370,22 @@ class Study {
         " runs already complete; training " + std::to_string(todo.size()) + " with " + std::to_string(opt_.jobs) +
         " at a time");
     std::map<pid_t, RunSpec> active;
-    std::vector<std::string> failed;
+    std::vector<std::string> failed, stopped;
     size_t next = 0, finished = 0;
+    int stop = 0;  // the signal that asked the study to stop (0: none)
     const auto t0 = std::chrono::steady_clock::now();
-    while (next < todo.size() || !active.empty()) {
-      while (next < todo.size() && static_cast<int>(active.size()) < opt_.jobs) {
+    const auto stop_requested = [&] {
+      if (stop != 0 || opt_.stop == nullptr || opt_.stop->load() == 0) return;
+      stop = opt_.stop->load();
+      say("stopping: signal " + std::to_string(stop) + "; each run in progress finishes its episode and writes a "
+          "checkpoint");
+      // A signal sent to the whole group (Ctrl-C) has reached them already; this one, within
+      // the grace time of install_stop_handlers(), does not count as a second.
+      for (const auto& [pid, r] : active) kill(pid, SIGTERM);
+    };
+    while ((next < todo.size() && stop == 0) || !active.empty()) {
+      stop_requested();
+      while (next < todo.size() && stop == 0 && static_cast<int>(active.size()) < opt_.jobs) {
         const RunSpec& r = todo[next++];
         fs::create_directories(r.dir.parent_path());
         std::vector<std::string> args = {"--threads", "1", "train", "--quiet", "--out", r.dir.string(),
@@ -389,23 +404,43 @@ class Study {
           for (const auto& s : opt_.overrides) args.insert(args.end(), {"--set", s});
         }
         active[spawn(opt_.binary, args, r.log)] = r;
+        stop_requested();  // a signal that came while this one started
       }
+      if (active.empty()) break;
+      // Polled rather than blocking, so that a stop signal is seen even when it comes just
+      // before the wait (a few wake-ups a second cost nothing beside the training).
       int status = 0;
-      const pid_t pid = waitpid(-1, &status, 0);
-      if (pid < 0) {
-        if (errno == EINTR) continue;
-        throw std::runtime_error(std::string("study gridworld: waitpid failed: ") + std::strerror(errno));
+      const pid_t pid = waitpid(-1, &status, WNOHANG);
+      stop_requested();
+      if (pid == 0 || (pid < 0 && errno == EINTR)) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        continue;
       }
+      if (pid < 0) throw std::runtime_error(std::string("study gridworld: waitpid failed: ") + std::strerror(errno));
       auto it = active.find(pid);
       if (it == active.end()) continue;
       const RunSpec r = it->second;
       active.erase(it);
       ++finished;
+      const std::string name = r.method + " seed " + std::to_string(r.seed);
       const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0 && finished_episodes(r.dir) == episodes_;
-      if (!ok) failed.push_back(r.method + " seed " + std::to_string(r.seed) + " (log: " + r.log.string() + ")");
+      // `splinerl train` exits with 128 + the signal after checkpointing when stopped.
+      const bool cut = stop != 0 && WIFEXITED(status) &&
+                       (WEXITSTATUS(status) == 128 + SIGTERM || WEXITSTATUS(status) == 128 + SIGINT);
+      if (cut) {
+        stopped.push_back(name);
+      } else if (!ok) {
+        failed.push_back(name + " (log: " + r.log.string() + ")");
+      }
       const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      say(std::string(ok ? "done " : "FAILED ") + r.method + " seed " + std::to_string(r.seed) + "  [" +
-          std::to_string(finished) + "/" + std::to_string(todo.size()) + ", " + fixed(el, 0) + " s]");
+      say(std::string(ok ? "done " : cut ? "stopped " : "FAILED ") + name + "  [" + std::to_string(finished) + "/" +
+          std::to_string(todo.size()) + ", " + fixed(el, 0) + " s]");
+    }
+    if (stop != 0 && (next < todo.size() || !stopped.empty())) {
+      std::string msg = "study gridworld: stopped by signal " + std::to_string(stop) + " before every run finished";
+      if (!stopped.empty()) msg += "; checkpointed where they stopped: " + join(stopped);
+      if (!failed.empty()) msg += "; failed: " + join(failed, "; ");
+      throw std::runtime_error(msg + ". Run the same command again to continue; completed runs are kept.");
     }
     if (!failed.empty()) {
       std::string msg = "study gridworld: " + std::to_string(failed.size()) + " training run(s) failed:";

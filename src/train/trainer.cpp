@@ -13,6 +13,7 @@
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "splinerl/agents/dqn.h"
@@ -134,6 +135,14 @@ std::string format_double(double v) {
 TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) {
   if (opt.out_dir.empty()) throw std::runtime_error("no run directory given (--out)");
   const fs::path dir(opt.out_dir), ckpt_dir = dir / "checkpoints", csv = dir / "episodes.csv";
+  // One trainer per run directory, for as long as this one runs (a resume of a directory
+  // that does not exist fails below, without creating it).
+  if (!opt.resume) fs::create_directories(dir);
+  std::optional<FileLock> lock;
+  if (fs::is_directory(dir)) {
+    lock.emplace(dir / ".lock", "run directory " + dir.string() + " is being trained by another process (it holds " +
+                                    (dir / ".lock").string() + "); stop that one first");
+  }
   config::RunConfig cfg = requested;
   if (opt.resume) {
     if (!fs::exists(dir / "config.toml")) {
@@ -208,10 +217,25 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
         << format_double(grad_max) << '\n';
     log.flush();
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
-    if (s.episode % cfg.run.checkpoint_interval == 0 || done()) {
+    const int stop = opt.stop ? opt.stop->load() : 0;
+    if (s.episode % cfg.run.checkpoint_interval == 0 || done() || stop != 0) {
       LoopState snap = s;
       snap.wall_seconds = wall;
       save_checkpoint(ckpt_dir, *agent, *env, snap);
+    }
+    if (stop != 0 && !done()) {
+      // Asked to stop: the checkpoint above holds this episode's end; the run is not
+      // finished, so no summary (an earlier one, of a shorter run, stays as it was).
+      progress.finish();
+      TrainSummary cut;
+      cut.episodes = s.episode;
+      cut.total_steps = s.total_steps;
+      cut.updates = agent->updates();
+      cut.final_running_score = s.running_score;
+      cut.best_running_score = s.best_running_score;
+      cut.wall_seconds = wall;
+      cut.interrupted = stop;
+      return cut;
     }
   }
   progress.finish();

@@ -1,7 +1,14 @@
 // Helpers shared by the end-to-end tests: run the built splinerl binary, read a file.
 #pragma once
 
+#include <signal.h>
+#include <spawn.h>
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <functional>
+#include <thread>
 
 #include <cstdio>
 #include <filesystem>
@@ -26,6 +33,36 @@ inline Result run(const std::string& args) {
   while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
   const int status = pclose(p);
   return {WEXITSTATUS(status), out};
+}
+
+// Starts `splinerl --threads 1 ARGS` without waiting, its output to `log`; returns its pid
+// (the shell execs the binary, so signals sent to the pid reach splinerl itself).
+inline pid_t start(const std::string& args, const std::filesystem::path& log) {
+  const std::string cmd = "exec " + std::string(SPLINERL_BINARY) + " --threads 1 " + args + " > '" + log.string() +
+                          "' 2>&1";
+  const char* argv[] = {"/bin/sh", "-c", cmd.c_str(), nullptr};
+  pid_t pid = -1;
+  if (posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) return -1;
+  return pid;
+}
+
+// Waits for `pid`; its exit status, or 128 + the signal that killed it.
+inline int wait_exit(pid_t pid) {
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) return -1;
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// Polls `ready` every 5 ms for up to `seconds`; whether it became true.
+inline bool wait_until(const std::function<bool()>& ready, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (ready()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return ready();
 }
 
 inline std::string slurp(const std::filesystem::path& p) {

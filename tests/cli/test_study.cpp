@@ -354,3 +354,39 @@ TEST(StudyGridworldInput, BadInputIsNamed) {
   EXPECT_NE(r.output.find("--out"), std::string::npos) << r.output;
   fs::remove_all(d);
 }
+
+// A signal to the study alone (a plain kill of its pid) stops it: it starts no further
+// run, each run in progress finishes its episode and writes a checkpoint, and the study
+// fails saying so. The same command then continues those runs to the end.
+TEST(StudyGridworldStop, SignalStopsTheRunsAtACheckpointAndTheSameCommandContinues) {
+  const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_stop_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  // Two methods, two jobs: both runs are in progress when the signal comes. No periodic
+  // checkpoint is due before episode 1,000.
+  const std::string cmd = "study gridworld --out " + d.string() +
+                          " --episodes 40 --no-plots --methods spl,qr --seeds 1 --jobs 2 --set env.max_steps=60 "
+                          "--set agent.learning_starts=40 --set run.checkpoint_interval=1000";
+  const fs::path log = d.string() + ".log";
+  const pid_t pid = splinerl::testing::start(cmd, log);
+  ASSERT_GT(pid, 0);
+  const auto lines = [&](const char* method) {
+    const std::string csv = slurp(d / "runs" / method / "seed0" / "episodes.csv");
+    return std::count(csv.begin(), csv.end(), '\n');
+  };
+  ASSERT_TRUE(splinerl::testing::wait_until([&] { return lines("spl") > 3 && lines("qr") > 3; }, 120)) << slurp(log);
+  kill(pid, SIGTERM);
+  EXPECT_EQ(splinerl::testing::wait_exit(pid), 1) << slurp(log);
+  const std::string out = slurp(log);
+  EXPECT_NE(out.find("stopped by signal 15 before every run finished"), std::string::npos) << out;
+  for (const char* m : {"spl", "qr"}) {
+    ASSERT_LT(lines(m) - 1, 40) << m << " ended before the signal; the test checks nothing";
+    EXPECT_NE(out.find(std::string(m) + " seed 0"), std::string::npos) << out;
+    EXPECT_TRUE(fs::exists(d / "runs" / m / "seed0" / "checkpoints" / "latest.pt")) << m;
+    EXPECT_FALSE(fs::exists(d / "runs" / m / "seed0" / "summary.json")) << m;
+  }
+  Result again = run(cmd + " --quiet");
+  ASSERT_EQ(again.code, 0) << again.output;
+  for (const char* m : {"spl", "qr"}) EXPECT_EQ(lines(m), 41) << m;
+  fs::remove_all(d);
+  fs::remove(log);
+}

@@ -3,6 +3,10 @@
 
 #include "cli/cli_run.h"
 
+#include <signal.h>
+
+#include <algorithm>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +14,8 @@
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include "splinerl/common/files.h"
 
 namespace fs = std::filesystem;
 
@@ -134,6 +140,59 @@ TEST(Train, LogsTheGradientNormBeforeClipping) {
     }
   }
   EXPECT_GT(with_updates, 0) << "no episode made updates; the test checks nothing";
+  fs::remove_all(d);
+}
+
+// SIGTERM (or Ctrl-C's SIGINT) mid-run: the run finishes its episode, writes a checkpoint
+// there (no periodic one is due: the interval is larger than the run), exits with 128 +
+// the signal and says how to continue; resuming then gives the uninterrupted run's file.
+TEST(Train, StopSignalCheckpointsTheEpisodeAndResumeMatches) {
+  const int kEpisodes = 40;
+  const std::string cmd = quick("qr") + " --set run.checkpoint_interval=1000 --episodes " + std::to_string(kEpisodes);
+  fs::path whole = fresh_dir("stop_whole"), cut = fresh_dir("stop_cut");
+  ASSERT_EQ(run(cmd + " --out " + whole.string()).code, 0);
+  for (int sig : {SIGTERM, SIGINT}) {
+    fs::remove_all(cut);
+    const fs::path log = fs::temp_directory_path() / ("splinerl_test_stop_" + std::to_string(getpid()) + ".log");
+    const pid_t pid = splinerl::testing::start(cmd + " --out " + cut.string(), log);
+    ASSERT_GT(pid, 0);
+    const auto lines = [&] {
+      const std::string csv = slurp(cut / "episodes.csv");
+      return std::count(csv.begin(), csv.end(), '\n');
+    };
+    ASSERT_TRUE(splinerl::testing::wait_until([&] { return lines() > 3; }, 60)) << slurp(log);
+    kill(pid, sig);
+    EXPECT_EQ(splinerl::testing::wait_exit(pid), 128 + sig) << slurp(log);
+    const std::string out = slurp(log);
+    EXPECT_NE(out.find(sig == SIGTERM ? "stopped by SIGTERM after episode" : "stopped by SIGINT after episode"),
+              std::string::npos)
+        << out;
+    EXPECT_NE(out.find("splinerl train --resume --out " + cut.string() + " --episodes 40"), std::string::npos) << out;
+    const long stopped_at = lines() - 1;
+    ASSERT_LT(stopped_at, kEpisodes) << "the run ended before the signal came; the test checks nothing";
+    EXPECT_TRUE(fs::exists(cut / "checkpoints" / "latest.pt"));
+    EXPECT_FALSE(fs::exists(cut / "summary.json")) << "an unfinished run has no summary";
+    Result r = run("train --resume --quiet --episodes " + std::to_string(kEpisodes) + " --out " + cut.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(slurp(cut / "episodes.csv"), slurp(whole / "episodes.csv")) << "stopped at episode " << stopped_at;
+    fs::remove(log);
+  }
+  fs::remove_all(whole);
+  fs::remove_all(cut);
+}
+
+// A second trainer on a run directory that one is training is refused, and the run's files
+// are left alone.
+TEST(Train, RefusesARunDirectoryAnotherProcessIsTraining) {
+  fs::path d = fresh_dir("locked");
+  ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);
+  const std::string before = slurp(d / "episodes.csv");
+  {
+    const splinerl::FileLock held(d / ".lock", "held by the test");
+    expect_resume_refused(d, "is being trained by another process", before);
+  }
+  Result r = run("train --resume --quiet --episodes 4 --out " + d.string());
+  EXPECT_EQ(r.code, 0) << "the lock is released with its holder\n" << r.output;
   fs::remove_all(d);
 }
 

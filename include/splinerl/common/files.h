@@ -13,4 +13,19 @@ std::string read_text_file(const std::filesystem::path& path);
 // mid-write) never sees half a file; raises std::runtime_error naming the file.
 void write_file_atomic(const std::filesystem::path& path, const std::string& content);
 
+// An exclusive advisory lock (flock) on PATH, created if missing, held for the object's
+// lifetime and released by the kernel if the process dies. Raises std::runtime_error with
+// `busy_message` when another process holds it, or naming the file when it cannot be
+// opened. Two trainers writing one run directory would interleave its files.
+class FileLock {
+ public:
+  FileLock(const std::filesystem::path& path, const std::string& busy_message);
+  ~FileLock();
+  FileLock(const FileLock&) = delete;
+  FileLock& operator=(const FileLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 }  // namespace splinerl

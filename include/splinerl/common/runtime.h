@@ -1,5 +1,7 @@
-// Process-wide set-up: allocator tuning and thread counts.
+// Process-wide set-up: allocator tuning, thread counts, and a graceful stop on signals.
 #pragma once
+
+#include <atomic>
 
 namespace splinerl {
 
@@ -10,5 +12,16 @@ void configure_allocator();
 
 // Sets LibTorch's intra-op thread count (no-op in builds without torch). n >= 1.
 void set_threads(int n);
+
+// Graceful stop. After install_stop_handlers(), the first SIGINT or SIGTERM is only
+// recorded: stop_flag() holds its number (0 until then), and long loops that watch it
+// (train, study) finish what they are doing, save, and return. A second signal more than
+// kStopGraceSeconds after the first gets its default action (the process ends at once);
+// one sooner is taken for the same request (a Ctrl-C that reached a whole process group
+// and the SIGTERM a parent forwards). The handlers do not restart interrupted system
+// calls, so a blocking waitpid() returns EINTR and its caller can look at the flag.
+constexpr double kStopGraceSeconds = 2.0;
+void install_stop_handlers();
+const std::atomic<int>& stop_flag();
 
 }  // namespace splinerl

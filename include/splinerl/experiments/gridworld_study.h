@@ -21,6 +21,7 @@
 //   fig2a_grid.png, fig2b_start.png, fig2c_near_goal.png, fig6_mid.png, fig_learning.png.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -45,6 +46,10 @@ struct GridworldStudyOptions {
   // Train nothing: analyze only the runs that have reached `episodes`, and name the others
   // in the report as missing (a look at a study that is still training, or partial).
   bool analyze_only = false;
+  // When set and nonzero (a signal number; splinerl::stop_flag()), no further run is
+  // started, each run in progress is sent SIGTERM once (it finishes its episode and writes
+  // a checkpoint), and the study raises std::runtime_error saying so once they have ended.
+  const std::atomic<int>* stop = nullptr;
 };
 
 // Runs (or continues) the study. Raises std::runtime_error naming what was wrong: a bad

@@ -8,8 +8,10 @@
 //                        (no wall times, so that one seed gives the same file byte for byte)
 //   DIR/summary.json     final and best running score, wall time, updates per second, ...
 //   DIR/checkpoints/latest.pt  everything needed to continue exactly (written atomically)
+//   DIR/.lock            flock'ed while a trainer runs: a second trainer of DIR is refused
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -23,6 +25,10 @@ struct TrainOptions {
   bool resume = false;     // continue the run in out_dir from its latest checkpoint
   int progress = -1;       // 1: progress bar, 0: periodic lines, -1: bar when stdout is a tty
   bool quiet = false;      // no progress output at all
+  // When set and nonzero (a signal number, e.g. from splinerl::stop_flag()), training stops
+  // at the end of the current episode: it writes a checkpoint there and returns with
+  // `interrupted` set, without summary.json. --resume continues exactly from it.
+  const std::atomic<int>* stop = nullptr;
 };
 
 struct TrainSummary {
@@ -34,6 +40,7 @@ struct TrainSummary {
   double wall_seconds = 0.0;
   double updates_per_second = 0.0;
   double steps_per_second = 0.0;
+  int interrupted = 0;  // the stop signal's number when stopped early; 0 when it ran to the end
 };
 
 // Trains per `config` (on resume, the run directory's own config.toml is used, with

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Copies a study directory's results into DEST (for docs/results/): report.md, study.json,
-# the CSV files and figures at its top, and each run's config.toml and summary.json
-# (runs/<method>/seed<s>/). Left out: checkpoints, the runs' logs, and their episodes.csv
+# the CSV files and figures at its top, and the config.toml and summary.json of each run
+# in runs.csv (runs/<method>/seed<s>/). Left out: checkpoints, the runs' logs, and their episodes.csv
 # unless --episodes is given (2.4 MB each at 30,000 episodes; learning_curves.csv holds
 # their curves). DEST must not exist yet, so that no committed result is overwritten.
 #
@@ -26,9 +26,16 @@ for f in "$src"/report.md "$src"/study.json "$src"/*.csv "$src"/*.png; do
   cp -p "$f" "$dest/"
   top=$((top + 1))
 done
+# The runs the report analyzed are the rows of runs.csv (with --analyze-only, only those
+# that had reached the episode count); without it, every run with a summary.
+if [[ -f "$src/runs.csv" ]]; then
+  runs=$(tail -n +2 "$src/runs.csv" | awk -F, -v s="$src" 'NF > 1 { print s "/runs/" $1 "/seed" $2 }')
+else
+  runs=$(for r in "$src"/runs/*/seed*/; do [[ -f "$r/summary.json" ]] && echo "${r%/}"; done)
+fi
 n=0
-for run in "$src"/runs/*/seed*/; do
-  [[ -f "$run/summary.json" ]] || continue
+for run in $runs; do
+  [[ -f "$run/summary.json" ]] || { echo "$0: $run has no summary.json" >&2; exit 1; }
   rel=${run#"$src"/}
   mkdir -p "$dest/$rel"
   cp -p "$run/config.toml" "$run/summary.json" "$dest/$rel"

@@ -24,7 +24,8 @@ std::string self_executable() {
 splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (subcommand: gridworld)", [](CLI::App& sub) {
   sub.require_subcommand(1);
   auto o = std::make_shared<splinerl::experiments::GridworldStudyOptions>();
-  o->config_dir = std::string(SPLINERL_SOURCE_DIR) + "/configs/gridworld";
+  const std::string default_configs = std::string(SPLINERL_SOURCE_DIR) + "/configs/gridworld";
+  o->config_dir = default_configs;
   o->plot_script = std::string(SPLINERL_SOURCE_DIR) + "/scripts/plot_gridworld.py";
   o->jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   auto methods = std::make_shared<std::string>("spl,ncqr,ndqfn,qr");
@@ -47,7 +48,7 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
   gw->add_flag("--quiet", o->quiet, "No progress lines");
   gw->add_flag("--analyze-only", o->analyze_only,
                "Train nothing: analyze the runs that have reached --episodes, name the rest as missing");
-  return [o, methods, no_plots]() -> int {
+  return [o, methods, no_plots, default_configs]() -> int {
     o->methods.clear();
     std::string m;
     for (char c : *methods + ",") {
@@ -65,6 +66,9 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
     cmd += " --methods " + splinerl::join(o->methods, ",") + " --jobs " + std::to_string(o->jobs) + " --mc-rollouts " +
            std::to_string(o->mc_rollouts);
     for (const auto& s : o->overrides) cmd += " --set " + s;
+    // The presets are part of what a study ran; the default is the repository's own.
+    if (o->config_dir != default_configs) cmd += " --configs " + o->config_dir;
+    if (*no_plots) cmd += " --no-plots";
     if (o->analyze_only) cmd += " --analyze-only";
     o->command_line = cmd;
     // Ctrl-C or a plain kill stops the runs in progress at a checkpoint of their own.

@@ -209,8 +209,17 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   EXPECT_NE(again.output.find("4 of 4 runs already complete"), std::string::npos) << again.output;
   EXPECT_EQ(slurp(csv), before);
   // More episodes: each run resumes from its checkpoint and keeps its first 3 episodes.
-  Result more = run("study gridworld --quiet --out " + dir_.string() + " --episodes 5 --no-plots" + kReduced);
+  // The presets come from a copy this time; the report's command names it.
+  const fs::path presets = dir_.string() + "_presets";
+  fs::remove_all(presets);
+  fs::copy(fs::path(SPLINERL_SOURCE_DIR) / "configs" / "gridworld", presets);
+  Result more = run("study gridworld --quiet --out " + dir_.string() + " --episodes 5 --no-plots --configs " +
+                    presets.string() + kReduced);
   ASSERT_EQ(more.code, 0) << more.output;
+  const std::string recorded = slurp(dir_ / "report.md");
+  EXPECT_NE(recorded.find("--configs " + presets.string()), std::string::npos) << recorded.substr(0, 400);
+  EXPECT_NE(recorded.find(" --no-plots"), std::string::npos) << recorded.substr(0, 400);
+  fs::remove_all(presets);
   const std::string after = slurp(csv);
   EXPECT_EQ(after.substr(0, before.size()), before);
   EXPECT_EQ(std::count(after.begin(), after.end(), '\n'), 6);

@@ -9,12 +9,19 @@ namespace {
 splinerl::cli::RegisterCommand reg({"eval", "Evaluate the policy of a run directory", [](CLI::App& sub) {
   auto run = std::make_shared<std::string>();
   auto episodes = std::make_shared<int64_t>(10);
+  auto checkpoint = std::make_shared<std::string>("latest");
   sub.add_option("--run", *run, "Run directory")->required();
   sub.add_option("--episodes", *episodes, "Episodes to run")->check(splinerl::cli::at_least(1))->capture_default_str();
-  return [run, episodes]() -> int {
-    auto r = splinerl::train::evaluate(*run, *episodes);
+  sub.add_option("--checkpoint", *checkpoint,
+                 "latest: the policy at the end of training; best: the best evaluation during training "
+                 "(runs with run.eval_interval > 0)")
+      ->check(CLI::IsMember({"latest", "best"}))
+      ->capture_default_str();
+  return [run, episodes, checkpoint]() -> int {
+    auto r = splinerl::train::evaluate(*run, *episodes, *checkpoint);
     std::cout << "episodes " << r.episodes << "  mean_return " << r.mean_return << "  std_return " << r.std_return
-              << "\n";
+              << "  min_return " << r.min_return << "  max_return " << r.max_return << "  (" << *checkpoint
+              << " checkpoint, episode " << r.checkpoint_episode << ")\n";
     return 0;
   };
 }});

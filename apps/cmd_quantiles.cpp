@@ -1,6 +1,6 @@
 // `splinerl quantiles --run DIR --obs V,V,...`: the return distribution a trained run's
 // online network assigns to every action at one observation, as JSON on stdout:
-//   {"run": DIR, "episodes": E, "obs": [...], "taus": [...],
+//   {"run": DIR, "checkpoint": "latest"|"best", "episode": E, "obs": [...], "taus": [...],
 //    "actions": [{"action": a, "mean": m, "quantiles": [...]}, ...], "greedy": a*}
 // The fractions are the N midpoints (2i + 1) / 2N (--taus N, default the head's
 // num_quantiles), plus 0 and 1 with --ends (the ends of a spline's range: beta and
@@ -44,14 +44,18 @@ splinerl::cli::RegisterCommand reg({"quantiles", "Print a trained run's return q
   auto obs = std::make_shared<std::string>();
   auto taus = std::make_shared<int64_t>(0);
   auto ends = std::make_shared<bool>(false);
+  auto checkpoint = std::make_shared<std::string>("latest");
   sub.add_option("--run", *run, "Run directory")->required();
+  sub.add_option("--checkpoint", *checkpoint, "latest, or best (runs with run.eval_interval > 0)")
+      ->check(CLI::IsMember({"latest", "best"}))
+      ->capture_default_str();
   sub.add_option("--obs", *obs, "Observation, comma-separated, as the env produces it")->required();
   sub.add_option("--taus", *taus, "Number N of midpoint fractions (2i+1)/2N (default: head.num_quantiles)")
       ->check(splinerl::cli::at_least(1));
   sub.add_flag("--ends", *ends, "Also evaluate at tau = 0 and tau = 1");
   return [=]() -> int {
     const std::vector<double> o = parse_obs(*obs);
-    splinerl::train::LoadedRun r = splinerl::train::load_run(*run);
+    splinerl::train::LoadedRun r = splinerl::train::load_run(*run, *checkpoint);
     const int64_t n = *taus > 0 ? *taus : r.config.head.num_quantiles;
     std::vector<double> t;
     if (*ends) t.push_back(0.0);
@@ -64,7 +68,7 @@ splinerl::cli::RegisterCommand reg({"quantiles", "Print a trained run's return q
     }
     torch::Tensor q = r.agent->quantile_function(x, torch::tensor(t, torch::kFloat64)).to(torch::kFloat64);
     torch::Tensor m = r.agent->q_values(x).to(torch::kFloat64);
-    nlohmann::json j = {{"run", *run}, {"obs", o}, {"taus", t}};
+    nlohmann::json j = {{"run", *run}, {"checkpoint", *checkpoint}, {"episode", r.episode}, {"obs", o}, {"taus", t}};
     nlohmann::json actions = nlohmann::json::array();
     const int64_t A = m.size(1);
     for (int64_t a = 0; a < A; ++a) {

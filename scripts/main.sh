@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs, builds and trains SPL-DQN on stochastic CartPole with the default preset
-# (configs/cartpole/spl.toml: Table 2 of the paper, 800 episodes), then evaluates it.
+# (configs/cartpole/spl.toml: Table 2 of the paper, 800 episodes), then evaluates its final
+# policy and the best one of its evaluations during training (run.eval_interval).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh --target splinerl
@@ -10,4 +11,5 @@ if [ -e "$out/episodes.csv" ]; then
   exit 1
 fi
 ./build/splinerl train --config configs/cartpole/spl.toml --out "$out"
-./build/splinerl eval --run "$out" --episodes 20
+./build/splinerl eval --run "$out" --episodes 20 --checkpoint latest
+./build/splinerl eval --run "$out" --episodes 20 --checkpoint best

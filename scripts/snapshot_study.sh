@@ -19,13 +19,6 @@ fi
 src=$1 dest=$2
 [[ -f "$src/report.md" ]] || { echo "$0: $src has no report.md (not a study directory?)" >&2; exit 1; }
 [[ -e "$dest" ]] && { echo "$0: $dest exists; choose a new directory" >&2; exit 1; }
-mkdir -p "$dest"
-shopt -s nullglob
-top=0
-for f in "$src"/report.md "$src"/study.json "$src"/*.csv "$src"/*.png; do
-  cp -p "$f" "$dest/"
-  top=$((top + 1))
-done
 # The runs the report analyzed are the rows of runs.csv (with --analyze-only, only those
 # that had reached the episode count); without it, every run with a summary.
 if [[ -f "$src/runs.csv" ]]; then
@@ -33,9 +26,19 @@ if [[ -f "$src/runs.csv" ]]; then
 else
   runs=$(for r in "$src"/runs/*/seed*/; do [[ -f "$r/summary.json" ]] && echo "${r%/}"; done)
 fi
-n=0
+# Every run checked before anything is copied: a refusal leaves no DEST behind.
 for run in $runs; do
   [[ -f "$run/summary.json" ]] || { echo "$0: $run has no summary.json" >&2; exit 1; }
+done
+mkdir -p "$dest"
+shopt -s nullglob
+top=0
+for f in "$src"/report.md "$src"/study.json "$src"/*.csv "$src"/*.png; do
+  cp -p "$f" "$dest/"
+  top=$((top + 1))
+done
+n=0
+for run in $runs; do
   rel=${run#"$src"/}
   mkdir -p "$dest/$rel"
   cp -p "$run/config.toml" "$run/summary.json" "$dest/$rel"

@@ -43,3 +43,8 @@ endforeach()
 add_test(NAME gridworld_projected_dp_self_test
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/gridworld_projected_dp.py --self-test)
 set_tests_properties(gridworld_projected_dp_self_test PROPERTIES LABELS unit TIMEOUT 300)
+
+# Shell scripts under scripts/, tested on hand-made inputs.
+add_test(NAME snapshot_study_script_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/snapshot_study_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(snapshot_study_script_test PROPERTIES LABELS unit TIMEOUT 60)

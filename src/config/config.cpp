@@ -174,6 +174,8 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("checkpoint_interval", c.run.checkpoint_interval, 1, kMax);
     s.integer("log_interval", c.run.log_interval, 1, kMax);
     s.number("running_score_decay", c.run.running_score_decay, 0, 1, false, true);
+    s.integer("eval_interval", c.run.eval_interval, 0, kMax);
+    s.integer("eval_episodes", c.run.eval_episodes, 1, kMax);
     s.finish();
     if (c.run.episodes == 0 && c.run.steps == 0) fail("run.episodes and run.steps are both 0: set one of them");
   }
@@ -276,7 +278,9 @@ std::string to_toml(const RunConfig& c) {
                                   {"episodes", c.run.episodes}, {"steps", c.run.steps},
                                   {"checkpoint_interval", c.run.checkpoint_interval},
                                   {"log_interval", c.run.log_interval},
-                                  {"running_score_decay", c.run.running_score_decay}});
+                                  {"running_score_decay", c.run.running_score_decay},
+                                  {"eval_interval", c.run.eval_interval},
+                                  {"eval_episodes", c.run.eval_episodes}});
   toml::table env;
   for (const auto& [k, v] : c.env) env.insert(k, v);
   root.insert("env", env);

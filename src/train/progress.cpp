@@ -1,5 +1,6 @@
 #include "splinerl/train/progress.h"
 
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -21,8 +22,9 @@ void Progress::episode(int64_t episode, int64_t total_steps, double running_scor
     const int width = 30, fill = static_cast<int>(width * std::min(1.0, frac));
     std::string bar(fill, '#');
     bar.resize(width, '.');
-    std::printf("\r[%s] ep %lld  score %.2f  %.0f steps/s  ETA %.0fs   ", bar.c_str(),
-                static_cast<long long>(episode), running_score, sps, eta);
+    const std::string eval = evaluated_ ? "  eval " + std::to_string(static_cast<long long>(std::lround(eval_mean_))) : "";
+    std::printf("\r[%s] ep %lld  score %.2f%s  %.0f steps/s  ETA %.0fs   ", bar.c_str(),
+                static_cast<long long>(episode), running_score, eval.c_str(), sps, eta);
     std::fflush(stdout);
     drawn_ = true;
   } else if (episode % log_interval_ == 0) {
@@ -31,6 +33,17 @@ void Progress::episode(int64_t episode, int64_t total_steps, double running_scor
                 sps, eta);
     std::fflush(stdout);
   }
+}
+
+void Progress::evaluation(int64_t episode, double mean_return, double std_return, double best_mean,
+                          int64_t best_episode) {
+  evaluated_ = true;
+  eval_mean_ = mean_return;
+  if (quiet_ || tty_) return;
+  std::printf("eval at episode %lld  mean_return %.2f  std_return %.2f  best %.2f (episode %lld)\n",
+              static_cast<long long>(episode), mean_return, std_return, best_mean,
+              static_cast<long long>(best_episode));
+  std::fflush(stdout);
 }
 
 void Progress::finish() {

@@ -14,7 +14,9 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <random>
 #include <sstream>
+#include <vector>
 
 #include "splinerl/agents/dqn.h"
 #include "splinerl/envs/env.h"
@@ -49,7 +51,12 @@ std::unique_ptr<agents::DqnAgent> make_agent(const config::RunConfig& c, const e
 struct LoopState {
   int64_t episode = 0, total_steps = 0;
   double running_score = 0.0, best_running_score = -INFINITY, wall_seconds = 0.0, last_loss = 0.0;
+  // The best evaluation during training (run.eval_interval) and its episode (0: none yet).
+  double best_eval = -INFINITY;
+  int64_t best_eval_episode = 0;
 };
+
+constexpr const char* kEvalCsvHeader = "episode,total_steps,mean_return,std_return,min_return,max_return";
 
 void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const envs::Env& env, const LoopState& s) {
   torch::serialize::OutputArchive ar;
@@ -59,7 +66,9 @@ void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const e
   ar.write("env_state", c10::IValue(env.save_state()));
   ar.write("torch_rng", at::detail::getDefaultCPUGenerator().get_state());
   ar.write("counters", torch::tensor({s.episode, s.total_steps}, torch::kLong));
-  ar.write("stats", torch::tensor({s.running_score, s.best_running_score, s.wall_seconds, s.last_loss}, torch::kFloat64));
+  ar.write("stats", torch::tensor({s.running_score, s.best_running_score, s.wall_seconds, s.last_loss, s.best_eval,
+                                   static_cast<double>(s.best_eval_episode)},
+                                  torch::kFloat64));
   ar.write("format", c10::IValue(std::string("splinerl-checkpoint-1")));
   fs::path tmp = dir / "latest.pt.tmp";
   ar.save_to(tmp.string());
@@ -93,6 +102,10 @@ void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& e
     s.best_running_score = stats[1].item<double>();
     s.wall_seconds = stats[2].item<double>();
     s.last_loss = stats[3].item<double>();
+    if (stats.numel() >= 6) {  // checkpoints before run.eval_interval existed hold 4
+      s.best_eval = stats[4].item<double>();
+      s.best_eval_episode = static_cast<int64_t>(stats[5].item<double>());
+    }
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " +
@@ -102,15 +115,20 @@ void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& e
   }
 }
 
+void check_header(const fs::path& csv, const std::string& line, const char* header) {
+  if (line != header) {
+    throw std::runtime_error(csv.string() + " does not start with the header this version writes (" +
+                             std::string(header) + "); it was written by another splinerl version");
+  }
+}
+
 // Keeps the header and the first `rows` episodes of episodes.csv (the ones the
 // checkpoint covers); later rows are recomputed identically by the resumed run.
 void truncate_csv(const fs::path& csv, int64_t rows) {
   std::istringstream in(read_text_file(csv));
   std::string line, out;
-  if (!std::getline(in, line) || line != kCsvHeader) {
-    throw std::runtime_error(csv.string() + " does not start with the header this version writes (" +
-                             std::string(kCsvHeader) + "); it was written by another splinerl version");
-  }
+  if (!std::getline(in, line)) line.clear();
+  check_header(csv, line, kCsvHeader);
   out = line + "\n";
   int64_t n = 0;
   while (n < rows && std::getline(in, line)) {
@@ -124,17 +142,108 @@ void truncate_csv(const fs::path& csv, int64_t rows) {
   write_file_atomic(csv, out);
 }
 
+// Keeps the evaluations of eval.csv made at or before `episode` (the checkpoint's); the
+// resumed run repeats the later ones identically. A missing file starts empty.
+void truncate_eval_csv(const fs::path& csv, int64_t episode) {
+  std::string out = std::string(kEvalCsvHeader) + "\n";
+  if (fs::exists(csv)) {
+    std::istringstream in(read_text_file(csv));
+    std::string line;
+    if (!std::getline(in, line)) line.clear();
+    check_header(csv, line, kEvalCsvHeader);
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      int64_t ep = 0;
+      try {
+        ep = std::stoll(line.substr(0, line.find(',')));
+      } catch (const std::exception&) {
+        throw std::runtime_error(csv.string() + ": a row does not start with an episode number: " + line);
+      }
+      if (ep > episode) break;
+      out += line + "\n";
+    }
+  }
+  write_file_atomic(csv, out);
+}
+
 std::string format_double(double v) {
   std::ostringstream s;
   s << std::setprecision(10) << v;
   return s.str();
 }
 
+struct EvalStats {
+  double mean = 0.0, std = 0.0, min = 0.0, max = 0.0;
+};
+
+EvalStats stats_of(const std::vector<double>& returns) {
+  EvalStats e;
+  const double n = static_cast<double>(returns.size());
+  e.min = INFINITY;
+  e.max = -INFINITY;
+  for (double r : returns) {
+    e.mean += r / n;
+    e.min = std::min(e.min, r);
+    e.max = std::max(e.max, r);
+  }
+  for (double r : returns) e.std += (r - e.mean) * (r - e.mean) / n;
+  e.std = std::sqrt(e.std);
+  return e;
+}
+
+// An evaluation during training: `episodes` episodes of the greedy policy (epsilon =
+// exploration.eval_epsilon) on an env and an exploration RNG seeded from (run seed,
+// episode), so a resumed run repeats it exactly. The default torch generator (which heads
+// such as IQN draw their acting fractions from) is restored afterwards: a run trains the
+// same with evaluations as without.
+EvalStats evaluate_during_training(const config::RunConfig& cfg, agents::DqnAgent& agent, int64_t episode) {
+  at::Generator gen = at::detail::getDefaultCPUGenerator();
+  const torch::Tensor saved = gen.get_state();
+  const uint64_t seed = derive_seed(derive_seed(cfg.run.seed, 30), static_cast<uint64_t>(episode));
+  auto env = envs::make_env(cfg.run.env, cfg.env);
+  env->seed(derive_seed(seed, 0));
+  std::mt19937_64 rng(derive_seed(seed, 1));
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::uniform_int_distribution<int64_t> pick(0, agent.num_actions() - 1);
+  std::vector<double> returns;
+  for (int64_t ep = 0; ep < cfg.run.eval_episodes; ++ep) {
+    envs::Observation obs = env->reset();
+    double ret = 0.0;
+    while (true) {
+      const double eps = cfg.exploration.eval_epsilon;
+      const int64_t a = eps > 0 && u(rng) < eps ? pick(rng) : agent.greedy(obs);
+      envs::StepResult r = env->step({static_cast<double>(a)});
+      ret += r.reward;
+      obs = std::move(r.observation);
+      if (r.done()) break;
+    }
+    returns.push_back(ret);
+  }
+  gen.set_state(saved);
+  return stats_of(returns);
+}
+
+// checkpoints/best.pt: the online network only (what `eval --checkpoint best` and
+// `quantiles` load), written atomically whenever an evaluation beats the best so far.
+void save_best(const fs::path& dir, const agents::DqnAgent& agent, int64_t episode, double mean_return) {
+  torch::serialize::OutputArchive ar;
+  torch::serialize::OutputArchive agent_ar;
+  agent.save_policy(agent_ar);
+  ar.write("agent", agent_ar);
+  ar.write("episode", torch::tensor({episode}, torch::kLong));
+  ar.write("eval_mean_return", torch::tensor({mean_return}, torch::kFloat64));
+  ar.write("format", c10::IValue(std::string("splinerl-policy-1")));
+  fs::path tmp = dir / "best.pt.tmp";
+  ar.save_to(tmp.string());
+  fs::rename(tmp, dir / "best.pt");
+}
+
 }  // namespace
 
 TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) {
   if (opt.out_dir.empty()) throw std::runtime_error("no run directory given (--out)");
-  const fs::path dir(opt.out_dir), ckpt_dir = dir / "checkpoints", csv = dir / "episodes.csv";
+  const fs::path dir(opt.out_dir), ckpt_dir = dir / "checkpoints", csv = dir / "episodes.csv",
+                 eval_csv = dir / "eval.csv";
   // One trainer per run directory, for as long as this one runs (a resume of a directory
   // that does not exist fails below, without creating it).
   if (!opt.resume) fs::create_directories(dir);
@@ -166,11 +275,18 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
     load_checkpoint(latest, *agent, *env, s);
     truncate_csv(csv, s.episode);
+    if (cfg.run.eval_interval > 0 || fs::exists(eval_csv)) truncate_eval_csv(eval_csv, s.episode);
   } else {
     write_file_atomic(csv, std::string(kCsvHeader) + "\n");
+    if (cfg.run.eval_interval > 0) write_file_atomic(eval_csv, std::string(kEvalCsvHeader) + "\n");
   }
   std::ofstream log(csv, std::ios::app);
   if (!log) throw std::runtime_error("cannot append to " + csv.string());
+  std::ofstream eval_log;
+  if (cfg.run.eval_interval > 0) {
+    eval_log.open(eval_csv, std::ios::app);
+    if (!eval_log) throw std::runtime_error("cannot append to " + eval_csv.string());
+  }
 
   const bool tty = opt.progress == 1 || (opt.progress == -1 && isatty(STDOUT_FILENO));
   Progress progress(cfg.run.episodes, cfg.run.steps, tty, opt.quiet, cfg.run.log_interval);
@@ -217,6 +333,18 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
         << format_double(grad_max) << '\n';
     log.flush();
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
+    if (cfg.run.eval_interval > 0 && (s.episode % cfg.run.eval_interval == 0 || done())) {
+      const EvalStats e = evaluate_during_training(cfg, *agent, s.episode);
+      eval_log << s.episode << ',' << s.total_steps << ',' << format_double(e.mean) << ',' << format_double(e.std)
+               << ',' << format_double(e.min) << ',' << format_double(e.max) << '\n';
+      eval_log.flush();
+      if (e.mean > s.best_eval) {
+        s.best_eval = e.mean;
+        s.best_eval_episode = s.episode;
+        save_best(ckpt_dir, *agent, s.episode, e.mean);
+      }
+      progress.evaluation(s.episode, e.mean, e.std, s.best_eval, s.best_eval_episode);
+    }
     const int stop = opt.stop ? opt.stop->load() : 0;
     if (s.episode % cfg.run.checkpoint_interval == 0 || done() || stop != 0) {
       LoopState snap = s;
@@ -233,6 +361,8 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
       cut.updates = agent->updates();
       cut.final_running_score = s.running_score;
       cut.best_running_score = s.best_running_score;
+      cut.best_eval_return = s.best_eval;
+      cut.best_eval_episode = s.best_eval_episode;
       cut.wall_seconds = wall;
       cut.interrupted = stop;
       return cut;
@@ -247,6 +377,8 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   sum.updates = agent->updates();
   sum.final_running_score = s.running_score;
   sum.best_running_score = s.best_running_score;
+  sum.best_eval_return = s.best_eval;
+  sum.best_eval_episode = s.best_eval_episode;
   sum.wall_seconds = s.wall_seconds + run_wall;
   sum.updates_per_second = run_wall > 0 ? (agent->updates() - start_updates) / run_wall : 0.0;
   sum.steps_per_second = run_wall > 0 ? (s.total_steps - start_steps) / run_wall : 0.0;
@@ -275,24 +407,45 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
                       {"updates_per_second", sum.updates_per_second},
                       {"steps_per_second", sum.steps_per_second},
                       {"threads", torch::get_num_threads()}};
+  if (s.best_eval_episode > 0) {
+    j["best_eval_return"] = sum.best_eval_return;
+    j["best_eval_episode"] = sum.best_eval_episode;
+  }
   write_file_atomic(summary_file, j.dump(2) + "\n");
   return sum;
 }
 
-LoadedRun load_run(const std::string& run_dir) {
+LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
   const fs::path dir(run_dir);
   if (!fs::exists(dir / "config.toml")) throw std::runtime_error("no run at " + dir.string() + " (config.toml missing)");
   LoadedRun run;
   run.config = config::parse_config(read_text_file(dir / "config.toml"), {}, (dir / "config.toml").string());
   auto env = make_run_env(run.config, 99);
   run.agent = make_agent(run.config, *env);
-  const fs::path latest = dir / "checkpoints" / "latest.pt";
-  if (!fs::exists(latest)) throw std::runtime_error("run " + dir.string() + " has no checkpoint (" + latest.string() + ")");
+  if (checkpoint != "latest" && checkpoint != "best") {
+    throw std::runtime_error("unknown checkpoint \"" + checkpoint + "\" (known: latest, best)");
+  }
+  const fs::path latest = dir / "checkpoints" / (checkpoint + ".pt");
+  if (!fs::exists(latest)) {
+    if (checkpoint == "best") {
+      throw std::runtime_error("run " + dir.string() + " has no best checkpoint (" + latest.string() +
+                               "): it is written only by runs with run.eval_interval > 0, at their first evaluation");
+    }
+    throw std::runtime_error("run " + dir.string() + " has no checkpoint (" + latest.string() + ")");
+  }
   try {
     torch::serialize::InputArchive ar, agent_ar;
     ar.load_from(latest.string());
     ar.read("agent", agent_ar);
     run.agent->load_policy(agent_ar);
+    torch::Tensor episode;
+    if (checkpoint == "best") {
+      ar.read("episode", episode);
+      run.episode = episode[0].item<int64_t>();
+    } else {
+      ar.read("counters", episode);
+      run.episode = episode[0].item<int64_t>();
+    }
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + what.substr(0, what.find('\n')));
@@ -300,9 +453,9 @@ LoadedRun load_run(const std::string& run_dir) {
   return run;
 }
 
-EvalResult evaluate(const std::string& run_dir, int64_t episodes) {
+EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint) {
   if (episodes < 1) throw std::runtime_error("--episodes must be >= 1");
-  LoadedRun run = load_run(run_dir);
+  LoadedRun run = load_run(run_dir, checkpoint);
   const config::RunConfig& cfg = run.config;
   auto env = make_run_env(cfg, 99);
   auto& agent = run.agent;
@@ -319,11 +472,14 @@ EvalResult evaluate(const std::string& run_dir, int64_t episodes) {
     }
     returns.push_back(ret);
   }
+  const EvalStats e = stats_of(returns);
   EvalResult res;
   res.episodes = episodes;
-  for (double r : returns) res.mean_return += r / episodes;
-  for (double r : returns) res.std_return += (r - res.mean_return) * (r - res.mean_return) / episodes;
-  res.std_return = std::sqrt(res.std_return);
+  res.mean_return = e.mean;
+  res.std_return = e.std;
+  res.min_return = e.min;
+  res.max_return = e.max;
+  res.checkpoint_episode = run.episode;
   return res;
 }
 

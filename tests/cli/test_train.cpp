@@ -146,6 +146,69 @@ TEST(Train, LogsTheGradientNormBeforeClipping) {
 // SIGTERM (or Ctrl-C's SIGINT) mid-run: the run finishes its episode, writes a checkpoint
 // there (no periodic one is due: the interval is larger than the run), exits with 128 +
 // the signal and says how to continue; resuming then gives the uninterrupted run's file.
+// eval.csv's rows as (episode, mean_return).
+std::vector<std::pair<int64_t, double>> eval_rows(const fs::path& csv) {
+  std::istringstream in(slurp(csv));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "episode,total_steps,mean_return,std_return,min_return,max_return");
+  std::vector<std::pair<int64_t, double>> rows;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::istringstream c(line);
+    for (std::string cell; std::getline(c, cell, ',');) cells.push_back(cell);
+    EXPECT_EQ(cells.size(), 6u) << line;
+    if (cells.size() != 6) continue;
+    const double mean = std::stod(cells[2]), sd = std::stod(cells[3]), lo = std::stod(cells[4]),
+                 hi = std::stod(cells[5]);
+    EXPECT_LE(lo, mean) << line;
+    EXPECT_LE(mean, hi) << line;
+    EXPECT_GE(sd, 0.0) << line;
+    rows.emplace_back(std::stoll(cells[0]), mean);
+  }
+  return rows;
+}
+
+TEST(Train, EvaluationsDuringTrainingLeaveTrainingUnchangedAndResumeRepeatsThem) {
+  const std::string evals = " --set run.eval_interval=4 --set run.eval_episodes=2";
+  for (std::string head : {"spl", "iqn"}) {
+    fs::path plain = fresh_dir("noeval_" + head), with = fresh_dir("eval_" + head), split = fresh_dir("evsplit_" + head);
+    // The CartPole presets evaluate every 50 episodes (and at the end): off here.
+    ASSERT_EQ(run(quick(head) + " --set run.eval_interval=0 --episodes 18 --out " + plain.string()).code, 0);
+    Result r = run(quick(head) + evals + " --episodes 18 --out " + with.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_FALSE(fs::exists(plain / "eval.csv"));
+    EXPECT_FALSE(fs::exists(plain / "checkpoints" / "best.pt"));
+    // The evaluations use their own env and RNG: training is the same episode for episode.
+    EXPECT_EQ(slurp(plain / "episodes.csv"), slurp(with / "episodes.csv")) << head;
+    // Every 4 episodes, and at the end (18).
+    const auto rows = eval_rows(with / "eval.csv");
+    std::vector<int64_t> episodes;
+    for (const auto& [ep, mean] : rows) episodes.push_back(ep);
+    EXPECT_EQ(episodes, (std::vector<int64_t>{4, 8, 12, 16, 18})) << head;
+    ASSERT_FALSE(rows.empty());
+    auto best = rows.begin();
+    for (auto it = rows.begin(); it != rows.end(); ++it) {
+      if (it->second > best->second) best = it;  // the earliest of equal bests
+    }
+    const nlohmann::json sum = nlohmann::json::parse(slurp(with / "summary.json"));
+    EXPECT_EQ(sum.at("best_eval_episode").get<int64_t>(), best->first) << head;
+    EXPECT_DOUBLE_EQ(sum.at("best_eval_return").get<double>(), best->second) << head;
+    EXPECT_TRUE(fs::exists(with / "checkpoints" / "best.pt"));
+    // Cut off after the checkpoint at 12 with an evaluation written past it: resuming redoes
+    // the later evaluations exactly (the checkpoint knows the best so far).
+    ASSERT_EQ(run(quick(head) + evals + " --episodes 12 --out " + split.string()).code, 0);
+    { std::ofstream(split / "eval.csv", std::ios::app) << "16,1,1e9,0,1e9,1e9\n"; }
+    r = run("train --resume --quiet --episodes 18 --out " + split.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(slurp(with / "eval.csv"), slurp(split / "eval.csv")) << head;
+    EXPECT_EQ(slurp(with / "episodes.csv"), slurp(split / "episodes.csv")) << head;
+    EXPECT_EQ(nlohmann::json::parse(slurp(split / "summary.json")).at("best_eval_episode"),
+              sum.at("best_eval_episode"));
+    for (auto& d : {plain, with, split}) fs::remove_all(d);
+  }
+}
+
 TEST(Train, StopSignalCheckpointsTheEpisodeAndResumeMatches) {
   const int kEpisodes = 40;
   const std::string cmd = quick("qr") + " --set run.checkpoint_interval=1000 --episodes " + std::to_string(kEpisodes);
@@ -207,6 +270,8 @@ TEST(Train, BadConfigAndArgumentsFailNamingTheKey) {
   expect_refused(quick() + " --episodes 2 --set agent.lr=-1 --out " + d.string(), "agent.lr");
   expect_refused(quick() + " --episodes 2 --set agent.colour=3 --out " + d.string(), "agent.colour");
   expect_refused(quick() + " --episodes 2 --set env.gravity=3 --out " + d.string(), "gravity");
+  expect_refused(quick() + " --episodes 2 --set run.eval_interval=-1 --out " + d.string(), "run.eval_interval");
+  expect_refused(quick() + " --episodes 2 --set run.eval_episodes=0 --out " + d.string(), "run.eval_episodes");
   expect_refused("train --config /nonexistent.toml --out " + d.string(), "/nonexistent.toml");
   expect_refused(quick() + " --episodes -4", "--episodes: must be >= 1, got -4");
   expect_refused(quick() + " --episodes 0 --out " + d.string(), "--episodes: must be >= 1, got 0");
@@ -223,6 +288,33 @@ TEST(Eval, RunsTheSavedPolicy) {
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("mean_return"), std::string::npos) << r.output;
   fs::remove_all(d);
+}
+
+TEST(Eval, BestCheckpointIsThePolicyOfTheBestEvaluation) {
+  fs::path d = fresh_dir("eval_best"), none = fresh_dir("eval_nobest");
+  ASSERT_EQ(run(quick("qr") + " --set run.eval_interval=3 --set run.eval_episodes=2 --episodes 9 --out " + d.string())
+                .code,
+            0);
+  const nlohmann::json sum = nlohmann::json::parse(slurp(d / "summary.json"));
+  const int64_t best = sum.at("best_eval_episode").get<int64_t>();
+  Result r = run("eval --run " + d.string() + " --episodes 2 --checkpoint best");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("(best checkpoint, episode " + std::to_string(best) + ")"), std::string::npos) << r.output;
+  r = run("eval --run " + d.string() + " --episodes 2");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("(latest checkpoint, episode 9)"), std::string::npos) << r.output;
+  r = run("quantiles --run " + d.string() + " --obs 0,0,0,0 --checkpoint best");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(nlohmann::json::parse(r.output).at("episode").get<int64_t>(), best);
+  r = run("eval --run " + d.string() + " --checkpoint final");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("--checkpoint"), std::string::npos) << r.output;
+  // A run without evaluations has no best checkpoint, and says why.
+  ASSERT_EQ(run(quick("qr") + " --set run.eval_interval=0 --episodes 2 --out " + none.string()).code, 0);
+  r = run("eval --run " + none.string() + " --checkpoint best");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("run.eval_interval"), std::string::npos) << r.output;
+  for (auto& x : {d, none}) fs::remove_all(x);
 }
 
 TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {

@@ -77,6 +77,16 @@ TEST(Config, EpsilonSchedules) {
   EXPECT_EQ(sc::parse_config(sc::to_toml(c)).exploration.random_steps, 123) << "random_steps survives to_toml";
 }
 
+TEST(Config, EvaluationDuringTrainingIsOffByDefaultAndSurvivesToToml) {
+  EXPECT_EQ(sc::parse_config("").run.eval_interval, 0);
+  const auto c = sc::parse_config("[run]\neval_interval = 25\neval_episodes = 7\n");
+  const auto again = sc::parse_config(sc::to_toml(c));
+  EXPECT_EQ(again.run.eval_interval, 25);
+  EXPECT_EQ(again.run.eval_episodes, 7);
+  // A run directory's config.toml from before these keys still parses (defaults).
+  EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.eval_episodes, 10);
+}
+
 TEST(Config, BadValuesNameTheirKey) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"[agent]\nlr = -1\n", "agent.lr"},

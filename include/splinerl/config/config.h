@@ -27,6 +27,9 @@ struct RunSection {
   int64_t checkpoint_interval = 50;    // episodes between checkpoints (and one at the end)
   int64_t log_interval = 10;           // episodes between progress lines when not a terminal
   double running_score_decay = 0.99;   // Eq. 19
+  int64_t eval_interval = 0;           // episodes between evaluations of the greedy policy
+                                       // during training (eval.csv, checkpoints/best.pt); 0: none
+  int64_t eval_episodes = 10;          // episodes per such evaluation
 };
 
 struct ExplorationSection {
@@ -38,7 +41,8 @@ struct ExplorationSection {
   int64_t halve_every_episodes = 2000; // A.1 (halving)
   int64_t random_steps = 0;            // splinerl: epsilon = 1 (uniform actions) for the first
                                        // this many env steps, then the schedule (0: none)
-  double eval_epsilon = 0.0;           // epsilon of `splinerl eval`
+  double eval_epsilon = 0.0;           // epsilon of `splinerl eval` and of the evaluations
+                                       // during training (run.eval_interval)
 };
 
 struct RunConfig {

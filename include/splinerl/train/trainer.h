@@ -7,7 +7,12 @@
 //                        updates, measured before agent.max_grad_norm clips (0 if none)
 //                        (no wall times, so that one seed gives the same file byte for byte)
 //   DIR/summary.json     final and best running score, wall time, updates per second, ...
+//   DIR/eval.csv         with run.eval_interval > 0: episode,total_steps,mean_return,std_return,
+//                        min_return,max_return of each evaluation of the greedy policy made
+//                        every eval_interval episodes (and at the end) during training
 //   DIR/checkpoints/latest.pt  everything needed to continue exactly (written atomically)
+//   DIR/checkpoints/best.pt    with run.eval_interval > 0: the policy of the best evaluation
+//                        so far (highest mean_return, the earliest on a tie)
 //   DIR/.lock            flock'ed while a trainer runs: a second trainer of DIR is refused
 #pragma once
 
@@ -37,6 +42,8 @@ struct TrainSummary {
   int64_t updates = 0;
   double final_running_score = 0.0;
   double best_running_score = 0.0;
+  double best_eval_return = 0.0;   // the best evaluation's mean return (run.eval_interval > 0) ...
+  int64_t best_eval_episode = 0;   // ... and its episode; 0 when there was none
   double wall_seconds = 0.0;
   double updates_per_second = 0.0;
   double steps_per_second = 0.0;
@@ -53,19 +60,24 @@ struct EvalResult {
   int64_t episodes = 0;
   double mean_return = 0.0;
   double std_return = 0.0;
+  double min_return = 0.0;
+  double max_return = 0.0;
+  int64_t checkpoint_episode = 0;  // the episode the evaluated policy was saved at
 };
-// A run directory's resolved config and its saved policy (the online network of the
-// latest checkpoint), ready to act or to be queried for quantile functions. Raises
-// std::runtime_error naming the file when the run or its checkpoint is missing or
-// unreadable.
+// A run directory's resolved config and its saved policy (the online network of
+// checkpoints/<checkpoint>.pt: "latest" or "best"), ready to act or to be queried for
+// quantile functions. Raises std::runtime_error naming the file when the run or its
+// checkpoint is missing or unreadable.
 struct LoadedRun {
   config::RunConfig config;
   std::unique_ptr<agents::DqnAgent> agent;
+  int64_t episode = 0;  // the episode the checkpoint was written at
 };
-LoadedRun load_run(const std::string& run_dir);
+LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "latest");
 
 // Runs the policy saved in a run directory for `episodes` episodes (epsilon from
-// exploration.eval_epsilon, 0 = greedy) on env seeds independent of training.
-EvalResult evaluate(const std::string& run_dir, int64_t episodes);
+// exploration.eval_epsilon, 0 = greedy) on env seeds independent of training and of the
+// evaluations during training.
+EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint = "latest");
 
 }  // namespace splinerl::train

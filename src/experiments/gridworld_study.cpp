@@ -155,10 +155,11 @@ class Study {
   explicit Study(const GridworldStudyOptions& o) : opt_(o), dir_(o.out_dir) {}
 
   void run() {
-    const auto t0 = std::chrono::steady_clock::now();
+    t0_ = std::chrono::steady_clock::now();
     validate();
     fs::create_directories(dir_ / "runs");
     load_presets();
+    record_wall_time();
     // An analysis beside a training invocation leaves that one's study.json until its own
     // report is written; every invocation rewrites it with its report.
     if (!opt_.analyze_only) write_study_json();
@@ -169,8 +170,7 @@ class Study {
       train_all();
     }
     analyze();
-    wall_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    accumulate_wall_time();
+    record_wall_time();
     plot();
     write_report();
     write_study_json();
@@ -374,6 +374,7 @@ class Study {
     size_t next = 0, finished = 0;
     int stop = 0;  // the signal that asked the study to stop (0: none)
     const auto t0 = std::chrono::steady_clock::now();
+    auto last_record = t0;
     const auto stop_requested = [&] {
       if (stop != 0 || opt_.stop == nullptr || opt_.stop->load() == 0) return;
       stop = opt_.stop->load();
@@ -414,6 +415,10 @@ class Study {
       stop_requested();
       if (pid == 0 || (pid < 0 && errno == EINTR)) {
         std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        if (std::chrono::steady_clock::now() - last_record > std::chrono::seconds(60)) {
+          record_wall_time();
+          last_record = std::chrono::steady_clock::now();
+        }
         continue;
       }
       if (pid < 0) throw std::runtime_error(std::string("study gridworld: waitpid failed: ") + std::strerror(errno));
@@ -435,6 +440,8 @@ class Study {
       const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       say(std::string(ok ? "done " : cut ? "stopped " : "FAILED ") + name + "  [" + std::to_string(finished) + "/" +
           std::to_string(todo.size()) + ", " + fixed(el, 0) + " s]");
+      record_wall_time();
+      last_record = std::chrono::steady_clock::now();
     }
     if (stop != 0 && (next < todo.size() || !stopped.empty())) {
       std::string msg = "study gridworld: stopped by signal " + std::to_string(stop) + " before every run finished";
@@ -449,16 +456,22 @@ class Study {
     }
   }
 
-  // Appends this invocation's wall time to study_time.csv (one line per invocation), so
-  // that a study continued over several runs of the command reports its whole time.
-  void accumulate_wall_time() {
+  // study_time.csv has one line per invocation of the command (invocation,wall_seconds), so
+  // that a study continued over several invocations reports its whole time. This
+  // invocation's line is written when it starts and rewritten with its time so far every
+  // minute while it trains, after each run, and when it ends or is stopped: one that is
+  // killed outright loses at most a minute. Other lines (an analysis beside it) are kept.
+  void record_wall_time() {
+    wall_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
     const fs::path f = dir_ / "study_time.csv";
-    std::string text = fs::exists(f) ? read_text_file(f) : std::string("invocation,wall_seconds\n");
+    const std::string text = fs::exists(f) ? read_text_file(f) : std::string("invocation,wall_seconds\n");
     std::istringstream in(text);
-    std::string line;
+    std::string line, out;
     std::getline(in, line);
+    out = line + "\n";
     total_wall_seconds_ = 0.0;
-    invocations_ = 0;
+    int count = 0, highest = 0;
+    bool mine = false;
     for (size_t line_no = 2; std::getline(in, line); ++line_no) {
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       const size_t comma = line.find(',');
@@ -466,13 +479,26 @@ class Study {
         throw std::runtime_error(f.string() + ", line " + std::to_string(line_no) + ": '" + line +
                                  "' is not 'invocation,wall_seconds'");
       }
-      total_wall_seconds_ += csv_number(line.substr(comma + 1), f, line_no, "wall_seconds");
-      ++invocations_;
+      const int number = static_cast<int>(csv_number(line.substr(0, comma), f, line_no, "invocation"));
+      ++count;
+      highest = std::max(highest, number);
+      if (invocation_ != 0 && number == invocation_) {
+        mine = true;
+        line = std::to_string(number) + "," + num(wall_seconds_);
+        total_wall_seconds_ += wall_seconds_;
+      } else {
+        total_wall_seconds_ += csv_number(line.substr(comma + 1), f, line_no, "wall_seconds");
+      }
+      out += line + "\n";
     }
-    ++invocations_;
-    total_wall_seconds_ += wall_seconds_;
-    text += std::to_string(invocations_) + "," + num(wall_seconds_) + "\n";
-    write_file_atomic(f, text);
+    if (!mine) {
+      invocation_ = highest + 1;
+      ++count;
+      total_wall_seconds_ += wall_seconds_;
+      out += std::to_string(invocation_) + "," + num(wall_seconds_) + "\n";
+    }
+    invocations_ = count;
+    write_file_atomic(f, out);
   }
 
   // Step 3: learned quantile functions, W1 and overestimation for every run.
@@ -629,10 +655,17 @@ class Study {
       for (const auto& s : opt_.overrides) r << " `" << s << "`";
       r << ".";
     }
+    double run_seconds = 0.0;
+    for (const auto& [m, stats] : stats_) {
+      for (const auto& st : stats) run_seconds += st.wall_seconds;
+    }
     r << "\n- Whole study: " << fixed(total_wall_seconds_, 0) << " s of wall time over " << invocations_
       << " invocation(s) of the command (this one: " << fixed(wall_seconds_, 0) << " s; `study_time.csv`), with "
-      << opt_.jobs << " training runs at a time (one LibTorch thread each); the training runs' own wall times "
-         "are in `runs.csv` and below. A study stopped and continued counts only the time it ran.\n\n";
+      << opt_.jobs << " training runs at a time (one LibTorch thread each). A study stopped and continued counts "
+         "only the time it ran; an invocation killed outright, up to its last record (each records its time "
+         "every minute while it trains).\n"
+      << "- Training: the " << runs_.size() << " analyzed runs' own wall times sum to " << fixed(run_seconds, 0)
+      << " s (" << fixed(run_seconds / 3600.0, 2) << " core-hours; `runs.csv` and below).\n\n";
 
     r << "## The task\n\n"
       << "7 x 10 grid, upward wind 0 0 0 1 1 1 2 2 1 0 per column (the column moved from), start (3, 0), goal "
@@ -821,8 +854,10 @@ class Study {
   std::vector<std::string> unanalyzed_methods_;  // with analyze_only: methods with no complete run
   std::map<std::string, std::vector<RunStats>> stats_;
   std::map<std::string, std::vector<std::vector<double>>> w1_by_state_;
+  std::chrono::steady_clock::time_point t0_;
   double wall_seconds_ = 0.0, total_wall_seconds_ = 0.0;
   int invocations_ = 0;
+  int invocation_ = 0;  // this invocation's number in study_time.csv (0: not written yet)
   std::string plot_note_;
 };
 

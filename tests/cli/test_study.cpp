@@ -393,9 +393,23 @@ TEST(StudyGridworldStop, SignalStopsTheRunsAtACheckpointAndTheSameCommandContinu
     EXPECT_TRUE(fs::exists(d / "runs" / m / "seed0" / "checkpoints" / "latest.pt")) << m;
     EXPECT_FALSE(fs::exists(d / "runs" / m / "seed0" / "summary.json")) << m;
   }
+  // The stopped invocation recorded the time it ran (line 2 of study_time.csv).
+  std::istringstream times(slurp(d / "study_time.csv"));
+  std::string header, first;
+  std::getline(times, header);
+  ASSERT_TRUE(std::getline(times, first)) << "the stopped invocation recorded no time";
+  ASSERT_EQ(first.substr(0, 2), "1,") << first;
+  const double stopped_seconds = std::stod(first.substr(2));
+  EXPECT_GT(stopped_seconds, 0.5) << "it trained until at least 4 episodes of each run";
   Result again = run(cmd + " --quiet");
   ASSERT_EQ(again.code, 0) << again.output;
   for (const char* m : {"spl", "qr"}) EXPECT_EQ(lines(m), 41) << m;
+  // The next invocation adds its own line and keeps the first.
+  const std::string all = slurp(d / "study_time.csv");
+  EXPECT_EQ(std::count(all.begin(), all.end(), '\n'), 3) << all;
+  EXPECT_NE(all.find(first + "\n"), std::string::npos) << all;
+  EXPECT_NE(slurp(d / "report.md").find("over 2 invocation(s)"), std::string::npos);
+  EXPECT_NE(slurp(d / "report.md").find("analyzed runs' own wall times sum to"), std::string::npos);
   fs::remove_all(d);
   fs::remove(log);
 }

@@ -172,6 +172,25 @@ std::string format_double(double v) {
   return s.str();
 }
 
+// The returns of `episodes` episodes of `policy` (observation -> discrete action) in env.
+template <class Policy>
+std::vector<double> play_episodes(envs::Env& env, int64_t episodes, Policy&& policy) {
+  std::vector<double> returns;
+  for (int64_t ep = 0; ep < episodes; ++ep) {
+    envs::Observation obs = env.reset();
+    double ret = 0.0;
+    while (true) {
+      const int64_t a = policy(obs);
+      envs::StepResult r = env.step({static_cast<double>(a)});
+      ret += r.reward;
+      obs = std::move(r.observation);
+      if (r.done()) break;
+    }
+    returns.push_back(ret);
+  }
+  return returns;
+}
+
 struct EvalStats {
   double mean = 0.0, std = 0.0, min = 0.0, max = 0.0;
 };
@@ -205,20 +224,10 @@ EvalStats evaluate_during_training(const config::RunConfig& cfg, agents::DqnAgen
   std::mt19937_64 rng(derive_seed(seed, 1));
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::uniform_int_distribution<int64_t> pick(0, agent.num_actions() - 1);
-  std::vector<double> returns;
-  for (int64_t ep = 0; ep < cfg.run.eval_episodes; ++ep) {
-    envs::Observation obs = env->reset();
-    double ret = 0.0;
-    while (true) {
-      const double eps = cfg.exploration.eval_epsilon;
-      const int64_t a = eps > 0 && u(rng) < eps ? pick(rng) : agent.greedy(obs);
-      envs::StepResult r = env->step({static_cast<double>(a)});
-      ret += r.reward;
-      obs = std::move(r.observation);
-      if (r.done()) break;
-    }
-    returns.push_back(ret);
-  }
+  const double eps = cfg.exploration.eval_epsilon;
+  const std::vector<double> returns = play_episodes(*env, cfg.run.eval_episodes, [&](const envs::Observation& obs) {
+    return eps > 0 && u(rng) < eps ? pick(rng) : agent.greedy(obs);
+  });
   gen.set_state(saved);
   return stats_of(returns);
 }
@@ -459,20 +468,8 @@ EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::str
   const config::RunConfig& cfg = run.config;
   auto env = make_run_env(cfg, 99);
   auto& agent = run.agent;
-  std::vector<double> returns;
-  for (int64_t ep = 0; ep < episodes; ++ep) {
-    envs::Observation obs = env->reset();
-    double ret = 0.0;
-    while (true) {
-      const int64_t a = agent->act(obs, cfg.exploration.eval_epsilon);
-      envs::StepResult r = env->step({static_cast<double>(a)});
-      ret += r.reward;
-      obs = std::move(r.observation);
-      if (r.done()) break;
-    }
-    returns.push_back(ret);
-  }
-  const EvalStats e = stats_of(returns);
+  const EvalStats e = stats_of(play_episodes(
+      *env, episodes, [&](const envs::Observation& obs) { return agent->act(obs, cfg.exploration.eval_epsilon); }));
   EvalResult res;
   res.episodes = episodes;
   res.mean_return = e.mean;

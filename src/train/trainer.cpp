@@ -302,6 +302,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   const int64_t start_updates = agent->updates(), start_steps = s.total_steps;
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  double eval_seconds = 0.0;  // this invocation's time in evaluations (run.eval_interval)
   auto done = [&] {
     if (cfg.run.steps > 0) return s.total_steps >= cfg.run.steps;
     return s.episode >= cfg.run.episodes;
@@ -343,7 +344,9 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     log.flush();
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
     if (cfg.run.eval_interval > 0 && (s.episode % cfg.run.eval_interval == 0 || done())) {
+      const auto eval_start = std::chrono::steady_clock::now();
       const EvalStats e = evaluate_during_training(cfg, *agent, s.episode);
+      eval_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - eval_start).count();
       eval_log << s.episode << ',' << s.total_steps << ',' << format_double(e.mean) << ',' << format_double(e.std)
                << ',' << format_double(e.min) << ',' << format_double(e.max) << '\n';
       eval_log.flush();
@@ -381,6 +384,8 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
 
   TrainSummary sum;
   const double run_wall = elapsed();
+  // The rates are of training alone: this invocation's time less its evaluations'.
+  const double train_wall = run_wall - eval_seconds;
   sum.episodes = s.episode;
   sum.total_steps = s.total_steps;
   sum.updates = agent->updates();
@@ -389,8 +394,8 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   sum.best_eval_return = s.best_eval;
   sum.best_eval_episode = s.best_eval_episode;
   sum.wall_seconds = s.wall_seconds + run_wall;
-  sum.updates_per_second = run_wall > 0 ? (agent->updates() - start_updates) / run_wall : 0.0;
-  sum.steps_per_second = run_wall > 0 ? (s.total_steps - start_steps) / run_wall : 0.0;
+  sum.updates_per_second = train_wall > 0 ? (agent->updates() - start_updates) / train_wall : 0.0;
+  sum.steps_per_second = train_wall > 0 ? (s.total_steps - start_steps) / train_wall : 0.0;
   const fs::path summary_file = dir / "summary.json";
   if (s.total_steps == start_steps && fs::exists(summary_file)) {
     // Resumed with nothing left to do: keep the rates of the invocation that trained, and

@@ -58,6 +58,13 @@ struct LoopState {
 
 constexpr const char* kEvalCsvHeader = "episode,total_steps,mean_return,std_return,min_return,max_return";
 
+// Writes `ar` to dir/name through a temporary file and a rename (DESIGN.md).
+void save_atomic(torch::serialize::OutputArchive& ar, const fs::path& dir, const std::string& name) {
+  const fs::path tmp = dir / (name + ".tmp");
+  ar.save_to(tmp.string());
+  fs::rename(tmp, dir / name);
+}
+
 void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const envs::Env& env, const LoopState& s) {
   torch::serialize::OutputArchive ar;
   torch::serialize::OutputArchive agent_ar;
@@ -70,9 +77,7 @@ void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const e
                                    static_cast<double>(s.best_eval_episode)},
                                   torch::kFloat64));
   ar.write("format", c10::IValue(std::string("splinerl-checkpoint-1")));
-  fs::path tmp = dir / "latest.pt.tmp";
-  ar.save_to(tmp.string());
-  fs::rename(tmp, dir / "latest.pt");
+  save_atomic(ar, dir, "latest.pt");
 }
 
 void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& env, LoopState& s) {
@@ -115,21 +120,21 @@ void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& e
   }
 }
 
-void check_header(const fs::path& csv, const std::string& line, const char* header) {
-  if (line != header) {
+// Reads the first line of `in` (the text of csv), which must be `header`.
+void expect_header(std::istream& in, const fs::path& csv, const char* header) {
+  std::string line;
+  if (!std::getline(in, line) || line != header) {
     throw std::runtime_error(csv.string() + " does not start with the header this version writes (" +
                              std::string(header) + "); it was written by another splinerl version");
   }
 }
 
-// Keeps the header and the first `rows` episodes of episodes.csv (the ones the
-// checkpoint covers); later rows are recomputed identically by the resumed run.
-void truncate_csv(const fs::path& csv, int64_t rows) {
+// episodes.csv cut to its header and the first `rows` episodes (the ones the checkpoint
+// covers); the resumed run recomputes later rows identically.
+std::string kept_episodes(const fs::path& csv, int64_t rows) {
   std::istringstream in(read_text_file(csv));
-  std::string line, out;
-  if (!std::getline(in, line)) line.clear();
-  check_header(csv, line, kCsvHeader);
-  out = line + "\n";
+  expect_header(in, csv, kCsvHeader);
+  std::string line, out = std::string(kCsvHeader) + "\n";
   int64_t n = 0;
   while (n < rows && std::getline(in, line)) {
     out += line + "\n";
@@ -139,18 +144,17 @@ void truncate_csv(const fs::path& csv, int64_t rows) {
     throw std::runtime_error(csv.string() + " has " + std::to_string(std::max<int64_t>(n, 0)) +
                              " episodes but the checkpoint covers " + std::to_string(rows));
   }
-  write_file_atomic(csv, out);
+  return out;
 }
 
-// Keeps the evaluations of eval.csv made at or before `episode` (the checkpoint's); the
-// resumed run repeats the later ones identically. A missing file starts empty.
-void truncate_eval_csv(const fs::path& csv, int64_t episode) {
+// eval.csv cut to the evaluations made at or before `episode` (the checkpoint's); the
+// resumed run repeats the later ones identically. A missing file gives the header alone.
+std::string kept_evaluations(const fs::path& csv, int64_t episode) {
   std::string out = std::string(kEvalCsvHeader) + "\n";
   if (fs::exists(csv)) {
     std::istringstream in(read_text_file(csv));
+    expect_header(in, csv, kEvalCsvHeader);
     std::string line;
-    if (!std::getline(in, line)) line.clear();
-    check_header(csv, line, kEvalCsvHeader);
     while (std::getline(in, line)) {
       if (line.empty()) continue;
       int64_t ep = 0;
@@ -163,7 +167,7 @@ void truncate_eval_csv(const fs::path& csv, int64_t episode) {
       out += line + "\n";
     }
   }
-  write_file_atomic(csv, out);
+  return out;
 }
 
 std::string format_double(double v) {
@@ -191,22 +195,20 @@ std::vector<double> play_episodes(envs::Env& env, int64_t episodes, Policy&& pol
   return returns;
 }
 
-struct EvalStats {
-  double mean = 0.0, std = 0.0, min = 0.0, max = 0.0;
-};
-
-EvalStats stats_of(const std::vector<double>& returns) {
-  EvalStats e;
+// Mean, population sd, min and max of the returns of a non-empty set of episodes.
+EvalResult stats_of(const std::vector<double>& returns) {
+  EvalResult e;
+  e.episodes = static_cast<int64_t>(returns.size());
   const double n = static_cast<double>(returns.size());
-  e.min = INFINITY;
-  e.max = -INFINITY;
+  e.min_return = INFINITY;
+  e.max_return = -INFINITY;
   for (double r : returns) {
-    e.mean += r / n;
-    e.min = std::min(e.min, r);
-    e.max = std::max(e.max, r);
+    e.mean_return += r / n;
+    e.min_return = std::min(e.min_return, r);
+    e.max_return = std::max(e.max_return, r);
   }
-  for (double r : returns) e.std += (r - e.mean) * (r - e.mean) / n;
-  e.std = std::sqrt(e.std);
+  for (double r : returns) e.std_return += (r - e.mean_return) * (r - e.mean_return) / n;
+  e.std_return = std::sqrt(e.std_return);
   return e;
 }
 
@@ -215,7 +217,7 @@ EvalStats stats_of(const std::vector<double>& returns) {
 // episode), so a resumed run repeats it exactly. The default torch generator (which heads
 // such as IQN draw their acting fractions from) is restored afterwards: a run trains the
 // same with evaluations as without.
-EvalStats evaluate_during_training(const config::RunConfig& cfg, agents::DqnAgent& agent, int64_t episode) {
+EvalResult evaluate_during_training(const config::RunConfig& cfg, agents::DqnAgent& agent, int64_t episode) {
   at::Generator gen = at::detail::getDefaultCPUGenerator();
   const torch::Tensor saved = gen.get_state();
   const uint64_t seed = derive_seed(derive_seed(cfg.run.seed, 30), static_cast<uint64_t>(episode));
@@ -242,9 +244,7 @@ void save_best(const fs::path& dir, const agents::DqnAgent& agent, int64_t episo
   ar.write("episode", torch::tensor({episode}, torch::kLong));
   ar.write("eval_mean_return", torch::tensor({mean_return}, torch::kFloat64));
   ar.write("format", c10::IValue(std::string("splinerl-policy-1")));
-  fs::path tmp = dir / "best.pt.tmp";
-  ar.save_to(tmp.string());
-  fs::rename(tmp, dir / "best.pt");
+  save_atomic(ar, dir, "best.pt");
 }
 
 }  // namespace
@@ -283,8 +283,12 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     const fs::path latest = ckpt_dir / "latest.pt";
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
     load_checkpoint(latest, *agent, *env, s);
-    truncate_csv(csv, s.episode);
-    if (cfg.run.eval_interval > 0 || fs::exists(eval_csv)) truncate_eval_csv(eval_csv, s.episode);
+    // Both logs are checked before either is rewritten: a refused resume changes nothing.
+    const std::string episodes_text = kept_episodes(csv, s.episode);
+    const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(eval_csv);
+    const std::string eval_text = evaluations ? kept_evaluations(eval_csv, s.episode) : std::string();
+    write_file_atomic(csv, episodes_text);
+    if (evaluations) write_file_atomic(eval_csv, eval_text);
   } else {
     write_file_atomic(csv, std::string(kCsvHeader) + "\n");
     if (cfg.run.eval_interval > 0) write_file_atomic(eval_csv, std::string(kEvalCsvHeader) + "\n");
@@ -345,17 +349,18 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
     if (cfg.run.eval_interval > 0 && (s.episode % cfg.run.eval_interval == 0 || done())) {
       const auto eval_start = std::chrono::steady_clock::now();
-      const EvalStats e = evaluate_during_training(cfg, *agent, s.episode);
+      const EvalResult e = evaluate_during_training(cfg, *agent, s.episode);
       eval_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - eval_start).count();
-      eval_log << s.episode << ',' << s.total_steps << ',' << format_double(e.mean) << ',' << format_double(e.std)
-               << ',' << format_double(e.min) << ',' << format_double(e.max) << '\n';
+      eval_log << s.episode << ',' << s.total_steps << ',' << format_double(e.mean_return) << ','
+               << format_double(e.std_return) << ',' << format_double(e.min_return) << ','
+               << format_double(e.max_return) << '\n';
       eval_log.flush();
-      if (e.mean > s.best_eval) {
-        s.best_eval = e.mean;
+      if (e.mean_return > s.best_eval) {
+        s.best_eval = e.mean_return;
         s.best_eval_episode = s.episode;
-        save_best(ckpt_dir, *agent, s.episode, e.mean);
+        save_best(ckpt_dir, *agent, s.episode, e.mean_return);
       }
-      progress.evaluation(s.episode, e.mean, e.std, s.best_eval, s.best_eval_episode);
+      progress.evaluation(s.episode, e.mean_return, e.std_return, s.best_eval, s.best_eval_episode);
     }
     const int stop = opt.stop ? opt.stop->load() : 0;
     if (s.episode % cfg.run.checkpoint_interval == 0 || done() || stop != 0) {
@@ -430,15 +435,15 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
 }
 
 LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
+  if (checkpoint != "latest" && checkpoint != "best") {
+    throw std::runtime_error("unknown checkpoint \"" + checkpoint + "\" (known: latest, best)");
+  }
   const fs::path dir(run_dir);
   if (!fs::exists(dir / "config.toml")) throw std::runtime_error("no run at " + dir.string() + " (config.toml missing)");
   LoadedRun run;
   run.config = config::parse_config(read_text_file(dir / "config.toml"), {}, (dir / "config.toml").string());
   auto env = make_run_env(run.config, 99);
   run.agent = make_agent(run.config, *env);
-  if (checkpoint != "latest" && checkpoint != "best") {
-    throw std::runtime_error("unknown checkpoint \"" + checkpoint + "\" (known: latest, best)");
-  }
   const fs::path latest = dir / "checkpoints" / (checkpoint + ".pt");
   if (!fs::exists(latest)) {
     if (checkpoint == "best") {
@@ -452,14 +457,9 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
     ar.load_from(latest.string());
     ar.read("agent", agent_ar);
     run.agent->load_policy(agent_ar);
-    torch::Tensor episode;
-    if (checkpoint == "best") {
-      ar.read("episode", episode);
-      run.episode = episode[0].item<int64_t>();
-    } else {
-      ar.read("counters", episode);
-      run.episode = episode[0].item<int64_t>();
-    }
+    torch::Tensor episode;  // best.pt: [episode]; latest.pt: [episode, total_steps]
+    ar.read(checkpoint == "best" ? "episode" : "counters", episode);
+    run.episode = episode[0].item<int64_t>();
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + what.substr(0, what.find('\n')));
@@ -473,14 +473,8 @@ EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::str
   const config::RunConfig& cfg = run.config;
   auto env = make_run_env(cfg, 99);
   auto& agent = run.agent;
-  const EvalStats e = stats_of(play_episodes(
+  EvalResult res = stats_of(play_episodes(
       *env, episodes, [&](const envs::Observation& obs) { return agent->act(obs, cfg.exploration.eval_epsilon); }));
-  EvalResult res;
-  res.episodes = episodes;
-  res.mean_return = e.mean;
-  res.std_return = e.std;
-  res.min_return = e.min;
-  res.max_return = e.max;
   res.checkpoint_episode = run.episode;
   return res;
 }

@@ -209,6 +209,25 @@ TEST(Train, EvaluationsDuringTrainingLeaveTrainingUnchangedAndResumeRepeatsThem)
   }
 }
 
+TEST(Train, ResumeRefusesAMalformedEvalFileAndTouchesNeitherLog) {
+  fs::path d = fresh_dir("bad_eval");
+  ASSERT_EQ(run(quick("qr") + " --set run.eval_interval=2 --set run.eval_episodes=1 --episodes 4 --out " + d.string())
+                .code,
+            0);
+  // Rows past the checkpoint in episodes.csv: a resume would cut them, so a refused one
+  // must leave them.
+  { std::ofstream(d / "episodes.csv", std::ios::app) << "5,1,1,1,1,1,1,1,1,1\n"; }
+  const std::string episodes = slurp(d / "episodes.csv");
+  for (const std::string& bad : {std::string("episode,mean_return\n2,9.5\n"),
+                                 std::string("episode,total_steps,mean_return,std_return,min_return,max_return\n"
+                                             "two,9,9.5,0,9,10\n")}) {
+    { std::ofstream(d / "eval.csv", std::ios::trunc) << bad; }
+    expect_resume_refused(d, "eval.csv", episodes);
+    EXPECT_EQ(slurp(d / "eval.csv"), bad);
+  }
+  fs::remove_all(d);
+}
+
 TEST(Train, StopSignalCheckpointsTheEpisodeAndResumeMatches) {
   const int kEpisodes = 40;
   const std::string cmd = quick("qr") + " --set run.checkpoint_interval=1000 --episodes " + std::to_string(kEpisodes);
@@ -309,6 +328,10 @@ TEST(Eval, BestCheckpointIsThePolicyOfTheBestEvaluation) {
   r = run("eval --run " + d.string() + " --checkpoint final");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("--checkpoint"), std::string::npos) << r.output;
+  { std::ofstream(d / "checkpoints" / "best.pt", std::ios::trunc) << "not a checkpoint"; }
+  r = run("eval --run " + d.string() + " --checkpoint best");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("best.pt is unreadable"), std::string::npos) << r.output;
   // A run without evaluations has no best checkpoint, and says why.
   ASSERT_EQ(run(quick("qr") + " --set run.eval_interval=0 --episodes 2 --out " + none.string()).code, 0);
   r = run("eval --run " + none.string() + " --checkpoint best");

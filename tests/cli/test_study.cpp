@@ -259,6 +259,11 @@ TEST_F(StudyGridworld, MalformedStudyFilesAreNamed) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("study_time.csv, line 2: wall_seconds is 'abc', not a number"), std::string::npos)
       << r.output;
+  write(d / "study_time.csv", "invocation,wall_seconds\nfirst,2.5\n");
+  r = run(cmd);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("study_time.csv, line 2: invocation is 'first', not a number"), std::string::npos)
+      << r.output;
   write(d / "study_time.csv", "invocation,wall_seconds\n1 2.5\n");
   r = run(cmd);
   EXPECT_NE(r.code, 0);

@@ -20,35 +20,50 @@ from collections import defaultdict
 LEARNED_SCORE = -50.0  # the study's own threshold (gridworld_study.cpp, kLearnedScore)
 LABELS = {"spl": "SPL", "ncqr": "NC-QR", "ndqfn": "NDQFN", "qr": "QR"}
 ORDER = ["spl", "ncqr", "ndqfn", "qr"]
+RUN_COLUMNS = ("method", "seed", "episodes", "final_running_score", "greedy_optimal_states")
 
 
-def read(path):
+def read(path, columns):
     if not os.path.exists(path):
         sys.exit(f"compare_gridworld: {path} not found")
     with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+        reader = csv.DictReader(f)
+        missing = [c for c in columns if c not in (reader.fieldnames or [])]
+        if missing:
+            sys.exit(f"compare_gridworld: {path} lacks the column(s) {', '.join(missing)}")
+        rows = list(reader)
+    for line, row in enumerate(rows, start=2):
+        if any(row[c] is None for c in columns):
+            sys.exit(f"compare_gridworld: {path} line {line} has too few fields")
+    return rows
 
 
 def load(study):
     runs = {}
-    for r in read(os.path.join(study, "runs.csv")):
-        runs[(r["method"], int(r["seed"]))] = {
-            "episodes": int(r["episodes"]),
-            "score": float(r["final_running_score"]),
-            "optimal": int(r["greedy_optimal_states"]),
-            "w1": [],
-            "over": 0,
-            "states": 0,
-        }
-    for r in read(os.path.join(study, "w1.csv")):
-        key = (r["method"], int(r["seed"]))
-        if key in runs:
-            runs[key]["w1"].append(float(r["w1"]))
-    for r in read(os.path.join(study, "overestimation.csv")):
-        key = (r["method"], int(r["seed"]))
-        if key in runs:
-            runs[key]["over"] += int(r["over_shortest_path"])
-            runs[key]["states"] += 1
+    path = os.path.join(study, "runs.csv")
+    try:
+        for r in read(path, RUN_COLUMNS):
+            runs[(r["method"], int(r["seed"]))] = {
+                "episodes": int(r["episodes"]),
+                "score": float(r["final_running_score"]),
+                "optimal": int(r["greedy_optimal_states"]),
+                "w1": [],
+                "over": 0,
+                "states": 0,
+            }
+        path = os.path.join(study, "w1.csv")
+        for r in read(path, ("method", "seed", "w1")):
+            key = (r["method"], int(r["seed"]))
+            if key in runs:
+                runs[key]["w1"].append(float(r["w1"]))
+        path = os.path.join(study, "overestimation.csv")
+        for r in read(path, ("method", "seed", "over_shortest_path")):
+            key = (r["method"], int(r["seed"]))
+            if key in runs:
+                runs[key]["over"] += int(r["over_shortest_path"])
+                runs[key]["states"] += 1
+    except ValueError as e:
+        sys.exit(f"compare_gridworld: {path} holds a value that is not a number ({e})")
     return runs
 
 

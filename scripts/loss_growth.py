@@ -16,6 +16,8 @@ import math
 import os
 import sys
 
+COLUMNS = ("method", "seed", "first_episode", "last_episode", "mean_loss")
+
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -28,15 +30,25 @@ def main():
     if not os.path.exists(path):
         sys.exit(f"loss_growth.py: {path} does not exist")
     windows = {}
-    with open(path) as f:
-        for row in csv.DictReader(f):
-            key = (row["method"], int(row["seed"]))
-            loss = float(row["mean_loss"])  # 'nan' when the window made no update
-            windows.setdefault(key, []).append((int(row["first_episode"]), int(row["last_episode"]), loss))
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            sys.exit(f"loss_growth.py: {path} lacks the column(s) {', '.join(missing)}")
+        for line, row in enumerate(reader, start=2):
+            try:
+                key = (row["method"], int(row["seed"]))
+                loss = float(row["mean_loss"])  # 'nan' when the window made no update
+                window = (int(row["first_episode"]), int(row["last_episode"]), loss)
+            except (TypeError, ValueError):
+                sys.exit(f"loss_growth.py: {path} line {line} is not a learning-curve row: {row}")
+            windows.setdefault(key, []).append(window)
     try:
         marks = [int(e) for e in args.episodes.split(",")]
     except ValueError:
         sys.exit(f"loss_growth.py: --episodes must be comma-separated whole numbers, got '{args.episodes}'")
+    if any(b <= a for a, b in zip(marks, marks[1:])):
+        sys.exit(f"loss_growth.py: --episodes must increase, got '{args.episodes}'")
     if args.runs:
         runs = []
         for item in args.runs.split(","):

@@ -48,3 +48,6 @@ set_tests_properties(gridworld_projected_dp_self_test PROPERTIES LABELS unit TIM
 add_test(NAME snapshot_study_script_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/snapshot_study_test.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(snapshot_study_script_test PROPERTIES LABELS unit TIMEOUT 60)
+add_test(NAME analysis_scripts_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/analysis_scripts_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(analysis_scripts_test PROPERTIES LABELS unit TIMEOUT 120)

@@ -17,6 +17,10 @@ namespace {
 
 [[noreturn]] void fail(const std::string& msg) { throw ConfigError(msg); }
 
+const char* scale_map_name(distributions::ScaleMap m) {
+  return m == distributions::ScaleMap::Softplus ? "softplus" : "exp";
+}
+
 std::string type_name(const toml::node& n) {
   switch (n.type()) {
     case toml::node_type::string: return "a string";
@@ -239,7 +243,13 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.number("min_derivative", h.spline.min_derivative, 0, 1e6);
     s.number("boundary_derivative", h.spline.boundary_derivative, 0, 1e6, true);
     s.integer("quadrature_order", h.spline.quadrature_order, 1, 64);
+    std::string scale_map = scale_map_name(h.spline.scale_map);
+    s.str("scale_map", scale_map, {"exp", "softplus"});
+    h.spline.scale_map = scale_map == "softplus" ? distributions::ScaleMap::Softplus : distributions::ScaleMap::Exp;
     s.finish();
+    if (h.spline.scale_map != distributions::ScaleMap::Exp && h.kind != "spl") {
+      fail("head.scale_map is available for spl only (head.kind = \"" + h.kind + "\")");
+    }
     if (h.kind == "spl") {
       if (h.spline.min_bin_width * h.num_bins >= 1) fail("head.min_bin_width * head.num_bins must be < 1");
       if (h.spline.min_bin_height * h.num_bins >= 1) fail("head.min_bin_height * head.num_bins must be < 1");
@@ -308,7 +318,8 @@ std::string to_toml(const RunConfig& c) {
                                    {"min_bin_height", h.spline.min_bin_height},
                                    {"min_derivative", h.spline.min_derivative},
                                    {"boundary_derivative", h.spline.boundary_derivative},
-                                   {"quadrature_order", h.spline.quadrature_order}});
+                                   {"quadrature_order", h.spline.quadrature_order},
+                                   {"scale_map", scale_map_name(h.spline.scale_map)}});
   std::ostringstream out;
   out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
   return out.str();

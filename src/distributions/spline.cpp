@@ -50,6 +50,8 @@ void SplineOptions::validate(int64_t K) const {
               "spline: boundary_derivative must be finite and > 0, got ", boundary_derivative);
   TORCH_CHECK(quadrature_order >= 1 && quadrature_order <= 64,
               "spline: quadrature_order must be in [1, 64], got ", quadrature_order);
+  TORCH_CHECK(scale_map == ScaleMap::Exp || scale_map == ScaleMap::Softplus,
+              "spline: scale_map must be Exp or Softplus, got ", static_cast<int>(scale_map));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -166,6 +168,7 @@ inline void apply_fn(double* v, int64_t n) {
 struct Params {
   int64_t K;
   double min_w, min_h, min_d, bound_d;
+  bool softplus_scale = false;  // SplineOptions::scale_map == ScaleMap::Softplus
 };
 
 // A row's knots in a flat array of doubles (the forward pass writes it straight into the
@@ -173,7 +176,7 @@ struct Params {
 //   sw [K] sh [K]     softmax of the width / height logits
 //   x, y, d [K+1]     normalized knots (y in [0, 1], d before the exp(alpha) scale)
 //   sig [K-1]         sigmoid of the derivative logits (softplus')
-//   scale [1]         exp(alpha)
+//   scale [1]         exp(alpha) (Eq. 13), or softplus(alpha)
 //   phi [4K]          only with the mean and a gradient: per bin Phi, dPhi/dg, dPhi/dd_k,
 //                     dPhi/dd_{k+1} (see bin_phi)
 struct Row {
@@ -248,7 +251,8 @@ inline double build_row(const Params& p, const T* in, const Row& r) {
   }
   const double alpha = static_cast<double>(in[3 * K - 1]), beta = static_cast<double>(in[3 * K]);
   chk += (alpha - alpha) + (beta - beta);
-  *r.scale = std::exp(alpha);  // Eq. 13
+  // Eq. 13; softplus(alpha) = max(alpha, 0) + log1p(exp(-|alpha|)) with ScaleMap::Softplus.
+  *r.scale = p.softplus_scale ? std::max(alpha, 0.0) + std::log1p(std::exp(-std::abs(alpha))) : std::exp(alpha);
   return chk;
 }
 
@@ -761,6 +765,10 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
         continue;
       }
       knots_to_logits(j.p, r, gr, o, tmp);
+      // g_alpha holds dL/d(scale) * scale, the exact gradient for scale = exp(alpha). For
+      // scale = softplus(alpha), d(scale)/d(alpha) = sigmoid(alpha) = 1 - exp(-scale), so
+      // the factor is (1 - exp(-scale)) / scale (-> 1 as scale -> 0, where softplus ~ exp).
+      if (j.p.softplus_scale && sc > 0) g_alpha *= -std::expm1(-sc) / sc;
       o[3 * K - 1] = static_cast<T>(g_alpha);
       o[3 * K] = static_cast<T>(g_beta);
     }
@@ -888,7 +896,7 @@ SplineQuantiles run(const Tensor& params, c10::IntArrayRef batch, int64_t K, con
                     const std::function<void()>& report_nonfinite) {
   Job j;
   j.p = Params{K, options.min_bin_width, options.min_bin_height, options.min_derivative,
-               options.boundary_derivative};
+               options.boundary_derivative, options.scale_map == ScaleMap::Softplus};
   j.M = c10::multiply_integers(batch);
   j.N = tau.size(-1);
   j.shared_tau = shared;

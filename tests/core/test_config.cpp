@@ -87,6 +87,17 @@ TEST(Config, EvaluationDuringTrainingIsOffByDefaultAndSurvivesToToml) {
   EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.eval_episodes, 10);
 }
 
+TEST(Config, SplineScaleMapIsExpByDefaultAndSurvivesToToml) {
+  namespace sd = splinerl::distributions;
+  EXPECT_EQ(sc::parse_config("").head.spline.scale_map, sd::ScaleMap::Exp);
+  const auto c = sc::parse_config("[head]\nkind = \"spl\"\nscale_map = \"softplus\"\n");
+  EXPECT_EQ(c.head.spline.scale_map, sd::ScaleMap::Softplus);
+  EXPECT_EQ(sc::parse_config(sc::to_toml(c)).head.spline.scale_map, sd::ScaleMap::Softplus);
+  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config(""))).head.spline.scale_map, sd::ScaleMap::Exp);
+  // "exp" is accepted for every head (it is the default), softplus only for spl.
+  EXPECT_NO_THROW(sc::parse_config("[head]\nkind = \"qr\"\nscale_map = \"exp\"\n"));
+}
+
 TEST(Config, BadValuesNameTheirKey) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"[agent]\nlr = -1\n", "agent.lr"},
@@ -107,6 +118,8 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[head]\nkind = \"ndqfn\"\ninitial_spread = -1\n", "head.initial_spread"},
       {"[head]\nkind = \"spl\"\ninitial_spread = 1\n", "head.initial_spread"},
       {"[head]\nkind = \"spl\"\nnum_bins = 8\nmin_bin_width = 0.2\n", "head.min_bin_width"},
+      {"[head]\nkind = \"spl\"\nscale_map = \"relu\"\n", "head.scale_map"},
+      {"[head]\nkind = \"qr\"\nscale_map = \"softplus\"\n", "head.scale_map"},
       {"[exploration]\nschedule = \"cosine\"\n", "exploration.schedule"},
       {"[exploration]\nrandom_steps = -1\n", "exploration.random_steps"},
       {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},

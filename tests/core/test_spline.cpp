@@ -176,7 +176,12 @@ TEST(Spline, AgreesWithScalarEquation11) {
   }
 }
 
+// For both maps from alpha to the range: exp (Eq. 13) and softplus.
 TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
+  for (auto map : {sd::ScaleMap::Exp, sd::ScaleMap::Softplus}) {
+  SCOPED_TRACE(map == sd::ScaleMap::Exp ? "scale_map exp" : "scale_map softplus");
+  sd::SplineOptions opts;
+  opts.scale_map = map;
   torch::manual_seed(7);
   const int64_t K = 5;
   auto in = random_inputs({2}, K, torch::kFloat64);
@@ -193,7 +198,7 @@ TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
   std::vector<Tensor*> inputs = {&in.wl, &in.hl, &in.dl, &in.a, &in.b, &tau};
   const char* names[] = {"width_logits", "height_logits", "derivative_logits", "log_scale", "shift", "tau"};
   for (auto* t : inputs) t->requires_grad_(true);
-  auto r = sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, {}, {true, alpha});
+  auto r = sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, opts, {true, alpha});
   // Guard: the analytic gradient comes from the spline's own backward kernel, not from
   // autograd re-deriving the forward.
   ASSERT_TRUE(r.quantiles.grad_fn());
@@ -211,7 +216,7 @@ TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
       std::vector<Tensor> cur;
       for (size_t j = 0; j < inputs.size(); ++j) cur.push_back(inputs[j]->detach());
       cur[i] = flat.view(inputs[i]->sizes());
-      auto rr = sd::spline_quantiles(cur[0], cur[1], cur[2], cur[3], cur[4], cur[5], {}, {true, alpha});
+      auto rr = sd::spline_quantiles(cur[0], cur[1], cur[2], cur[3], cur[4], cur[5], opts, {true, alpha});
       return objective(rr).item<double>();
     };
     Tensor numeric = finite_difference(f, flat);
@@ -223,6 +228,45 @@ TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
     wrong[0] = wrong[0] * 1.01 + 1e-3;
     EXPECT_GT(gradient_error(wrong, numeric), 1e-4) << names[i];
   }
+  }
+}
+
+// With the softplus map, the spline is the exp-map spline at log(softplus(alpha)), for
+// ordinary alphas and for alphas whose exp overflows or underflows.
+TEST(Spline, SoftplusScaleIsTheExpSplineAtLogSoftplusAlpha) {
+  torch::manual_seed(11);
+  const int64_t K = 6;
+  auto in = random_inputs({5}, K, torch::kFloat64);
+  in.a = torch::tensor({-3.0, -0.2, 0.0, 1.5, 40.0}, torch::kFloat64);
+  Tensor tau = torch::rand({5, 9}, torch::kFloat64);
+  sd::SplineOptions soft;
+  soft.scale_map = sd::ScaleMap::Softplus;
+  auto r = eval(in, tau, soft, 0.3);
+  Inputs ex = in;
+  ex.a = torch::log(torch::nn::functional::softplus(in.a));
+  auto e = eval(ex, tau, {}, 0.3);
+  EXPECT_TRUE(torch::allclose(r.quantiles, e.quantiles, 1e-12, 1e-12));
+  EXPECT_TRUE(torch::allclose(r.mean, e.mean, 1e-12, 1e-12));
+  EXPECT_TRUE(torch::allclose(r.cvar, e.cvar, 1e-12, 1e-12));
+  EXPECT_TRUE(torch::allclose(r.d, e.d, 1e-12, 1e-12));
+  // The range q(1) - q(0) is softplus(alpha): alpha itself for large alpha, not exp(alpha).
+  EXPECT_NEAR((r.y.select(-1, K) - r.y.select(-1, 0))[4].item<double>(), 40.0, 1e-9);
+  EXPECT_NEAR((r.y.select(-1, K) - r.y.select(-1, 0))[0].item<double>(), std::log1p(std::exp(-3.0)), 1e-12);
+  // Where exp(alpha) overflows, softplus stays finite, with a finite gradient of slope 1.
+  Inputs big = in;
+  big.a = torch::tensor({800.0, -800.0, 0.0, 0.0, 0.0}, torch::kFloat64).requires_grad_(true);
+  auto b = eval(big, tau, soft);
+  EXPECT_TRUE(torch::isfinite(b.quantiles).all().item<bool>());
+  EXPECT_NEAR((b.y.select(-1, K) - b.y.select(-1, 0))[0].item<double>(), 800.0, 1e-9);
+  b.mean.sum().backward();
+  Tensor g = big.a.grad();
+  EXPECT_TRUE(torch::isfinite(g).all().item<bool>()) << g;
+  // d mean / d alpha = sigmoid(alpha) * (mean - beta) / range: for alpha = 800 that is the
+  // normalized mean, in (0, 1).
+  const double norm_mean = ((b.mean - big.b) / 800.0)[0].item<double>();
+  EXPECT_NEAR(g[0].item<double>(), norm_mean, 1e-9);
+  EXPECT_GT(norm_mean, 0.0);
+  EXPECT_LT(norm_mean, 1.0);
 }
 
 TEST(Spline, ExtremeLogitsGiveFiniteValuesAndGradients) {

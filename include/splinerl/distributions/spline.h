@@ -6,6 +6,7 @@
 //   height_logits     [..., K]    -> bin heights   h = m_h + (1 - K m_h) softmax(.)
 //   derivative_logits [..., K-1]  -> inner-knot derivatives d_k = m_d + softplus(.)
 //   log_scale (alpha) [...]       -> total height exp(alpha)                         (Eq. 13)
+//                                    (or softplus(alpha): SplineOptions::scale_map)
 //   shift (beta)      [...]       -> q_0 = beta
 // Knots: tau_0 = 0, tau_k = sum_{i<=k} w_i, tau_K = 1 exactly; q_k = exp(alpha) *
 // sum_{i<=k} h_i + beta, q_0 = beta, q_K = exp(alpha) + beta exactly. Inside bin k the
@@ -34,6 +35,14 @@
 
 namespace splinerl::distributions {
 
+// How alpha becomes the total height (the range q(1) - q(0)).
+enum class ScaleMap {
+  Exp,       // exp(alpha), Eq. 13 (the paper's)
+  Softplus,  // log(1 + exp(alpha)): linear for large alpha, so a fixed step in alpha moves
+             // the range by a fixed amount rather than a fixed factor (splinerl's option;
+             // docs/results/gridworld-divergence)
+};
+
 struct SplineOptions {
   // Smallest normalized bin width; widths are m_w + (1 - K m_w) softmax. Must satisfy
   // 0 < m_w and K m_w < 1. Keeps every bin non-degenerate so Eq. 11 never divides by 0.
@@ -55,6 +64,8 @@ struct SplineOptions {
   // nodes: 32 nodes reach ~1e-7 of the scale on the steepest bins random logits give,
   // and double rounding on ordinary ones (tests/core/test_spline.cpp). 1..64.
   int quadrature_order = 32;
+  // The map from alpha to the range; Exp is the paper's.
+  ScaleMap scale_map = ScaleMap::Exp;
 
   // Raises c10::Error naming the field when an option is out of range for K bins.
   void validate(int64_t num_bins) const;

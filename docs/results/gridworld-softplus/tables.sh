@@ -3,8 +3,10 @@
 # seeds.sh's output): copies each run's config.toml, summary.json and episodes.csv into
 # runs/, analyzes the runs at 5,000 episodes with `splinerl study gridworld --analyze-only`
 # (copies of the runs laid out as a study, so the runs themselves are not touched) into
-# study-*/, and prints the two tables of README.md.
+# study-*/, and prints the tables of README.md.
 #   bash docs/results/gridworld-softplus/tables.sh RUNS_DIR > /tmp/tables.md
+# (three tables: the runs of run.sh and their controls, the W1 of the runs at 5,000
+# episodes, and seeds 4-8 at kappa = 0.1 for both maps)
 set -euo pipefail
 runs=${1:?usage: tables.sh RUNS_DIR}
 here=docs/results/gridworld-softplus
@@ -58,3 +60,13 @@ for s in study-softplus-kappa1 study-exp-kappa0.1 study-softplus-kappa0.1; do
     END { for (i = 1; i <= n; i++) { k = order[i]; printf "| %s | %s | %.2f | %.3f | %d |\n", study, k, score[k], w[k] / c[k], over[k] } }
   ' "$here/$s/runs.csv" "$here/$s/w1.csv" "$here/$s/overestimation.csv"
 done
+
+# Seeds 4-8 at kappa = 0.1, both maps, 2,000 episodes (seeds.sh).
+echo
+args=()
+for seed in 4 5 6 7 8; do
+  for map in exp softplus; do
+    args+=("$map, kappa 0.1, seed $seed=$R/$map-kappa0.1-seed$seed")
+  done
+done
+/usr/bin/python3 $here/summarize.py --episodes 250,500,750,1000,1500,2000 "${args[@]}"

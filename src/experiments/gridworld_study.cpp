@@ -308,6 +308,53 @@ class Study {
     return RunSpec{method, seed, base / name, base / (name + ".log")};
   }
 
+  // A run already in the study directory must have been trained with this invocation's
+  // preset and --set overrides (its seed and episode count aside): otherwise resuming it
+  // would continue another experiment under this one's name, and the report would describe
+  // runs it did not analyze. Names the keys that differ.
+  void check_run_config(const RunSpec& r) const {
+    const fs::path file = r.dir / "config.toml";
+    if (!fs::exists(file)) return;  // cut off before it wrote one: trained afresh
+    config::RunConfig have;
+    try {
+      have = config::load_config(file.string());
+    } catch (const std::exception& e) {
+      throw std::runtime_error("study gridworld: " + file.string() + " cannot be read: " + e.what());
+    }
+    config::RunConfig want = presets_.at(r.method);
+    want.run.seed = r.seed;
+    have.run.episodes = want.run.episodes;
+    const auto lines = [](const std::string& text) {
+      std::vector<std::string> out;
+      std::string section, line;
+      std::istringstream in(text);
+      while (std::getline(in, line)) {
+        if (line.empty() || line[0] == '#') continue;
+        if (line[0] == '[') {
+          section = line.substr(1, line.find(']') - 1) + ".";
+        } else {
+          out.push_back(section + line);
+        }
+      }
+      return out;
+    };
+    const auto a = lines(config::to_toml(have)), b = lines(config::to_toml(want));
+    std::vector<std::string> differ;
+    for (const auto& x : a) {
+      if (std::find(b.begin(), b.end(), x) == b.end()) differ.push_back(x);
+    }
+    if (differ.empty() && a.size() == b.size()) return;
+    std::vector<std::string> expected;
+    for (const auto& x : b) {
+      if (std::find(a.begin(), a.end(), x) == a.end()) expected.push_back(x);
+    }
+    throw std::runtime_error("study gridworld: " + r.method + " seed " + std::to_string(r.seed) + " in " +
+                             r.dir.string() + " was trained with another configuration than this study's preset (" +
+                             preset_paths_.at(r.method).string() + ") and --set overrides: it has " +
+                             join(differ, "; ") + " where the study has " + join(expected, "; ") +
+                             ". Pass the --configs and --set it was trained with, or another --out.");
+  }
+
   // Step 2 with analyze_only: the runs that have reached the episode count; the others are
   // listed in missing_ (with how far they got) and left alone, even while they train.
   void collect_complete_runs() {
@@ -318,6 +365,7 @@ class Study {
         const RunSpec r = run_spec(m, s);
         const int64_t done = finished_episodes(r.dir);
         if (done == episodes_) {
+          check_run_config(r);
           runs_.push_back(r);
           ++complete;
           continue;
@@ -352,6 +400,7 @@ class Study {
       for (int s = 0; s < opt_.seeds; ++s) {
         const RunSpec r = run_spec(m, s);
         runs_.push_back(r);
+        if (fs::exists(r.dir / "checkpoints" / "latest.pt")) check_run_config(r);  // it will be resumed or analyzed
         const int64_t done = finished_episodes(r.dir);
         if (done == episodes_) continue;
         if (done > episodes_) longer.push_back(m + " seed " + std::to_string(s) + " (" + std::to_string(done) + ")");

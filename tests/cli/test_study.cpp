@@ -238,6 +238,32 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   EXPECT_EQ(slurp(csv), after);
 }
 
+// Runs trained with other settings than this invocation's presets and --set overrides are
+// not resumed or analyzed under its name: refused, naming the run and the keys, before any
+// training, the runs untouched.
+TEST_F(StudyGridworld, RunsTrainedWithAnotherConfigurationAreRefused) {
+  ASSERT_EQ(first_.code, 0) << first_.output;
+  const fs::path csv = dir_ / "runs" / "spl" / "seed0" / "episodes.csv";
+  const std::string before = slurp(csv);
+  for (const std::string mode : {"", " --analyze-only"}) {
+    Result r = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced +
+                   " --set head.huber_kappa=0.5" + mode);
+    EXPECT_NE(r.code, 0) << mode << r.output;
+    EXPECT_NE(r.output.find("spl seed 0 in " + (dir_ / "runs" / "spl" / "seed0").string() +
+                            " was trained with another configuration"),
+              std::string::npos)
+        << mode << r.output;
+    EXPECT_NE(r.output.find("it has head.huber_kappa = 1.0 where the study has head.huber_kappa = 0.5"),
+              std::string::npos)
+        << mode << r.output;
+    EXPECT_EQ(r.output.find("training"), std::string::npos) << mode << r.output;
+    EXPECT_EQ(slurp(csv), before) << mode;
+  }
+  // The same settings as the runs (only --episodes larger) still continue them.
+  Result same = run("study gridworld --quiet --out " + dir_.string() + " --episodes 4 --no-plots" + kReduced);
+  EXPECT_EQ(same.code, 0) << same.output;
+}
+
 // A study's own files edited into something malformed: the next invocation names the file,
 // the line and the column, and leaves the runs' data as they were.
 TEST_F(StudyGridworld, MalformedStudyFilesAreNamed) {

@@ -5,14 +5,7 @@
 set -uo pipefail
 src=$1
 py=/usr/bin/python3
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {  # check DESCRIPTION COMMAND...
-  local what=$1
-  shift
-  if "$@"; then echo "ok: $what"; else echo "FAIL: $what"; failures=$((failures + 1)); fi
-}
+source "$(dirname "$0")/check.sh"
 has() { grep -qF -- "$2" <<<"$1"; }   # has TEXT NEEDLE
 
 # --- loss_growth.py -------------------------------------------------------------------

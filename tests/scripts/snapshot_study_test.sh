@@ -3,14 +3,7 @@
 # leaves out, and what it refuses. Usage: snapshot_study_test.sh SOURCE_DIR
 set -uo pipefail
 script="$1/scripts/snapshot_study.sh"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-check() {  # check DESCRIPTION COMMAND...
-  local what=$1
-  shift
-  if "$@"; then echo "ok: $what"; else echo "FAIL: $what"; failures=$((failures + 1)); fi
-}
+source "$(dirname "$0")/check.sh"
 
 study=$work/study
 mkdir -p "$study"

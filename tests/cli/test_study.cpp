@@ -259,6 +259,15 @@ TEST_F(StudyGridworld, RunsTrainedWithAnotherConfigurationAreRefused) {
     EXPECT_EQ(r.output.find("training"), std::string::npos) << mode << r.output;
     EXPECT_EQ(slurp(csv), before) << mode;
   }
+  // A run's config.toml that is not a configuration is named, and nothing is trained.
+  const fs::path toml = dir_ / "runs" / "qr" / "seed0" / "config.toml";
+  const std::string kept = slurp(toml);
+  { std::ofstream(toml) << "[agent\n"; }
+  Result bad = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced);
+  EXPECT_NE(bad.code, 0) << bad.output;
+  EXPECT_NE(bad.output.find(toml.string() + " cannot be read"), std::string::npos) << bad.output;
+  EXPECT_EQ(bad.output.find("training"), std::string::npos) << bad.output;
+  { std::ofstream(toml) << kept; }
   // The same settings as the runs (only --episodes larger) still continue them.
   Result same = run("study gridworld --quiet --out " + dir_.string() + " --episodes 4 --no-plots" + kReduced);
   EXPECT_EQ(same.code, 0) << same.output;

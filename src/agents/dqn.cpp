@@ -1,5 +1,8 @@
 #include "splinerl/agents/dqn.h"
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
 
@@ -55,7 +58,31 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
   if (!aux.empty()) {
     aux_optimizer_ = std::make_unique<torch::optim::RMSprop>(aux, torch::optim::RMSpropOptions(online_->head->auxiliary_lr()));
   }
+  stat_specs_ = {{"loss", Reduce::Mean, "the head's loss, mean over the batch"},
+                 {"grad_norm", Reduce::MeanAndMax, "L2 norm of the main gradient before any clip"}};
+  if (aux_optimizer_) stat_specs_.push_back({"aux_loss", Reduce::Mean, "loss of the head's auxiliary network"});
+  stat_specs_.push_back({"q_mean", Reduce::Mean, "mean predicted value (all states, actions, quantiles of the batch)"});
+  stat_specs_.push_back({"q_min", Reduce::Min, "smallest predicted value"});
+  stat_specs_.push_back({"q_max", Reduce::Max, "largest predicted value"});
+  stat_specs_.push_back({"q_absmax", Reduce::Max, "largest absolute predicted value"});
+  for (auto& d : online_->head->diagnostic_specs()) stat_specs_.push_back(d);
 }
+
+namespace {
+// Mean, min, max and largest absolute value of a tensor's elements.
+std::array<double, 4> value_summary(const Tensor& values) {
+  const Tensor c = values.detach().to(torch::kDouble).contiguous();
+  const double* p = c.data_ptr<double>();
+  const int64_t n = c.numel();
+  double sum = 0.0, lo = INFINITY, hi = -INFINITY;
+  for (int64_t i = 0; i < n; ++i) {
+    sum += p[i];
+    lo = std::min(lo, p[i]);
+    hi = std::max(hi, p[i]);
+  }
+  return {sum / static_cast<double>(n), lo, hi, std::max(std::abs(lo), std::abs(hi))};
+}
+}  // namespace
 
 Tensor DqnAgent::obs_tensor(const std::vector<double>& obs) const {
   TORCH_CHECK(static_cast<int64_t>(obs.size()) == obs_dim_, "observation has ", obs.size(),
@@ -90,32 +117,44 @@ bool DqnAgent::ready() const {
   return replay_.size() >= std::max(config_.learning_starts, config_.batch_size);
 }
 
-UpdateStats DqnAgent::update() {
-  replay::Batch b = replay_.sample(config_.batch_size);
+Tensor bellman_target(const Tensor& rewards, const Tensor& terminated, double gamma, const Tensor& next_values,
+                      const Tensor& chooser) {
+  TORCH_CHECK(next_values.dim() == 3, "bellman_target: next_values must be [B, A, M], got ", next_values.sizes());
+  const int64_t B = next_values.size(0), A = next_values.size(1), M = next_values.size(2);
+  TORCH_CHECK(chooser.dim() == 2 && chooser.size(0) == B && chooser.size(1) == A,
+              "bellman_target: chooser must be [B, A] = [", B, ", ", A, "], got ", chooser.sizes());
+  TORCH_CHECK(rewards.dim() == 1 && rewards.size(0) == B && terminated.dim() == 1 && terminated.size(0) == B,
+              "bellman_target: rewards and terminated must be [B] = [", B, "], got ", rewards.sizes(), " and ",
+              terminated.sizes());
+  Tensor best = chooser.argmax(1).view({B, 1, 1}).expand({B, 1, M});
+  Tensor z = next_values.gather(1, best).squeeze(1);
+  return rewards.unsqueeze(1) + gamma * (1.0 - terminated).unsqueeze(1) * z;
+}
+
+Tensor DqnAgent::td_target(const replay::Batch& b) {
+  // a* = argmax of the target head's mean (of the online head's with agent.double_q, van
+  // Hasselt et al. 2016); no bootstrap from terminal states (truncated transitions do
+  // bootstrap).
+  torch::NoGradGuard ng;
+  heads::ReturnSamples next = target_->head->forward(target_->features(b.next_obs), heads::Pass::Target);
+  Tensor chooser = config_.double_q
+                       ? online_->head->forward(online_->features(b.next_obs), heads::Pass::Act).mean
+                       : next.mean;
+  return bellman_target(b.rewards, b.terminated, config_.gamma, next.values, chooser);
+}
+
+UpdateStats DqnAgent::update() { return update(replay_.sample(config_.batch_size)); }
+
+UpdateStats DqnAgent::update(const replay::Batch& b) {
   Tensor actions = b.actions.squeeze(1).to(torch::kLong);
-  const int64_t B = config_.batch_size;
+  const int64_t B = actions.size(0);
 
   // Online distribution of the taken actions at the head's training fractions.
   Tensor features = online_->features(b.obs);
   heads::ReturnSamples online = online_->head->forward(features, heads::Pass::Train);
   const int64_t N = online.values.size(-1);
   Tensor pred = online.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
-
-  // Target: r + gamma Z'(s', a*), a* = argmax of the target head's mean (of the online
-  // head's with agent.double_q, van Hasselt et al. 2016); no bootstrap from terminal
-  // states (truncated transitions do bootstrap).
-  Tensor target;
-  {
-    torch::NoGradGuard ng;
-    heads::ReturnSamples next = target_->head->forward(target_->features(b.next_obs), heads::Pass::Target);
-    const int64_t M = next.values.size(-1);
-    Tensor chooser = config_.double_q
-                         ? online_->head->forward(online_->features(b.next_obs), heads::Pass::Act).mean
-                         : next.mean;
-    Tensor best = chooser.argmax(1).view({B, 1, 1}).expand({B, 1, M});
-    Tensor z = next.values.gather(1, best).squeeze(1);
-    target = b.rewards.unsqueeze(1) + config_.gamma * (1.0 - b.terminated).unsqueeze(1) * z;
-  }
+  const Tensor target = td_target(b);
 
   Tensor loss = online_->head->loss(pred, online.taus, target).mean();
   optimizer_->zero_grad();
@@ -137,6 +176,12 @@ UpdateStats DqnAgent::update() {
     aux_optimizer_->step();
     stats.auxiliary_loss = aux.item<double>();
   }
+  stats.values = {stats.loss, stats.grad_norm};
+  if (aux_optimizer_) stats.values.push_back(stats.auxiliary_loss);
+  for (double v : value_summary(online.values)) stats.values.push_back(v);
+  for (double v : online.diagnostics) stats.values.push_back(v);
+  TORCH_CHECK(stats.values.size() == stat_specs_.size(), "DqnAgent: the update has ", stats.values.size(),
+              " statistics but declares ", stat_specs_.size(), " (the head's diagnostics do not match its specs)");
   if (++updates_ % config_.target_update_interval == 0) nets::hard_update(*target_, *online_);
   return stats;
 }

@@ -246,7 +246,9 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     std::string scale_map = scale_map_name(h.spline.scale_map);
     s.str("scale_map", scale_map, {"exp", "softplus"});
     h.spline.scale_map = scale_map == "softplus" ? distributions::ScaleMap::Softplus : distributions::ScaleMap::Exp;
+    s.boolean("float64", h.float64);
     s.finish();
+    if (h.float64 && h.kind != "spl") fail("head.float64 is available for spl only (head.kind = \"" + h.kind + "\")");
     if (h.spline.scale_map != distributions::ScaleMap::Exp && h.kind != "spl") {
       fail("head.scale_map is available for spl only (head.kind = \"" + h.kind + "\")");
     }
@@ -319,7 +321,7 @@ std::string to_toml(const RunConfig& c) {
                                    {"min_derivative", h.spline.min_derivative},
                                    {"boundary_derivative", h.spline.boundary_derivative},
                                    {"quadrature_order", h.spline.quadrature_order},
-                                   {"scale_map", scale_map_name(h.spline.scale_map)}});
+                                   {"scale_map", scale_map_name(h.spline.scale_map)}, {"float64", h.float64}});
   std::ostringstream out;
   out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
   return out.str();

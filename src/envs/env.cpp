@@ -1,9 +1,16 @@
 #include "splinerl/envs/env.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
 namespace splinerl::envs {
+
+std::pair<double, double> value_bounds(std::pair<double, double> r, double gamma) {
+  const double lo = std::min(r.first, 0.0), hi = std::max(r.second, 0.0);
+  if (gamma < 1.0) return {lo / (1.0 - gamma), hi / (1.0 - gamma)};
+  return {lo < 0 ? -INFINITY : 0.0, hi > 0 ? INFINITY : 0.0};
+}
 
 int check_discrete_action(const std::string& task, const Action& action, int n) {
   if (action.size() != 1) {

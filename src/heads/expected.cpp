@@ -12,7 +12,7 @@ class ExpectedHead : public HeadImpl {
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
     torch::Tensor q = out_->forward(x);
-    return {q.unsqueeze(-1), {}, q, {}};
+    return {q.unsqueeze(-1), {}, q, {}, {}};
   }
   torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {
     return losses::huber(pred, target, config_.huber_kappa);

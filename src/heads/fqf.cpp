@@ -7,6 +7,8 @@
 #include "splinerl/heads/head.h"
 #include "splinerl/losses/losses.h"
 
+#include <algorithm>
+
 namespace splinerl::heads {
 namespace {
 
@@ -29,8 +31,23 @@ class FqfHead : public HeadImpl {
     torch::Tensor f = r.fractions.detach();
     r.taus = 0.5 * (f.narrow(-1, 0, N) + f.narrow(-1, 1, N));
     r.values = net_->forward(x, r.taus);
+    if (pass == Pass::Train) r.diagnostics = {smallest_gap(f)};
     if (pass != Pass::Train) r.mean = (r.values * (f.narrow(-1, 1, N) - f.narrow(-1, 0, N)).unsqueeze(1)).sum(-1);
     return r;
+  }
+  std::vector<StatSpec> diagnostic_specs() const override {
+    return {{"fraction_gap_min", Reduce::Min, "smallest gap tau_{i+1} - tau_i between proposed fractions"}};
+  }
+  // The smallest gap between consecutive fractions f [B, N+1].
+  static double smallest_gap(const torch::Tensor& f) {
+    const torch::Tensor c = f.to(torch::kDouble).contiguous();
+    const int64_t rows = c.size(0), P = c.size(1);
+    const double* p = c.data_ptr<double>();
+    double gap = 1.0;
+    for (int64_t i = 0; i < rows; ++i) {
+      for (int64_t j = 0; j + 1 < P; ++j) gap = std::min(gap, p[i * P + j + 1] - p[i * P + j]);
+    }
+    return gap;
   }
   // FQF's distribution is sum_i (tau_{i+1} - tau_i) delta_{Z(tau_hat_i)}: a step quantile
   // function on the proposed fractions.

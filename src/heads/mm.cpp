@@ -13,7 +13,7 @@ class MmHead : public HeadImpl {
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
     torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, config_.num_quantiles});
-    ReturnSamples r{v, {}, {}, {}};
+    ReturnSamples r{v, {}, {}, {}, {}};
     if (pass != Pass::Train) r.mean = v.mean(-1);
     return r;
   }

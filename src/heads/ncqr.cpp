@@ -2,6 +2,8 @@
 // non-negative scale alpha = ReLU(.) that the paper discusses in Section 3.3.
 #include "splinerl/heads/head.h"
 
+#include <algorithm>
+
 namespace splinerl::heads {
 namespace {
 
@@ -17,9 +19,31 @@ class NcqrHead : public HeadImpl {
     torch::Tensor ab = scale_->forward(x).view({B, num_actions_, 2});
     torch::Tensor alpha = torch::relu(ab.select(-1, 0)).unsqueeze(-1), beta = ab.select(-1, 1).unsqueeze(-1);
     torch::Tensor v = alpha * iota + beta;
-    ReturnSamples r{v, uniform_taus(N, x.options()).unsqueeze(0), {}, {}};
+    ReturnSamples r{v, uniform_taus(N, x.options()).unsqueeze(0), {}, {}, {}};
     if (pass != Pass::Train) r.mean = v.mean(-1);
+    if (pass == Pass::Train) r.diagnostics = scale_and_shift(ab);
     return r;
+  }
+  std::vector<StatSpec> diagnostic_specs() const override {
+    return {{"scale_mean", Reduce::Mean, "mean range ReLU(alpha) of Eq. 8"},
+            {"scale_max", Reduce::Max, "largest range ReLU(alpha) of the batch"},
+            {"scale_zero", Reduce::Mean, "share of (state, action) rows whose range is 0 (alpha <= 0)"},
+            {"beta_mean", Reduce::Mean, "mean shift beta of Eq. 8"}};
+  }
+  // scale_mean, scale_max, scale_zero, beta_mean over the raw scale outputs ab [B, A, 2].
+  static std::vector<double> scale_and_shift(const torch::Tensor& ab) {
+    const torch::Tensor c = ab.detach().to(torch::kDouble).contiguous().view({-1, 2});
+    const int64_t rows = c.size(0);
+    const double* p = c.data_ptr<double>();
+    double s_sum = 0.0, s_max = 0.0, zero = 0.0, b_sum = 0.0;
+    for (int64_t i = 0; i < rows; ++i) {
+      const double s = std::max(p[2 * i], 0.0);
+      s_sum += s;
+      s_max = std::max(s_max, s);
+      zero += s == 0.0 ? 1.0 : 0.0;
+      b_sum += p[2 * i + 1];
+    }
+    return {s_sum / rows, s_max, zero / rows, b_sum / rows};
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return step_quantile_function(forward(x, Pass::Train).values, taus);

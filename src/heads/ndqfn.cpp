@@ -6,6 +6,7 @@
 // head.mean = "quantiles" the average at the N uniform midpoints.
 #include "splinerl/heads/head.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace splinerl::heads {
@@ -24,11 +25,33 @@ class NdqfnHead : public HeadImpl {
     }
   }
   // Knot values [B, A, K+1]: baseline, then baseline + cumulative increments.
-  torch::Tensor knots(const torch::Tensor& x) {
+  // With `diagnostics`, also writes baseline_mean and spread_mean/max of the batch into it.
+  torch::Tensor knots(const torch::Tensor& x, std::vector<double>* diagnostics = nullptr) {
     torch::Tensor o = out_->forward(x).view({x.size(0), num_actions_, config_.num_bins + 1});
     torch::Tensor base = o.narrow(-1, 0, 1);
     torch::Tensor inc = torch::softplus(o.narrow(-1, 1, config_.num_bins));
-    return torch::cat({base, base + inc.cumsum(-1)}, -1);
+    torch::Tensor y = torch::cat({base, base + inc.cumsum(-1)}, -1);
+    if (diagnostics) *diagnostics = base_and_spread(y);
+    return y;
+  }
+  std::vector<StatSpec> diagnostic_specs() const override {
+    return {{"baseline_mean", Reduce::Mean, "mean baseline value q(0)"},
+            {"spread_mean", Reduce::Mean, "mean range q(1) - q(0) (the sum of the K increments)"},
+            {"spread_max", Reduce::Max, "largest range of the batch"}};
+  }
+  // baseline_mean, spread_mean, spread_max over knot values y [B, A, K + 1].
+  static std::vector<double> base_and_spread(const torch::Tensor& y) {
+    const torch::Tensor c = y.detach().to(torch::kDouble).contiguous().view({-1, y.size(-1)});
+    const int64_t rows = c.size(0), P = c.size(1);
+    const double* p = c.data_ptr<double>();
+    double b_sum = 0.0, s_sum = 0.0, s_max = 0.0;
+    for (int64_t i = 0; i < rows; ++i) {
+      const double spread = p[i * P + P - 1] - p[i * P];
+      b_sum += p[i * P];
+      s_sum += spread;
+      s_max = std::max(s_max, spread);
+    }
+    return {b_sum / rows, s_sum / rows, s_max};
   }
   // Linear interpolation of knot values y [B, A, K+1] at fractions t [B|1, T] -> [B, A, T].
   torch::Tensor interpolate(const torch::Tensor& y, const torch::Tensor& t) {
@@ -41,8 +64,8 @@ class NdqfnHead : public HeadImpl {
     return y0 + frac * (y1 - y0);
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
-    torch::Tensor y = knots(x);
     ReturnSamples r;
+    torch::Tensor y = knots(x, pass == Pass::Train ? &r.diagnostics : nullptr);
     if (pass != Pass::Act) {
       r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
       r.values = interpolate(y, r.taus);

@@ -11,7 +11,7 @@ class QrHead : public HeadImpl {
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
     torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, config_.num_quantiles});
-    ReturnSamples r{v, uniform_taus(config_.num_quantiles, x.options()).unsqueeze(0), {}, {}};
+    ReturnSamples r{v, uniform_taus(config_.num_quantiles, x.options()).unsqueeze(0), {}, {}, {}};
     if (pass != Pass::Train) r.mean = v.mean(-1);  // Eq. 5: a uniform mixture of Diracs
     return r;
   }

@@ -13,6 +13,8 @@
 // initial network and the same RNG stream as the two-layer form.
 #include <ATen/CPUGeneratorImpl.h>
 
+#include <algorithm>
+#include <cmath>
 #include <mutex>
 
 #include "splinerl/heads/head.h"
@@ -49,12 +51,35 @@ class SplHead : public HeadImpl {
     query_.slopes = false;
     query_.knots = false;
   }
-  sd::SplineQuantiles evaluate(const torch::Tensor& x, const torch::Tensor& tau, bool mean) {
+  // With `diagnostics`, also writes alpha_mean, alpha_max and beta_mean of the batch into it.
+  sd::SplineQuantiles evaluate(const torch::Tensor& x, const torch::Tensor& tau, bool mean,
+                               std::vector<double>* diagnostics = nullptr) {
     const int64_t B = x.size(0), A = num_actions_, K = config_.num_bins;
     torch::Tensor v = out_->forward(x).view({B, A, 3 * K + 1});
+    if (diagnostics) *diagnostics = scale_and_shift(v);
     sd::SplineQuery q = query_;
     q.mean = mean;
+    if (config_.float64) return sd::spline_quantiles_packed(v.to(torch::kDouble), tau.to(torch::kDouble), config_.spline, q);
     return sd::spline_quantiles_packed(v, tau, config_.spline, q);
+  }
+  std::vector<StatSpec> diagnostic_specs() const override {
+    return {{"alpha_mean", Reduce::Mean, "mean log-range alpha (Eq. 13: the range is exp(alpha))"},
+            {"alpha_max", Reduce::Max, "largest alpha of the batch"},
+            {"beta_mean", Reduce::Mean, "mean shift beta = q(0) (Eq. 13)"}};
+  }
+  // alpha_mean, alpha_max, beta_mean over the rows of packed parameters v [B, A, 3K + 1].
+  static std::vector<double> scale_and_shift(const torch::Tensor& v) {
+    const torch::Tensor c = v.detach().to(torch::kDouble).contiguous().view({-1, v.size(-1)});
+    const int64_t rows = c.size(0), P = c.size(1);
+    const double* p = c.data_ptr<double>();
+    double a_sum = 0.0, a_max = -INFINITY, b_sum = 0.0;
+    for (int64_t i = 0; i < rows; ++i) {
+      const double a = p[i * P + P - 2];
+      a_sum += a;
+      a_max = std::max(a_max, a);
+      b_sum += p[i * P + P - 1];
+    }
+    return {a_sum / rows, a_max, b_sum / rows};
   }
   // The fixed midpoints (2i + 1) / 2N, made once per dtype (read only: nobody writes
   // into them).
@@ -80,7 +105,8 @@ class SplHead : public HeadImpl {
       r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
       query = r.taus.unsqueeze(1);  // [B, 1, N]
     }
-    auto s = evaluate(x, query, pass != Pass::Train && !midpoint_mean);
+    auto s = evaluate(x, query, pass != Pass::Train && !midpoint_mean,
+                      pass == Pass::Train ? &r.diagnostics : nullptr);
     if (pass != Pass::Act) r.values = s.quantiles;
     if (pass != Pass::Train) {
       if (!midpoint_mean) {

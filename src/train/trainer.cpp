@@ -29,7 +29,36 @@ using agents::derive_seed;
 
 namespace {
 
-constexpr const char* kCsvHeader = "episode,steps,return,running_score,epsilon,total_steps,updates,loss,grad_norm,max_grad_norm";
+// The columns every run has; the agent's statistics follow (loss, grad_norm, max_grad_norm,
+// then whatever else its stat_specs() name).
+constexpr const char* kCsvLead = "episode,steps,return,running_score,epsilon,total_steps,updates";
+
+std::string csv_header(const agents::DqnAgent& agent) {
+  std::string h = kCsvLead;
+  for (const auto& c : stat_columns(agent.stat_specs())) h += "," + c;
+  return h;
+}
+
+// An episode's updates folded per statistic (StatSpec::reduce).
+struct EpisodeStats {
+  std::vector<double> sum, lo, hi;
+  int64_t updates = 0;
+  explicit EpisodeStats(size_t n) : sum(n, 0.0), lo(n, INFINITY), hi(n, -INFINITY) {}
+  void add(const std::vector<double>& v) {
+    for (size_t i = 0; i < v.size(); ++i) {
+      sum[i] += v[i];
+      lo[i] = std::min(lo[i], v[i]);
+      hi[i] = std::max(hi[i], v[i]);
+    }
+    ++updates;
+  }
+  // The episode's value of statistic i under `how` (the mean for MeanAndMax).
+  double value(size_t i, Reduce how) const {
+    if (how == Reduce::Min) return lo[i];
+    if (how == Reduce::Max) return hi[i];
+    return sum[i] / static_cast<double>(updates);
+  }
+};
 
 
 std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t stream) {
@@ -54,6 +83,7 @@ struct LoopState {
   // The best evaluation during training (run.eval_interval) and its episode (0: none yet).
   double best_eval = -INFINITY;
   int64_t best_eval_episode = 0;
+  double q_absmax = -INFINITY;  // the largest |predicted value| of any update so far
 };
 
 constexpr const char* kEvalCsvHeader = "episode,total_steps,mean_return,std_return,min_return,max_return";
@@ -74,7 +104,7 @@ void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const e
   ar.write("torch_rng", at::detail::getDefaultCPUGenerator().get_state());
   ar.write("counters", torch::tensor({s.episode, s.total_steps}, torch::kLong));
   ar.write("stats", torch::tensor({s.running_score, s.best_running_score, s.wall_seconds, s.last_loss, s.best_eval,
-                                   static_cast<double>(s.best_eval_episode)},
+                                   static_cast<double>(s.best_eval_episode), s.q_absmax},
                                   torch::kFloat64));
   ar.write("format", c10::IValue(std::string("splinerl-checkpoint-1")));
   save_atomic(ar, dir, "latest.pt");
@@ -111,6 +141,7 @@ void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& e
       s.best_eval = stats[4].item<double>();
       s.best_eval_episode = static_cast<int64_t>(stats[5].item<double>());
     }
+    if (stats.numel() >= 7) s.q_absmax = stats[6].item<double>();  // older ones: unknown
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " +
@@ -131,10 +162,10 @@ void expect_header(std::istream& in, const fs::path& csv, const char* header) {
 
 // episodes.csv cut to its header and the first `rows` episodes (the ones the checkpoint
 // covers); the resumed run recomputes later rows identically.
-std::string kept_episodes(const fs::path& csv, int64_t rows) {
+std::string kept_episodes(const fs::path& csv, int64_t rows, const std::string& header) {
   std::istringstream in(read_text_file(csv));
-  expect_header(in, csv, kCsvHeader);
-  std::string line, out = std::string(kCsvHeader) + "\n";
+  expect_header(in, csv, header.c_str());
+  std::string line, out = header + "\n";
   int64_t n = 0;
   while (n < rows && std::getline(in, line)) {
     out += line + "\n";
@@ -278,19 +309,21 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
 
   auto env = make_run_env(cfg, 10);
   auto agent = make_agent(cfg, *env);
+  const std::string header = csv_header(*agent);
+  const std::vector<StatSpec>& specs = agent->stat_specs();
   LoopState s;
   if (opt.resume) {
     const fs::path latest = ckpt_dir / "latest.pt";
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
     load_checkpoint(latest, *agent, *env, s);
     // Both logs are checked before either is rewritten: a refused resume changes nothing.
-    const std::string episodes_text = kept_episodes(csv, s.episode);
+    const std::string episodes_text = kept_episodes(csv, s.episode, header);
     const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(eval_csv);
     const std::string eval_text = evaluations ? kept_evaluations(eval_csv, s.episode) : std::string();
     write_file_atomic(csv, episodes_text);
     if (evaluations) write_file_atomic(eval_csv, eval_text);
   } else {
-    write_file_atomic(csv, std::string(kCsvHeader) + "\n");
+    write_file_atomic(csv, header + "\n");
     if (cfg.run.eval_interval > 0) write_file_atomic(eval_csv, std::string(kEvalCsvHeader) + "\n");
   }
   std::ofstream log(csv, std::ios::app);
@@ -307,6 +340,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   double eval_seconds = 0.0;  // this invocation's time in evaluations (run.eval_interval)
+  std::optional<EpisodeStats> last_stats;  // the last episode of this invocation with updates
   auto done = [&] {
     if (cfg.run.steps > 0) return s.total_steps >= cfg.run.steps;
     return s.episode >= cfg.run.episodes;
@@ -314,8 +348,9 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
 
   while (!done()) {
     envs::Observation obs = env->reset();
-    double ret = 0.0, loss_sum = 0.0, grad_sum = 0.0, grad_max = 0.0;
-    int64_t steps = 0, losses = 0;
+    double ret = 0.0;
+    int64_t steps = 0;
+    EpisodeStats ep_stats(specs.size());
     const double eps_start = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
     while (true) {
       const double eps = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
@@ -326,11 +361,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
       ++steps;
       ++s.total_steps;
       if (agent->ready() && s.total_steps % cfg.agent.train_every == 0) {
-        const agents::UpdateStats u = agent->update();
-        loss_sum += u.loss;
-        grad_sum += u.grad_norm;
-        grad_max = std::max(grad_max, u.grad_norm);
-        ++losses;
+        ep_stats.add(agent->update().values);
       }
       obs = std::move(r.observation);
       if (r.done()) break;
@@ -339,13 +370,34 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     // Eq. 19 (the running score starts at 0).
     s.running_score = cfg.run.running_score_decay * s.running_score + (1.0 - cfg.run.running_score_decay) * ret;
     s.best_running_score = std::max(s.best_running_score, s.running_score);
-    if (losses > 0) s.last_loss = loss_sum / losses;
+    const bool updated = ep_stats.updates > 0;
+    if (updated) {
+      s.last_loss = ep_stats.value(0, Reduce::Mean);
+      for (size_t i = 0; i < specs.size(); ++i) {
+        if (specs[i].name == "q_absmax") s.q_absmax = std::max(s.q_absmax, ep_stats.value(i, Reduce::Max));
+      }
+    }
     const double wall = s.wall_seconds + elapsed();
     log << s.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s.running_score) << ','
-        << format_double(eps_start) << ',' << s.total_steps << ',' << agent->updates() << ','
-        << format_double(s.last_loss) << ',' << format_double(losses > 0 ? grad_sum / losses : 0.0) << ','
-        << format_double(grad_max) << '\n';
+        << format_double(eps_start) << ',' << s.total_steps << ',' << agent->updates();
+    // An episode without updates: the loss of the last one that had some, gradient norms of
+    // 0, and nan for the other statistics.
+    for (size_t i = 0; i < specs.size(); ++i) {
+      const std::string& name = specs[i].name;
+      if (name == "loss") {
+        log << ',' << format_double(s.last_loss);
+      } else if (!updated) {
+        const char* none = name == "grad_norm" ? "0" : "nan";
+        log << ',' << none;
+        if (specs[i].reduce == Reduce::MeanAndMax) log << ',' << none;
+      } else {
+        log << ',' << format_double(ep_stats.value(i, specs[i].reduce));
+        if (specs[i].reduce == Reduce::MeanAndMax) log << ',' << format_double(ep_stats.value(i, Reduce::Max));
+      }
+    }
+    log << '\n';
     log.flush();
+    if (updated) last_stats = ep_stats;
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
     if (cfg.run.eval_interval > 0 && (s.episode % cfg.run.eval_interval == 0 || done())) {
       const auto eval_start = std::chrono::steady_clock::now();
@@ -429,6 +481,25 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   if (s.best_eval_episode > 0) {
     j["best_eval_return"] = sum.best_eval_return;
     j["best_eval_episode"] = sum.best_eval_episode;
+  }
+  // The value watch: the last episode's statistics, the largest |value| of the run, and
+  // the interval the task's rewards and gamma allow values in.
+  if (last_stats) {
+    nlohmann::json fin = nlohmann::json::object();
+    for (size_t i = 0; i < specs.size(); ++i) fin[specs[i].name] = last_stats->value(i, specs[i].reduce);
+    j["final_stats"] = fin;
+  } else if (s.total_steps == start_steps && fs::exists(summary_file)) {
+    try {  // resumed with nothing to do: keep the statistics of the invocation that trained
+      const nlohmann::json old = nlohmann::json::parse(read_text_file(summary_file));
+      if (old.contains("final_stats")) j["final_stats"] = old["final_stats"];
+    } catch (const std::exception&) {
+    }
+  }
+  if (std::isfinite(s.q_absmax)) j["max_q_absmax"] = s.q_absmax;
+  if (const auto range = env->reward_range()) {
+    const auto b = envs::value_bounds(*range, cfg.agent.gamma);
+    auto side = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    j["value_bounds"] = {side(b.first), side(b.second)};
   }
   write_file_atomic(summary_file, j.dump(2) + "\n");
   return sum;

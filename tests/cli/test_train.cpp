@@ -54,7 +54,9 @@ TEST(Train, SameSeedGivesIdenticalEpisodesDifferentSeedDiffers) {
   ASSERT_EQ(run(quick() + " --episodes 20 --seed 3 --out " + b.string()).code, 0);
   ASSERT_EQ(run(quick() + " --episodes 20 --seed 4 --out " + c.string()).code, 0);
   const std::string ea = slurp(a / "episodes.csv");
-  EXPECT_EQ(ea.substr(0, ea.find('\n')), "episode,steps,return,running_score,epsilon,total_steps,updates,loss,grad_norm,max_grad_norm");
+  EXPECT_EQ(ea.substr(0, ea.find('\n')),
+            "episode,steps,return,running_score,epsilon,total_steps,updates,loss,grad_norm,max_grad_norm,q_mean,q_min,"
+            "q_max,q_absmax,alpha_mean,alpha_max,beta_mean");
   EXPECT_EQ(std::count(ea.begin(), ea.end(), '\n'), 21);
   EXPECT_EQ(ea, slurp(b / "episodes.csv"));
   EXPECT_NE(ea, slurp(c / "episodes.csv"));

@@ -49,6 +49,9 @@ struct UpdateStats {
   double auxiliary_loss = 0.0;
   // L2 norm of the main optimizer's gradient before any clipping (agent.max_grad_norm).
   double grad_norm = 0.0;
+  // Every statistic of the update, in the order of DqnAgent::stat_specs() (the three above
+  // among them).
+  std::vector<double> values;
 };
 
 class DqnAgent {
@@ -66,6 +69,17 @@ class DqnAgent {
   bool ready() const;
   // One gradient step on a sampled minibatch (and the target copy when due).
   UpdateStats update();
+  // The same on a given batch (tests, and callers with their own sampling).
+  UpdateStats update(const replay::Batch& batch);
+  // The update's target samples [B, M] for a batch: r + gamma (1 - terminated) Z'(s', a*)
+  // with Z' the target network's samples at its training fractions and a* the argmax of
+  // the target head's mean (the online head's with double_q). No gradient.
+  torch::Tensor td_target(const replay::Batch& batch);
+  // The statistics update() reports, in order: loss, grad_norm, aux_loss (only for heads
+  // with an auxiliary network), the online critic's predicted values in the update's batch
+  // (q_mean, q_min, q_max, q_absmax: over every state, action and quantile of the Train
+  // pass), then the head's own (HeadImpl::diagnostic_specs).
+  const std::vector<StatSpec>& stat_specs() const { return stat_specs_; }
 
   // Quantile functions of every action at fractions taus [T] for a batch of observations
   // [B, obs_dim] -> [B, A, T]; and the means [B, A].
@@ -78,6 +92,9 @@ class DqnAgent {
   void load_policy(torch::serialize::InputArchive& archive);
 
   int64_t updates() const { return updates_; }
+  // The networks themselves (tests and analyses; the trainer does not need them).
+  QNetwork& online() { return online_; }
+  QNetwork& target() { return target_; }
   int64_t num_actions() const { return num_actions_; }
   int64_t obs_dim() const { return obs_dim_; }
   const DqnConfig& config() const { return config_; }
@@ -93,7 +110,16 @@ class DqnAgent {
   replay::ReplayBuffer replay_;
   std::mt19937_64 explore_rng_;
   int64_t updates_ = 0;
+  std::vector<StatSpec> stat_specs_;
 };
+
+// The distributional Bellman target (Eq. 3 with the greedy a*, Appendix B):
+//   target[b] = rewards[b] + gamma (1 - terminated[b]) next_values[b, a*_b, :],
+//   a*_b = argmax_a chooser[b, a]   (ties: the lowest index).
+// rewards, terminated [B]; next_values [B, A, M]; chooser [B, A] -> [B, M]. A pure function
+// that every agent's critic shares.
+torch::Tensor bellman_target(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
+                             const torch::Tensor& next_values, const torch::Tensor& chooser);
 
 // Derives independent seeds for a run's random streams from its one seed (SplitMix64).
 uint64_t derive_seed(uint64_t seed, uint64_t stream);

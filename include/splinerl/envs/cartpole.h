@@ -75,6 +75,7 @@ class CartPole final : public Env {
   StepResult step(const Action& action) override;
   std::string save_state() const override;
   void load_state(const std::string& state) override;
+  std::optional<std::pair<double, double>> reward_range() const override { return std::make_pair(1.0, 1.0); }
 
   // The classic deterministic Euler step from `s` under `action` (0 or 1): no noise.
   static State dynamics(const State& s, int action);

@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
+#include <utility>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -62,7 +64,17 @@ class Env {
   // as an opaque string for checkpoints; load_state raises EnvError on a malformed string.
   virtual std::string save_state() const = 0;
   virtual void load_state(const std::string& state) = 0;
+  // The smallest and largest reward a single step can give, where the task guarantees
+  // them (CartPole: 1 and 1); with the discount they bound every value a critic should
+  // predict (value_bounds). Tasks with rewards of no fixed bound return nothing.
+  virtual std::optional<std::pair<double, double>> reward_range() const { return std::nullopt; }
 };
+
+// The interval every discounted return, and so every value, lies in when each reward lies
+// in [lo, hi] and gamma < 1: [min(lo, 0), max(hi, 0)] / (1 - gamma). With gamma = 1 a side
+// is 0 when the rewards never cross it and infinite otherwise (a time limit that
+// bootstraps does not bound values). CartPole at gamma 0.99: [0, 100].
+std::pair<double, double> value_bounds(std::pair<double, double> reward_range, double gamma);
 
 // Named numeric options of a task, e.g. {"noise", 0.005} or {"neighbour_prob", 0.05}.
 using EnvOptions = std::map<std::string, double>;

@@ -116,6 +116,7 @@ class WindyGridworld final : public Env {
   StepResult step(const Action& action) override;
   std::string save_state() const override;
   void load_state(const std::string& state) override;
+  std::optional<std::pair<double, double>> reward_range() const override { return std::make_pair(-1.0, -1.0); }
 
   // Starts an episode at any non-goal cell (Monte-Carlo rollouts from a state); raises
   // EnvError for the goal or a cell off the grid.

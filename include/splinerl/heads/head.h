@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "splinerl/common/stats.h"
 #include "splinerl/distributions/spline.h"
 
 namespace splinerl::heads {
@@ -43,6 +44,10 @@ struct HeadConfig {
   // softplus(0) = 0.69 and the whole function spans about 0.69 K (21 at K = 30).
   double initial_spread = 0.0;
   distributions::SplineOptions spline;  // spl: minimum width/height/derivative, end slopes
+  // spl: the spline's outputs (quantiles, mean) and so the loss in float64 instead of the
+  // network's float32 (the kernel computes in double either way; this keeps the results'
+  // precision through the loss and its gradient).
+  bool float64 = false;
 };
 
 // A batch of return distributions for every action, as quantile values (or samples).
@@ -51,6 +56,9 @@ struct ReturnSamples {
   torch::Tensor taus;       // [B, N] or [1, N]: fractions of `values` (undefined for mm, expected)
   torch::Tensor mean;       // [B, A] expected return; defined when asked for
   torch::Tensor fractions;  // fqf only: [B, N+1] proposed fractions, with gradient
+  // Train passes only: the head's own statistics of this batch, in the order of
+  // HeadImpl::diagnostic_specs() (e.g. SPL's mean log-range alpha); empty for heads without.
+  std::vector<double> diagnostics;
 };
 
 enum class Pass {
@@ -74,6 +82,11 @@ class HeadImpl : public torch::nn::Module {
   // Quantile function of every action at fractions `taus` [T] -> [B, A, T], for studies
   // and plots. Heads with a discrete set of quantiles return their step function.
   virtual torch::Tensor quantile_function(const torch::Tensor& features, const torch::Tensor& taus) = 0;
+
+  // What this head reports of its own parameterization in every Train pass
+  // (ReturnSamples::diagnostics), such as SPL's alpha and beta; none by default. The agent
+  // passes them on to the trainer's logs without knowing what they are.
+  virtual std::vector<StatSpec> diagnostic_specs() const { return {}; }
 
   // A second network with its own optimizer (FQF's fraction proposal). Heads without
   // one return no parameters and a zero loss.

@@ -98,9 +98,12 @@ Tensor finite_difference(const std::function<double()>& f, Tensor x, double eps 
   return g;
 }
 
-// Largest relative disagreement between an analytic and a numeric gradient.
+// Largest relative disagreement between an analytic and a numeric gradient, entry by
+// entry, each relative to its own size but never to less than 1e-3 of the largest entry
+// (so that rounding in entries near 0 does not count as error).
 double gradient_error(const Tensor& analytic, const Tensor& numeric) {
-  return ((analytic - numeric).abs() / (numeric.abs() + 1e-6)).max().item<double>();
+  const double floor = 1e-3 * numeric.abs().max().item<double>() + 1e-12;
+  return ((analytic - numeric).abs() / (numeric.abs() + floor)).max().item<double>();
 }
 
 }  // namespace
@@ -197,6 +200,12 @@ TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
   };
   std::vector<Tensor*> inputs = {&in.wl, &in.hl, &in.dl, &in.a, &in.b, &tau};
   const char* names[] = {"width_logits", "height_logits", "derivative_logits", "log_scale", "shift", "tau"};
+  // Per input, about 10-40x the error measured on this case (with both scale maps: widths
+  // 8e-8, heights 6e-8, derivatives 5e-8, log_scale 2e-10, shift 2e-9, tau 2.5e-7: the
+  // central differences' own rounding and truncation). A 0.1% error in one partial
+  // derivative of Eq. 11 inside the kernel (tried: df/dd_{k+1}, df/dx_k, df/dy_{k+1})
+  // fails it.
+  const double kTolerance[] = {1e-6, 1e-6, 1e-6, 1e-8, 1e-7, 5e-6};
   for (auto* t : inputs) t->requires_grad_(true);
   auto r = sd::spline_quantiles(in.wl, in.hl, in.dl, in.a, in.b, tau, opts, {true, alpha});
   // Guard: the analytic gradient comes from the spline's own backward kernel, not from
@@ -221,12 +230,14 @@ TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
     };
     Tensor numeric = finite_difference(f, flat);
     Tensor analytic = inputs[i]->grad().reshape({-1});
-    EXPECT_LT(gradient_error(analytic, numeric), 1e-4) << names[i] << "\nanalytic " << analytic
-                                                       << "\nnumeric " << numeric;
-    // Guard: the check is able to fail. A gradient off by 1% in one entry is caught.
+    EXPECT_LT(gradient_error(analytic, numeric), kTolerance[i]) << names[i] << "\nanalytic " << analytic
+                                                                << "\nnumeric " << numeric;
+    // Guard: the check is able to fail. A gradient off by 0.01% in its largest entry is
+    // caught.
     Tensor wrong = analytic.clone();
-    wrong[0] = wrong[0] * 1.01 + 1e-3;
-    EXPECT_GT(gradient_error(wrong, numeric), 1e-4) << names[i];
+    const int64_t big = numeric.abs().argmax().item<int64_t>();
+    wrong[big] = wrong[big] * (1 + 1e-4);
+    EXPECT_GT(gradient_error(wrong, numeric), kTolerance[i]) << names[i];
   }
   }
 }

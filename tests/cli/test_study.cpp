@@ -61,6 +61,14 @@ class StudyGridworld : public ::testing::Test {
     first_ = run("study gridworld --quiet --out " + dir_.string() + " --episodes 3" + kReduced);
   }
   static void TearDownTestSuite() { fs::remove_all(dir_); }
+  // A copy of the fixture's study for a test that trains or edits it, so that every test
+  // sees the same 3-episode study whatever ran before it (one process runs them all).
+  static fs::path copy_of_study(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_" + name + "_" + std::to_string(getpid()));
+    fs::remove_all(d);
+    fs::copy(dir_, d, fs::copy_options::recursive);
+    return d;
+  }
   static fs::path dir_;
   static Result first_;
 };
@@ -202,21 +210,22 @@ TEST_F(StudyGridworld, MonteCarloStartStateMatchesTheExactDistribution) {
 
 TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   ASSERT_EQ(first_.code, 0) << first_.output;
-  const fs::path csv = dir_ / "runs" / "spl" / "seed0" / "episodes.csv";
+  const fs::path dir = copy_of_study("rerun");
+  const fs::path csv = dir / "runs" / "spl" / "seed0" / "episodes.csv";
   const std::string before = slurp(csv);
-  Result again = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced);
+  Result again = run("study gridworld --out " + dir.string() + " --episodes 3 --no-plots" + kReduced);
   ASSERT_EQ(again.code, 0) << again.output;
   EXPECT_NE(again.output.find("4 of 4 runs already complete"), std::string::npos) << again.output;
   EXPECT_EQ(slurp(csv), before);
   // More episodes: each run resumes from its checkpoint and keeps its first 3 episodes.
   // The presets come from a copy this time; the report's command names it.
-  const fs::path presets = dir_.string() + "_presets";
+  const fs::path presets = dir.string() + "_presets";
   fs::remove_all(presets);
   fs::copy(fs::path(SPLINERL_SOURCE_DIR) / "configs" / "gridworld", presets);
-  Result more = run("study gridworld --quiet --out " + dir_.string() + " --episodes 5 --no-plots --configs " +
+  Result more = run("study gridworld --quiet --out " + dir.string() + " --episodes 5 --no-plots --configs " +
                     presets.string() + kReduced);
   ASSERT_EQ(more.code, 0) << more.output;
-  const std::string recorded = slurp(dir_ / "report.md");
+  const std::string recorded = slurp(dir / "report.md");
   EXPECT_NE(recorded.find("--configs " + presets.string()), std::string::npos) << recorded.substr(0, 400);
   EXPECT_NE(recorded.find(" --no-plots"), std::string::npos) << recorded.substr(0, 400);
   fs::remove_all(presets);
@@ -224,18 +233,19 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
   EXPECT_EQ(after.substr(0, before.size()), before);
   EXPECT_EQ(std::count(after.begin(), after.end(), '\n'), 6);
   // Three invocations, each timed in study_time.csv and summed in the report.
-  const std::string times = slurp(dir_ / "study_time.csv");
+  const std::string times = slurp(dir / "study_time.csv");
   EXPECT_EQ(std::count(times.begin(), times.end(), '\n'), 4) << times;
-  EXPECT_NE(slurp(dir_ / "report.md").find("over 3 invocation(s)"), std::string::npos);
+  EXPECT_NE(slurp(dir / "report.md").find("over 3 invocation(s)"), std::string::npos);
   // Fewer episodes than the runs have: refused before any training, the runs untouched.
-  Result fewer = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced);
+  Result fewer = run("study gridworld --out " + dir.string() + " --episodes 3 --no-plots" + kReduced);
   EXPECT_NE(fewer.code, 0);
-  EXPECT_NE(fewer.output.find("4 run(s) in " + dir_.string() + " already have more episodes than --episodes 3: "
+  EXPECT_NE(fewer.output.find("4 run(s) in " + dir.string() + " already have more episodes than --episodes 3: "
                               "spl seed 0 (5)"),
             std::string::npos)
       << fewer.output;
   EXPECT_EQ(fewer.output.find("training"), std::string::npos) << fewer.output;
   EXPECT_EQ(slurp(csv), after);
+  fs::remove_all(dir);
 }
 
 // Runs trained with other settings than this invocation's presets and --set overrides are
@@ -243,13 +253,14 @@ TEST_F(StudyGridworld, RerunKeepsFinishedRunsAndExtendsThem) {
 // training, the runs untouched.
 TEST_F(StudyGridworld, RunsTrainedWithAnotherConfigurationAreRefused) {
   ASSERT_EQ(first_.code, 0) << first_.output;
-  const fs::path csv = dir_ / "runs" / "spl" / "seed0" / "episodes.csv";
+  const fs::path dir = copy_of_study("refused");
+  const fs::path csv = dir / "runs" / "spl" / "seed0" / "episodes.csv";
   const std::string before = slurp(csv);
   for (const std::string mode : {"", " --analyze-only"}) {
-    Result r = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced +
+    Result r = run("study gridworld --out " + dir.string() + " --episodes 3 --no-plots" + kReduced +
                    " --set head.huber_kappa=0.5" + mode);
     EXPECT_NE(r.code, 0) << mode << r.output;
-    EXPECT_NE(r.output.find("spl seed 0 in " + (dir_ / "runs" / "spl" / "seed0").string() +
+    EXPECT_NE(r.output.find("spl seed 0 in " + (dir / "runs" / "spl" / "seed0").string() +
                             " was trained with another configuration"),
               std::string::npos)
         << mode << r.output;
@@ -260,28 +271,26 @@ TEST_F(StudyGridworld, RunsTrainedWithAnotherConfigurationAreRefused) {
     EXPECT_EQ(slurp(csv), before) << mode;
   }
   // A run's config.toml that is not a configuration is named, and nothing is trained.
-  const fs::path toml = dir_ / "runs" / "qr" / "seed0" / "config.toml";
+  const fs::path toml = dir / "runs" / "qr" / "seed0" / "config.toml";
   const std::string kept = slurp(toml);
   { std::ofstream(toml) << "[agent\n"; }
-  Result bad = run("study gridworld --out " + dir_.string() + " --episodes 3 --no-plots" + kReduced);
+  Result bad = run("study gridworld --out " + dir.string() + " --episodes 3 --no-plots" + kReduced);
   EXPECT_NE(bad.code, 0) << bad.output;
   EXPECT_NE(bad.output.find(toml.string() + " cannot be read"), std::string::npos) << bad.output;
   EXPECT_EQ(bad.output.find("training"), std::string::npos) << bad.output;
   { std::ofstream(toml) << kept; }
   // The same settings as the runs (only --episodes larger) still continue them.
-  Result same = run("study gridworld --quiet --out " + dir_.string() + " --episodes 4 --no-plots" + kReduced);
+  Result same = run("study gridworld --quiet --out " + dir.string() + " --episodes 4 --no-plots" + kReduced);
   EXPECT_EQ(same.code, 0) << same.output;
+  fs::remove_all(dir);
 }
 
 // A study's own files edited into something malformed: the next invocation names the file,
 // the line and the column, and leaves the runs' data as they were.
 TEST_F(StudyGridworld, MalformedStudyFilesAreNamed) {
   ASSERT_EQ(first_.code, 0) << first_.output;
-  const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_malformed_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  fs::copy(dir_, d, fs::copy_options::recursive);
+  const fs::path d = copy_of_study("malformed");
   const auto write = [](const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::trunc) << text; };
-  // The fixture's runs have 3 episodes, or 5 once RerunKeepsFinishedRunsAndExtendsThem ran.
   const std::string summary = slurp(d / "runs" / "qr" / "seed0" / "summary.json");
   const size_t at = summary.find("\"episodes\":");
   ASSERT_NE(at, std::string::npos) << summary;
@@ -332,9 +341,7 @@ TEST_F(StudyGridworld, MalformedStudyFilesAreNamed) {
 // unfinished one is named as missing and left untouched, nothing is trained.
 TEST_F(StudyGridworld, AnalyzeOnlyCoversTheCompleteRunsAndNamesTheRest) {
   ASSERT_EQ(first_.code, 0) << first_.output;
-  const fs::path d = fs::temp_directory_path() / ("splinerl_test_study_partial_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  fs::copy(dir_, d, fs::copy_options::recursive);
+  const fs::path d = copy_of_study("partial");
   const std::string summary = slurp(d / "runs" / "qr" / "seed0" / "summary.json");
   const size_t at = summary.find("\"episodes\":");
   ASSERT_NE(at, std::string::npos) << summary;

@@ -246,8 +246,15 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     std::string scale_map = scale_map_name(h.spline.scale_map);
     s.str("scale_map", scale_map, {"exp", "softplus"});
     h.spline.scale_map = scale_map == "softplus" ? distributions::ScaleMap::Softplus : distributions::ScaleMap::Exp;
+    std::string dscale = h.spline.derivative_scale == distributions::DerivativeScale::Absolute ? "absolute" : "range";
+    s.str("derivative_scale", dscale, {"range", "absolute"});
+    h.spline.derivative_scale =
+        dscale == "absolute" ? distributions::DerivativeScale::Absolute : distributions::DerivativeScale::Range;
     s.boolean("float64", h.float64);
     s.finish();
+    if (h.spline.derivative_scale != distributions::DerivativeScale::Range && h.kind != "spl") {
+      fail("head.derivative_scale is available for spl only (head.kind = \"" + h.kind + "\")");
+    }
     if (h.float64 && h.kind != "spl") fail("head.float64 is available for spl only (head.kind = \"" + h.kind + "\")");
     if (h.spline.scale_map != distributions::ScaleMap::Exp && h.kind != "spl") {
       fail("head.scale_map is available for spl only (head.kind = \"" + h.kind + "\")");
@@ -321,7 +328,11 @@ std::string to_toml(const RunConfig& c) {
                                    {"min_derivative", h.spline.min_derivative},
                                    {"boundary_derivative", h.spline.boundary_derivative},
                                    {"quadrature_order", h.spline.quadrature_order},
-                                   {"scale_map", scale_map_name(h.spline.scale_map)}, {"float64", h.float64}});
+                                   {"scale_map", scale_map_name(h.spline.scale_map)},
+                                   {"derivative_scale", h.spline.derivative_scale == distributions::DerivativeScale::Absolute
+                                                            ? "absolute"
+                                                            : "range"},
+                                   {"float64", h.float64}});
   std::ostringstream out;
   out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
   return out.str();

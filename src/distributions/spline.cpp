@@ -52,6 +52,8 @@ void SplineOptions::validate(int64_t K) const {
               "spline: quadrature_order must be in [1, 64], got ", quadrature_order);
   TORCH_CHECK(scale_map == ScaleMap::Exp || scale_map == ScaleMap::Softplus,
               "spline: scale_map must be Exp or Softplus, got ", static_cast<int>(scale_map));
+  TORCH_CHECK(derivative_scale == DerivativeScale::Range || derivative_scale == DerivativeScale::Absolute,
+              "spline: derivative_scale must be Range or Absolute, got ", static_cast<int>(derivative_scale));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -169,6 +171,7 @@ struct Params {
   int64_t K;
   double min_w, min_h, min_d, bound_d;
   bool softplus_scale = false;  // SplineOptions::scale_map == ScaleMap::Softplus
+  bool absolute_d = false;      // SplineOptions::derivative_scale == DerivativeScale::Absolute
 };
 
 // A row's knots in a flat array of doubles (the forward pass writes it straight into the
@@ -253,6 +256,12 @@ inline double build_row(const Params& p, const T* in, const Row& r) {
   chk += (alpha - alpha) + (beta - beta);
   // Eq. 13; softplus(alpha) = max(alpha, 0) + log1p(exp(-|alpha|)) with ScaleMap::Softplus.
   *r.scale = p.softplus_scale ? std::max(alpha, 0.0) + std::log1p(std::exp(-std::abs(alpha))) : std::exp(alpha);
+  // DerivativeScale::Absolute: the derivatives above are dq/dtau itself (the paper's
+  // softplus(v^D)), so the unit square's are those divided by the range.
+  if (p.absolute_d) {
+    const double inv = 1.0 / *r.scale;
+    for (int64_t k = 0; k <= K; ++k) r.d[k] *= inv;
+  }
   return chk;
 }
 
@@ -570,7 +579,9 @@ inline void knots_to_logits(const Params& p, const Row& r, const Grad& gr, T* ou
   };
   chain(gr.gx, r.sw, 1.0 - p.min_w * K, out);
   chain(gr.gy, r.sh, 1.0 - p.min_h * K, out + K);
-  for (int64_t k = 1; k < K; ++k) out[2 * K + k - 1] = static_cast<T>(gr.gd[k] * r.sig[k - 1]);
+  // With absolute derivatives the unit square's d_k is (m_d + softplus(v)) / range.
+  const double dscale = p.absolute_d ? 1.0 / *r.scale : 1.0;
+  for (int64_t k = 1; k < K; ++k) out[2 * K + k - 1] = static_cast<T>(gr.gd[k] * r.sig[k - 1] * dscale);
 }
 
 // Rows per task for at::parallel_for: small batches stay on one thread.
@@ -765,6 +776,11 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
         continue;
       }
       knots_to_logits(j.p, r, gr, o, tmp);
+      // Absolute derivatives: the unit square's d_k = a_k / scale also moves with the
+      // scale, d(d_k)/d(scale) * scale = -d_k.
+      if (j.p.absolute_d) {
+        for (int64_t k = 0; k <= K; ++k) g_alpha -= gr.gd[k] * r.d[k];
+      }
       // g_alpha holds dL/d(scale) * scale, the exact gradient for scale = exp(alpha). For
       // scale = softplus(alpha), d(scale)/d(alpha) = sigmoid(alpha) = 1 - exp(-scale), so
       // the factor is (1 - exp(-scale)) / scale (-> 1 as scale -> 0, where softplus ~ exp).
@@ -896,7 +912,8 @@ SplineQuantiles run(const Tensor& params, c10::IntArrayRef batch, int64_t K, con
                     const std::function<void()>& report_nonfinite) {
   Job j;
   j.p = Params{K, options.min_bin_width, options.min_bin_height, options.min_derivative,
-               options.boundary_derivative, options.scale_map == ScaleMap::Softplus};
+               options.boundary_derivative, options.scale_map == ScaleMap::Softplus,
+               options.derivative_scale == DerivativeScale::Absolute};
   j.M = c10::multiply_integers(batch);
   j.N = tau.size(-1);
   j.shared_tau = shared;

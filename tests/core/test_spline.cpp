@@ -66,8 +66,10 @@ double reference_quantile(const std::vector<double>& wl, const std::vector<doubl
     x[k] = (k == K) ? 1.0 : cx;
     y[k] = scale * ((k == K) ? 1.0 : cy) + beta;
   }
-  d[0] = d[K] = scale * o.boundary_derivative;
-  for (size_t k = 1; k < K; ++k) d[k] = scale * (o.min_derivative + std::log1p(std::exp(dl[k - 1])));
+  // Derivatives of the unit square scaled by the range, or (Absolute) dq/dtau as given.
+  const double dunit = o.derivative_scale == sd::DerivativeScale::Absolute ? 1.0 : scale;
+  d[0] = d[K] = dunit * o.boundary_derivative;
+  for (size_t k = 1; k < K; ++k) d[k] = dunit * (o.min_derivative + std::log1p(std::exp(dl[k - 1])));
   size_t k = 0;
   while (k + 1 < K && tau >= x[k + 1]) ++k;
   const double g = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
@@ -154,11 +156,14 @@ TEST(Spline, InterpolatesKnotsExactlyAndEndpoints) {
 }
 
 TEST(Spline, AgreesWithScalarEquation11) {
+  for (auto dscale : {sd::DerivativeScale::Range, sd::DerivativeScale::Absolute}) {
+  SCOPED_TRACE(dscale == sd::DerivativeScale::Range ? "derivative_scale range" : "derivative_scale absolute");
   sd::SplineOptions o;
   o.min_bin_width = 0.01;
   o.min_bin_height = 0.02;
   o.min_derivative = 0.05;
   o.boundary_derivative = 0.3;
+  o.derivative_scale = dscale;
   for (int seed = 0; seed < 20; ++seed) {
     torch::manual_seed(100 + seed);
     const int64_t K = 1 + seed;
@@ -175,16 +180,28 @@ TEST(Spline, AgreesWithScalarEquation11) {
         EXPECT_NEAR(r.quantiles[m][n].item<double>(), ref, 1e-10 * (1 + std::abs(ref)))
             << "seed " << seed << " m " << m << " n " << n;
       }
+      // The knot derivatives reported are dq/dtau: with Absolute, the logits' own values.
+      if (dscale == sd::DerivativeScale::Absolute) {
+        EXPECT_NEAR(r.d[m][0].item<double>(), 0.3, 1e-12);
+        EXPECT_NEAR(r.d[m][K].item<double>(), 0.3, 1e-12);
+        for (int64_t k = 1; k < K; ++k) {
+          EXPECT_NEAR(r.d[m][k].item<double>(), 0.05 + std::log1p(std::exp(dl[k - 1])), 1e-12);
+        }
+      }
     }
+  }
   }
 }
 
 // For both maps from alpha to the range: exp (Eq. 13) and softplus.
 TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
-  for (auto map : {sd::ScaleMap::Exp, sd::ScaleMap::Softplus}) {
-  SCOPED_TRACE(map == sd::ScaleMap::Exp ? "scale_map exp" : "scale_map softplus");
+  for (auto map : {sd::ScaleMap::Exp, sd::ScaleMap::Softplus})
+  for (auto dscale : {sd::DerivativeScale::Range, sd::DerivativeScale::Absolute}) {
+  SCOPED_TRACE(std::string(map == sd::ScaleMap::Exp ? "scale_map exp" : "scale_map softplus") +
+               (dscale == sd::DerivativeScale::Range ? ", derivative_scale range" : ", derivative_scale absolute"));
   sd::SplineOptions opts;
   opts.scale_map = map;
+  opts.derivative_scale = dscale;
   torch::manual_seed(7);
   const int64_t K = 5;
   auto in = random_inputs({2}, K, torch::kFloat64);

@@ -43,6 +43,15 @@ enum class ScaleMap {
              // docs/results/gridworld-divergence)
 };
 
+// What the derivative logits (and the fixed end slopes) are derivatives of.
+enum class DerivativeScale {
+  Range,     // the unit square's df/dtau, so that dq/dtau = range * (m_d + softplus(v)):
+             // the shape is independent of the range (as in neural spline flows; splinerl's
+             // default until it was found to matter, docs/results/cartpole-spl-divergence)
+  Absolute,  // dq/dtau itself: d_k = m_d + softplus(v), d_0 = d_K = boundary_derivative, in
+             // units of the return (the paper's Section 3.1-3.2 read literally)
+};
+
 struct SplineOptions {
   // Smallest normalized bin width; widths are m_w + (1 - K m_w) softmax. Must satisfy
   // 0 < m_w and K m_w < 1. Keeps every bin non-degenerate so Eq. 11 never divides by 0.
@@ -66,6 +75,8 @@ struct SplineOptions {
   int quadrature_order = 32;
   // The map from alpha to the range; Exp is the paper's.
   ScaleMap scale_map = ScaleMap::Exp;
+  // What min_derivative, softplus(v) and boundary_derivative are derivatives of.
+  DerivativeScale derivative_scale = DerivativeScale::Range;
 
   // Raises c10::Error naming the field when an option is out of range for K bins.
   void validate(int64_t num_bins) const;

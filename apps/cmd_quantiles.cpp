@@ -66,8 +66,8 @@ splinerl::cli::RegisterCommand reg({"quantiles", "Print a trained run's return q
       throw std::invalid_argument("--obs has " + std::to_string(x.size(1)) + " values, but the run's env " +
                                   r.config.run.env + " has " + std::to_string(r.agent->obs_dim()) + "-value observations");
     }
-    torch::Tensor q = r.agent->quantile_function(x, torch::tensor(t, torch::kFloat64)).to(torch::kFloat64);
-    torch::Tensor m = r.agent->q_values(x).to(torch::kFloat64);
+    torch::Tensor q = r.agent->quantile_function(x, {}, torch::tensor(t, torch::kFloat64)).to(torch::kFloat64);
+    torch::Tensor m = r.agent->values(x, {}).to(torch::kFloat64);
     nlohmann::json j = {{"run", *run}, {"checkpoint", *checkpoint}, {"episode", r.episode}, {"obs", o}, {"taus", t}};
     nlohmann::json actions = nlohmann::json::array();
     const int64_t A = m.size(1);

@@ -76,10 +76,12 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
     if (stored == 0) throw std::runtime_error("spline-stats: the replay buffer of " + *run + " is empty");
     obs = obs.index_select(0, torch::linspace(0, static_cast<double>(stored - 1), S).round().to(torch::kLong));
 
-    auto& net = r.agent->online();
+    auto* dqn = dynamic_cast<agents::DqnAgent*>(r.agent.get());
+    if (!dqn) throw std::runtime_error("spline-stats: run " + *run + " is not a DQN run (run.agent = " + cfg.run.agent + ")");
+    auto& net = dqn->online();
     auto lin = std::dynamic_pointer_cast<torch::nn::LinearImpl>(net->head->named_children()["out"]);
     if (!lin) throw std::runtime_error("spline-stats: the SPL head has no 'out' layer");
-    const int64_t A = r.agent->num_actions(), K = cfg.head.num_bins, N = cfg.head.num_quantiles, P = 3 * K + 1;
+    const int64_t A = dqn->num_actions(), K = cfg.head.num_bins, N = cfg.head.num_quantiles, P = 3 * K + 1;
     torch::Tensor v;
     {
       torch::NoGradGuard ng;

@@ -72,8 +72,8 @@ splinerl::cli::RegisterCommand reg({"values", "Print a trained run's values at s
     for (int64_t i = 0; i < S; ++i) {
       for (int64_t d = 0; d < D; ++d) x[i][d] = obs[i][d];
     }
-    const torch::Tensor q = r.agent->quantile_function(x, torch::tensor(t, torch::kFloat64)).to(torch::kFloat64);
-    const torch::Tensor m = r.agent->q_values(x).to(torch::kFloat64);
+    const torch::Tensor q = r.agent->quantile_function(x, {}, torch::tensor(t, torch::kFloat64)).to(torch::kFloat64);
+    const torch::Tensor m = r.agent->values(x, {}).to(torch::kFloat64);
     const int64_t A = m.size(1);
     double vmin = INFINITY, vmax = -INFINITY;
     auto see = [&](double v) {

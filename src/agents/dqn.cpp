@@ -38,12 +38,16 @@ void check_config(const DqnConfig& c) {
 }  // namespace
 
 DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
-                   int64_t num_actions, uint64_t seed)
+                   int64_t num_actions, uint64_t seed, const config::ExplorationSection& exploration)
     : config_((check_config(config), config)),
+      exploration_(exploration),
       obs_dim_(obs_dim),
       num_actions_(num_actions),
       replay_(config.replay_capacity, obs_dim, 1, derive_seed(seed, 1)),
-      explore_rng_(derive_seed(seed, 2)) {
+      explore_rng_(derive_seed(seed, 2)),
+      eval_rng_(derive_seed(seed, 2)) {
+  space_.kind = envs::ActionSpace::Kind::Discrete;
+  space_.n = static_cast<int>(num_actions);
   torch::manual_seed(derive_seed(seed, 3));
   online_ = QNetwork(obs_dim, num_actions, config.hidden, head, config.activation);
   target_ = QNetwork(obs_dim, num_actions, config.hidden, head, config.activation);
@@ -108,13 +112,30 @@ int64_t DqnAgent::act(const std::vector<double>& obs, double epsilon) {
   return greedy(obs);
 }
 
-void DqnAgent::observe(const std::vector<double>& obs, int64_t action, double reward,
-                       const std::vector<double>& next_obs, bool terminated) {
-  replay_.add(obs, {static_cast<double>(action)}, reward, next_obs, terminated);
+envs::Action DqnAgent::act(const envs::Observation& obs, ActMode mode) {
+  if (mode == ActMode::Explore) return {static_cast<double>(act(obs, exploration()))};
+  // Evaluation: greedy, or epsilon-greedy at eval_epsilon from the evaluation RNG (which
+  // draws nothing when the epsilon is 0).
+  const double eps = exploration_.eval_epsilon;
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  if (eps > 0 && u(eval_rng_) < eps) {
+    std::uniform_int_distribution<int64_t> pick(0, num_actions_ - 1);
+    return {static_cast<double>(pick(eval_rng_))};
+  }
+  return {static_cast<double>(greedy(obs))};
+}
+
+double DqnAgent::exploration() const { return config::epsilon_at(exploration_, steps_, episodes_); }
+
+void DqnAgent::observe(const envs::Observation& obs, const envs::Action& action, double reward,
+                       const envs::Observation& next_obs, bool terminated) {
+  TORCH_CHECK(action.size() == 1, "DqnAgent: an action is one index, got ", action.size(), " numbers");
+  replay_.add(obs, action, reward, next_obs, terminated);
+  ++steps_;
 }
 
 bool DqnAgent::ready() const {
-  return replay_.size() >= std::max(config_.learning_starts, config_.batch_size);
+  return replay_.size() >= std::max(config_.learning_starts, config_.batch_size) && steps_ % config_.train_every == 0;
 }
 
 Tensor bellman_target(const Tensor& rewards, const Tensor& terminated, double gamma, const Tensor& next_values,
@@ -189,6 +210,16 @@ UpdateStats DqnAgent::update(const replay::Batch& b) {
 Tensor DqnAgent::quantile_function(const Tensor& obs, const Tensor& taus) {
   torch::NoGradGuard ng;
   return online_->head->quantile_function(online_->features(obs.to(torch::kFloat32)), taus.to(torch::kFloat32));
+}
+
+Tensor DqnAgent::quantile_function(const Tensor& obs, const Tensor& actions, const Tensor& taus) {
+  TORCH_CHECK(!actions.defined(), "DqnAgent: the critic covers every discrete action; pass no actions");
+  return quantile_function(obs, taus);
+}
+
+Tensor DqnAgent::values(const Tensor& obs, const Tensor& actions) {
+  TORCH_CHECK(!actions.defined(), "DqnAgent: the critic covers every discrete action; pass no actions");
+  return q_values(obs);
 }
 
 Tensor DqnAgent::q_values(const Tensor& obs) {

@@ -576,9 +576,9 @@ class Study {
       torch::Tensor o = torch::from_blob(obs.data(), {S, 2}, torch::kFloat32).clone();
       torch::NoGradGuard ng;
       torch::Tensor tq = torch::tensor(std::vector<float>(taus.begin(), taus.end()));
-      torch::Tensor qf = run.agent->quantile_function(o, tq).to(torch::kFloat64).contiguous();  // [S, A, n]
-      torch::Tensor q1 = run.agent->quantile_function(o, torch::ones({1})).to(torch::kFloat64).contiguous();
-      torch::Tensor qv = run.agent->q_values(o).to(torch::kFloat64);  // [S, A]
+      torch::Tensor qf = run.agent->quantile_function(o, {}, tq).to(torch::kFloat64).contiguous();  // [S, A, n]
+      torch::Tensor q1 = run.agent->quantile_function(o, {}, torch::ones({1})).to(torch::kFloat64).contiguous();
+      torch::Tensor qv = run.agent->values(o, {}).to(torch::kFloat64);  // [S, A]
       const torch::Tensor greedy = qv.argmax(1);
       int optimal_states = 0;
       RunStats st;

@@ -18,6 +18,7 @@
 #include <sstream>
 #include <vector>
 
+#include "splinerl/agents/agent.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/envs/env.h"
 #include "splinerl/train/progress.h"
@@ -33,7 +34,7 @@ namespace {
 // then whatever else its stat_specs() name).
 constexpr const char* kCsvLead = "episode,steps,return,running_score,epsilon,total_steps,updates";
 
-std::string csv_header(const agents::DqnAgent& agent) {
+std::string csv_header(const agents::Agent& agent) {
   std::string h = kCsvLead;
   for (const auto& c : stat_columns(agent.stat_specs())) h += "," + c;
   return h;
@@ -67,13 +68,12 @@ std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t str
   return env;
 }
 
-std::unique_ptr<agents::DqnAgent> make_agent(const config::RunConfig& c, const envs::Env& env) {
-  const auto space = env.action_space();
-  if (!space.discrete()) {
-    throw std::runtime_error("run.agent = \"dqn\" needs a discrete action space, but " + c.run.env +
-                             " has continuous actions");
+std::unique_ptr<agents::Agent> make_agent(const config::RunConfig& c, const envs::Env& env) {
+  try {
+    return agents::make_agent(c, env.observation_size(), env.action_space());
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(e.what());
   }
-  return std::make_unique<agents::DqnAgent>(c.agent, c.head, env.observation_size(), space.n, c.run.seed);
 }
 
 // Counters and statistics a checkpoint restores besides the agent and the env.
@@ -95,7 +95,7 @@ void save_atomic(torch::serialize::OutputArchive& ar, const fs::path& dir, const
   fs::rename(tmp, dir / name);
 }
 
-void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const envs::Env& env, const LoopState& s) {
+void save_checkpoint(const fs::path& dir, const agents::Agent& agent, const envs::Env& env, const LoopState& s) {
   torch::serialize::OutputArchive ar;
   torch::serialize::OutputArchive agent_ar;
   agent.save(agent_ar);
@@ -110,7 +110,7 @@ void save_checkpoint(const fs::path& dir, const agents::DqnAgent& agent, const e
   save_atomic(ar, dir, "latest.pt");
 }
 
-void load_checkpoint(const fs::path& file, agents::DqnAgent& agent, envs::Env& env, LoopState& s) {
+void load_checkpoint(const fs::path& file, agents::Agent& agent, envs::Env& env, LoopState& s) {
   try {
     torch::serialize::InputArchive ar;
     ar.load_from(file.string());
@@ -207,16 +207,14 @@ std::string format_double(double v) {
   return s.str();
 }
 
-// The returns of `episodes` episodes of `policy` (observation -> discrete action) in env.
-template <class Policy>
-std::vector<double> play_episodes(envs::Env& env, int64_t episodes, Policy&& policy) {
+// The returns of `episodes` episodes of the agent's evaluation policy in env.
+std::vector<double> play_episodes(envs::Env& env, int64_t episodes, agents::Agent& agent) {
   std::vector<double> returns;
   for (int64_t ep = 0; ep < episodes; ++ep) {
     envs::Observation obs = env.reset();
     double ret = 0.0;
     while (true) {
-      const int64_t a = policy(obs);
-      envs::StepResult r = env.step({static_cast<double>(a)});
+      envs::StepResult r = env.step(agent.act(obs, agents::ActMode::Evaluate));
       ret += r.reward;
       obs = std::move(r.observation);
       if (r.done()) break;
@@ -243,31 +241,26 @@ EvalResult stats_of(const std::vector<double>& returns) {
   return e;
 }
 
-// An evaluation during training: `episodes` episodes of the greedy policy (epsilon =
-// exploration.eval_epsilon) on an env and an exploration RNG seeded from (run seed,
-// episode), so a resumed run repeats it exactly. The default torch generator (which heads
-// such as IQN draw their acting fractions from) is restored afterwards: a run trains the
-// same with evaluations as without.
-EvalResult evaluate_during_training(const config::RunConfig& cfg, agents::DqnAgent& agent, int64_t episode) {
+// An evaluation during training: `episodes` episodes of the agent's evaluation policy on
+// an env and an evaluation RNG seeded from (run seed, episode), so a resumed run repeats it
+// exactly. The default torch generator (which heads such as IQN draw their acting
+// fractions from) is restored afterwards: a run trains the same with evaluations as
+// without.
+EvalResult evaluate_during_training(const config::RunConfig& cfg, agents::Agent& agent, int64_t episode) {
   at::Generator gen = at::detail::getDefaultCPUGenerator();
   const torch::Tensor saved = gen.get_state();
   const uint64_t seed = derive_seed(derive_seed(cfg.run.seed, 30), static_cast<uint64_t>(episode));
   auto env = envs::make_env(cfg.run.env, cfg.env);
   env->seed(derive_seed(seed, 0));
-  std::mt19937_64 rng(derive_seed(seed, 1));
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  std::uniform_int_distribution<int64_t> pick(0, agent.num_actions() - 1);
-  const double eps = cfg.exploration.eval_epsilon;
-  const std::vector<double> returns = play_episodes(*env, cfg.run.eval_episodes, [&](const envs::Observation& obs) {
-    return eps > 0 && u(rng) < eps ? pick(rng) : agent.greedy(obs);
-  });
+  agent.seed_evaluation(derive_seed(seed, 1));
+  const std::vector<double> returns = play_episodes(*env, cfg.run.eval_episodes, agent);
   gen.set_state(saved);
   return stats_of(returns);
 }
 
 // checkpoints/best.pt: the online network only (what `eval --checkpoint best` and
 // `quantiles` load), written atomically whenever an evaluation beats the best so far.
-void save_best(const fs::path& dir, const agents::DqnAgent& agent, int64_t episode, double mean_return) {
+void save_best(const fs::path& dir, const agents::Agent& agent, int64_t episode, double mean_return) {
   torch::serialize::OutputArchive ar;
   torch::serialize::OutputArchive agent_ar;
   agent.save_policy(agent_ar);
@@ -316,6 +309,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     const fs::path latest = ckpt_dir / "latest.pt";
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
     load_checkpoint(latest, *agent, *env, s);
+    agent->set_progress(s.total_steps, s.episode);
     // Both logs are checked before either is rewritten: a refused resume changes nothing.
     const std::string episodes_text = kept_episodes(csv, s.episode, header);
     const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(eval_csv);
@@ -351,21 +345,19 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     double ret = 0.0;
     int64_t steps = 0;
     EpisodeStats ep_stats(specs.size());
-    const double eps_start = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
+    const double eps_start = agent->exploration();
     while (true) {
-      const double eps = config::epsilon_at(cfg.exploration, s.total_steps, s.episode);
-      const int64_t a = agent->act(obs, eps);
-      envs::StepResult r = env->step({static_cast<double>(a)});
+      const envs::Action a = agent->act(obs, agents::ActMode::Explore);
+      envs::StepResult r = env->step(a);
       agent->observe(obs, a, r.reward, r.observation, r.terminated);
       ret += r.reward;
       ++steps;
       ++s.total_steps;
-      if (agent->ready() && s.total_steps % cfg.agent.train_every == 0) {
-        ep_stats.add(agent->update().values);
-      }
+      if (agent->ready()) ep_stats.add(agent->update().values);
       obs = std::move(r.observation);
       if (r.done()) break;
     }
+    agent->end_episode();
     ++s.episode;
     // Eq. 19 (the running score starts at 0).
     s.running_score = cfg.run.running_score_decay * s.running_score + (1.0 - cfg.run.running_score_decay) * ret;
@@ -543,9 +535,10 @@ EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::str
   LoadedRun run = load_run(run_dir, checkpoint);
   const config::RunConfig& cfg = run.config;
   auto env = make_run_env(cfg, 99);
-  auto& agent = run.agent;
-  EvalResult res = stats_of(play_episodes(
-      *env, episodes, [&](const envs::Observation& obs) { return agent->act(obs, cfg.exploration.eval_epsilon); }));
+  // The evaluation RNG starts where the agent's exploration RNG does (the stream `eval` has
+  // always used).
+  run.agent->seed_evaluation(derive_seed(cfg.run.seed, 2));
+  EvalResult res = stats_of(play_episodes(*env, episodes, *run.agent));
   res.checkpoint_episode = run.episode;
   return res;
 }

@@ -133,7 +133,7 @@ TEST(Train, LogsTheGradientNormBeforeClipping) {
     std::vector<double> v;
     std::istringstream row(line);
     for (std::string cell; std::getline(row, cell, ',');) v.push_back(std::stod(cell));
-    ASSERT_EQ(v.size(), 10u) << line;
+    ASSERT_EQ(v.size(), 14u) << line;  // QR: the 10 leading and loss columns, then q_mean, q_min, q_max, q_absmax
     const double mean = v[8], largest = v[9];
     EXPECT_GE(largest, mean) << line;
     if (v[6] > 0 && mean > 0) {

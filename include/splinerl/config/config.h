@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "splinerl/agents/dqn.h"
+#include "splinerl/config/agent_config.h"
 #include "splinerl/heads/head.h"
 
 namespace splinerl::config {
@@ -32,23 +32,11 @@ struct RunSection {
   int64_t eval_episodes = 10;          // episodes per such evaluation
 };
 
-struct ExplorationSection {
-  std::string schedule = "linear";     // linear: minus `decay` per env step; halving: halve
-                                       // every `halve_every_episodes` episodes
-  double epsilon_start = 0.3;          // A.2
-  double epsilon_min = 0.1;            // A.2
-  double decay = 0.00005;              // A.2: per step (linear)
-  int64_t halve_every_episodes = 2000; // A.1 (halving)
-  int64_t random_steps = 0;            // splinerl: epsilon = 1 (uniform actions) for the first
-                                       // this many env steps, then the schedule (0: none)
-  double eval_epsilon = 0.0;           // epsilon of `splinerl eval` and of the evaluations
-                                       // during training (run.eval_interval)
-};
 
 struct RunConfig {
   RunSection run;
   std::map<std::string, double> env;   // options of the task (validated by the task)
-  agents::DqnConfig agent;
+  DqnConfig agent;
   ExplorationSection exploration;
   heads::HeadConfig head;
 };
@@ -62,7 +50,5 @@ RunConfig load_config(const std::string& path, const std::vector<std::string>& o
 // gives the same RunConfig.
 std::string to_toml(const RunConfig& config);
 
-// Epsilon after `steps` env steps and `episodes` finished episodes.
-double epsilon_at(const ExplorationSection& e, int64_t steps, int64_t episodes);
 
 }  // namespace splinerl::config

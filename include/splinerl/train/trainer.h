@@ -21,6 +21,7 @@
 #include <memory>
 #include <string>
 
+#include "splinerl/agents/agent.h"
 #include "splinerl/config/config.h"
 
 namespace splinerl::train {
@@ -70,7 +71,7 @@ struct EvalResult {
 // checkpoint is missing or unreadable.
 struct LoadedRun {
   config::RunConfig config;
-  std::unique_ptr<agents::DqnAgent> agent;
+  std::unique_ptr<agents::Agent> agent;
   int64_t episode = 0;  // the episode the checkpoint was written at
 };
 LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "latest");

@@ -1,0 +1,95 @@
+// The interface every agent implements (DESIGN.md, "the loop knows only an agent"): the
+// trainer, evaluation, checkpoints and the CLI talk to an Agent and never to DQN, DDPG or
+// SAC by name. Exploration (epsilon schedules, Ornstein-Uhlenbeck noise, SAC's sampling)
+// lives inside each agent; the statistics an update reports are named by the agent.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "splinerl/common/stats.h"
+#include "splinerl/envs/env.h"
+
+namespace splinerl::config {
+struct RunConfig;
+}
+
+namespace splinerl::agents {
+
+// One update's statistics.
+struct UpdateStats {
+  double loss = 0.0;            // the critic's loss
+  double auxiliary_loss = 0.0;  // a second network's (FQF's fraction proposal), else 0
+  double grad_norm = 0.0;       // the critic's gradient norm before any clip
+  // Every statistic of the update, in the order of Agent::stat_specs() (those above among
+  // them).
+  std::vector<double> values;
+};
+
+enum class ActMode {
+  Explore,   // the behaviour policy of training (epsilon-greedy, OU noise, a sample)
+  Evaluate,  // the evaluation policy (greedy, noiseless, the mean action); randomness it
+             // needs (DQN's exploration.eval_epsilon) comes from the evaluation RNG
+};
+
+class Agent {
+ public:
+  virtual ~Agent() = default;
+
+  // run.agent's name: "dqn", "ddpg", "sac".
+  virtual std::string name() const = 0;
+  virtual int64_t obs_dim() const = 0;
+  virtual const envs::ActionSpace& action_space() const = 0;
+
+  // The action for `obs`.
+  virtual envs::Action act(const envs::Observation& obs, ActMode mode) = 0;
+  // Stores a transition; `terminated` (not truncated) stops bootstrapping.
+  virtual void observe(const envs::Observation& obs, const envs::Action& action, double reward,
+                       const envs::Observation& next_obs, bool terminated) = 0;
+  // The episode just played has ended (schedules counted in episodes, noise resets).
+  virtual void end_episode() = 0;
+  // Where training stands, from the trainer's own counters: env steps stored and episodes
+  // ended so far (set after a checkpoint is loaded; the agent counts on from there).
+  virtual void set_progress(int64_t steps, int64_t episodes) = 0;
+  // The exploration level Explore uses now (DQN: epsilon), logged per episode.
+  virtual double exploration() const = 0;
+  // Seeds the RNG that ActMode::Evaluate draws from (the evaluations' own stream).
+  virtual void seed_evaluation(uint64_t seed) = 0;
+
+  // True when an update is due after the step just observed (enough transitions stored,
+  // and the agent's own schedule, such as DQN's agent.train_every).
+  virtual bool ready() const = 0;
+  // One update (on a minibatch from the agent's replay buffer).
+  virtual UpdateStats update() = 0;
+  virtual const std::vector<StatSpec>& stat_specs() const = 0;
+  virtual int64_t updates() const = 0;
+
+  // The critic's quantile functions at fractions taus [T] for observations [B, obs_dim]:
+  // [B, A, T] for every discrete action (A = the number of actions), or, for continuous
+  // agents, [B, 1, T] at `actions` [B, action_dim] (undefined: the evaluation policy's).
+  virtual torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor& actions,
+                                          const torch::Tensor& taus) = 0;
+  // The critic's mean (what the agent acts on), shaped as quantile_function's [B, A].
+  virtual torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) = 0;
+
+  // Everything needed to continue exactly (networks, optimizers, replay, RNGs).
+  virtual void save(torch::serialize::OutputArchive& archive) const = 0;
+  virtual void load(torch::serialize::InputArchive& archive) = 0;
+  // The policy alone (what evaluation and the CLI's queries load).
+  virtual void save_policy(torch::serialize::OutputArchive& archive) const = 0;
+  virtual void load_policy(torch::serialize::InputArchive& archive) = 0;
+};
+
+// Builds the agent that run.agent names for a task with these spaces; raises
+// std::invalid_argument naming the mismatch (a DQN on continuous actions, say) or the
+// unknown name.
+std::unique_ptr<Agent> make_agent(const config::RunConfig& config, int64_t obs_dim, const envs::ActionSpace& space);
+// The agents make_agent knows, in a stable order.
+const std::vector<std::string>& agent_names();
+
+}  // namespace splinerl::agents

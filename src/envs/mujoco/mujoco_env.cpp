@@ -228,7 +228,7 @@ StepResult MujocoEnv::step(const Action& action) {
   clear_warnings();
   try {
     for (int k = 0; k < frame_skip_; ++k) {
-      mj_step(m_, d_);
+      physics_substep();
       // MuJoCo resets the state itself after a bad qpos/qvel/qacc: never let that pass.
       check_warnings("mj_step");
     }
@@ -301,6 +301,8 @@ std::string MujocoEnv::save_state() const {
   write_doubles(os, "act", d_->act, m_->na);
   write_doubles(os, "ctrl", d_->ctrl, m_->nu);
   write_doubles(os, "qacc_warmstart", d_->qacc_warmstart, m_->nv);
+  const std::vector<double> extra = task_state();
+  if (!extra.empty()) write_doubles(os, "task_state", extra.data(), static_cast<int>(extra.size()));
   os << "rng " << rng_.save() << '\n';
   return os.str();
 }
@@ -330,6 +332,8 @@ void MujocoEnv::load_state(const std::string& state) {
   read_doubles(is, name_, "act", act.data(), m_->na);
   read_doubles(is, name_, "ctrl", ctrl.data(), m_->nu);
   read_doubles(is, name_, "qacc_warmstart", warm.data(), m_->nv);
+  std::vector<double> extra(task_state().size());
+  if (!extra.empty()) read_doubles(is, name_, "task_state", extra.data(), static_cast<int>(extra.size()));
   std::string key, rng_text;
   is >> key;
   std::getline(is, rng_text);
@@ -350,6 +354,7 @@ void MujocoEnv::load_state(const std::string& state) {
   // put back the saved bits so the next mj_step sees exactly the saved state.
   std::copy(qpos.begin(), qpos.end(), d_->qpos);
   std::copy(warm.begin(), warm.end(), d_->qacc_warmstart);
+  if (!extra.empty()) set_task_state(extra);
   rng_ = rng;
   steps_ = static_cast<int>(steps);
   started_ = started != 0;

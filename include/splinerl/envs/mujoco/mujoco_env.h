@@ -141,6 +141,15 @@ class MujocoEnv : public Env {
   virtual void before_physics() {}
   // Hook after the frame-skip loop; by default refresh_derived().
   virtual void after_physics() { refresh_derived(); }
+  // One MuJoCo step of the frame-skip loop; mj_step by default. Tasks that add forces of
+  // the current state (the Bullet tasks' link damping) split it into mj_step1/mj_step2.
+  virtual void physics_substep() { mj_step(m_, d_); }
+  // State of the task beyond the simulation (e.g. contacts remembered from the last step),
+  // a fixed number of doubles per task, saved and restored with save_state/load_state.
+  // Tasks without any return an empty vector (their saved states have no such line).
+  virtual std::vector<double> task_state() const { return {}; }
+  // Restores what task_state() returned; `state` has exactly that many elements.
+  virtual void set_task_state(const std::vector<double>& state) { (void)state; }
 
   // Initial qpos of the model (qpos0).
   const double* init_qpos() const { return m_->qpos0; }

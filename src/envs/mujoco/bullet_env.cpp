@@ -59,7 +59,7 @@ void BulletEnv::apply_link_damping() {
       continue;
     }
     double vel[6];  // angular, linear; world frame, at the centre of mass
-    mj_objectVelocity(m, d, mjOBJ_XBODY, b, vel, 0);
+    mj_objectVelocity(m, d, mjOBJ_BODY, b, vel, 0);  // mjOBJ_BODY: the inertial frame
     const double* lin = vel + 3;
     const double speed = mju_norm3(lin);
     for (int k = 0; k < 3; ++k) f[k] = -mass * lin[k] * (kLinearDamping + kLinearDamping * speed);

@@ -120,7 +120,7 @@ Observation BulletWalker::observe() const {
   const auto xy = parts_xy();
   const double angle_to_target = std::atan2(kWalkTargetY - xy[1], kWalkTargetX - xy[0]) - yaw;
   double vel[6];
-  mj_objectVelocity(model(), d, mjOBJ_XBODY, torso_, vel, 0);
+  mj_objectVelocity(model(), d, mjOBJ_BODY, torso_, vel, 0);  // mjOBJ_BODY: at the centre of mass
   const double* v = vel + 3;  // world linear velocity of the torso's centre of mass
   const double c = std::cos(-yaw), s = std::sin(-yaw);
   Observation obs = {torso_z() - initial_z_,

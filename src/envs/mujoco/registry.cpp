@@ -127,10 +127,10 @@ void append_mujoco_envs(std::vector<RegistryEntry>& out) {
   out.push_back(entry("HalfCheetahBullet", "planar cheetah running forward" + pb + "HalfCheetahBulletEnv-v0",
                       HalfCheetahBullet::kObservationSize, 6, 1.0, 0.005,
                       task_factory<HalfCheetahBullet>()));
-  out.push_back(entry("HalfCheetah1Bullet", "HalfCheetahBullet with more state noise (paper's HalfCheetah1)",
+  out.push_back(entry("HalfCheetah1Bullet", "HalfCheetahBullet (after PyBullet HalfCheetahBulletEnv-v0) with more state noise (paper's HalfCheetah1)",
                       HalfCheetahBullet::kObservationSize, 6, 1.0, 0.008,
                       task_factory<HalfCheetahBullet>()));
-  out.push_back(entry("HalfCheetah2Bullet", "HalfCheetahBullet with more state noise (paper's HalfCheetah2)",
+  out.push_back(entry("HalfCheetah2Bullet", "HalfCheetahBullet (after PyBullet HalfCheetahBulletEnv-v0) with more state noise (paper's HalfCheetah2)",
                       HalfCheetahBullet::kObservationSize, 6, 1.0, 0.01,
                       task_factory<HalfCheetahBullet>()));
   out.push_back(entry("AntBullet", "four-legged ant walking forward" + pb + "AntBulletEnv-v0",

@@ -6,6 +6,9 @@
 //
 //   bench_mujoco --benchmark_filter=Hopper
 // Issue 5's target: env >= 90% of raw without noise, and noise costs < 10% more.
+// The Bullet tasks (issue 17, same target) are timed the same way: their raw line is
+// mj_step x substeps on the task's model; the env does mj_step1, Bullet's link damping and
+// mj_step2 per substep, so its trajectory differs from the raw replay by that damping.
 #include <benchmark/benchmark.h>
 
 #include <cstdint>
@@ -136,9 +139,11 @@ void BM_Env(benchmark::State& state, std::string task, double noise) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::vector<std::string> tasks = {"InvertedPendulum", "InvertedDoublePendulum",
-                                          "InvertedPendulumSwingup", "Reacher", "Walker2D",
-                                          "HalfCheetah", "Ant", "Hopper", "Humanoid"};
+  const std::vector<std::string> tasks = {
+      "InvertedPendulum", "InvertedDoublePendulum", "InvertedPendulumSwingup", "Reacher", "Walker2D",
+      "HalfCheetah", "Ant", "Hopper", "Humanoid",
+      "InvertedPendulumBullet", "InvertedDoublePendulumBullet", "InvertedPendulumSwingupBullet",
+      "ReacherBullet", "Walker2DBullet", "HalfCheetahBullet", "AntBullet", "HopperBullet", "HumanoidBullet"};
   for (const auto& t : tasks) {
     benchmark::RegisterBenchmark(("Raw/" + t).c_str(), BM_Raw, t)->MinTime(1.0);
     benchmark::RegisterBenchmark(("Env/" + t + "/noise0").c_str(), BM_Env, t, 0.0)->MinTime(1.0);

@@ -6,11 +6,14 @@
 //
 //   bench_mujoco --benchmark_filter=Hopper
 // Issue 5's target: env >= 90% of raw without noise, and noise costs < 10% more.
-// The Bullet tasks (issue 17, same target) are timed the same way: their raw line is
-// mj_step x substeps on the task's model; the env does mj_step1, Bullet's link damping and
-// mj_step2 per substep, so its trajectory differs from the raw replay by that damping.
+// The Bullet tasks (issue 17, same target): their env does mj_step1, Bullet's link damping
+// and mj_step2 per substep, so a free-running raw replay would drift onto other states
+// (other contacts, other solver work). Their raw line therefore starts every env step from
+// the state the noiseless env had there (qpos, qvel, the solver's warm start; recorded),
+// then runs mj_step x substeps: the same states, without the env's work and the damping.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -38,7 +41,13 @@ struct Recording {
   std::vector<Action> actions;
   std::vector<bool> ends_episode;                  // step k ended its episode
   std::vector<std::vector<double>> start_qpos, start_qvel;  // per episode
+  // Bullet tasks: the state before every step (qpos, qvel, qacc_warmstart).
+  std::vector<std::vector<double>> step_qpos, step_qvel, step_warm;
 };
+
+bool is_bullet(const std::string& task) {
+  return task.size() > 6 && task.compare(task.size() - 6, 6, "Bullet") == 0;
+}
 
 Recording record(const std::string& task) {
   Recording rec;
@@ -58,6 +67,13 @@ Recording record(const std::string& task) {
     Action a(space.n);
     for (int i = 0; i < space.n; ++i) {
       a[i] = space.low[i] + (space.high[i] - space.low[i]) * (static_cast<double>(g() >> 11) * 0x1.0p-53);
+    }
+    if (is_bullet(task)) {
+      const mjModel* m = sim.model();
+      const mjData* d = sim.data();
+      rec.step_qpos.emplace_back(d->qpos, d->qpos + m->nq);
+      rec.step_qvel.emplace_back(d->qvel, d->qvel + m->nv);
+      rec.step_warm.emplace_back(d->qacc_warmstart, d->qacc_warmstart + m->nv);
     }
     const bool done = env->step(a).done();
     rec.actions.push_back(a);
@@ -90,8 +106,14 @@ void BM_Raw(benchmark::State& state, std::string task) {
     mj_forward(m, d);
   };
   restart();
+  const bool replay_states = !rec.step_qpos.empty();
   for (auto _ : state) {
     const Action& a = rec.actions[k];
+    if (replay_states) {
+      std::copy(rec.step_qpos[k].begin(), rec.step_qpos[k].end(), d->qpos);
+      std::copy(rec.step_qvel[k].begin(), rec.step_qvel[k].end(), d->qvel);
+      std::copy(rec.step_warm[k].begin(), rec.step_warm[k].end(), d->qacc_warmstart);
+    }
     for (int i = 0; i < m->nu; ++i) d->ctrl[i] = a[i];
     for (int f = 0; f < fs; ++f) mj_step(m, d);
     benchmark::DoNotOptimize(d->qpos[0]);

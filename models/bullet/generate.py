@@ -381,7 +381,6 @@ def convert(name, spec, src_dir, out_dir):
              '<mujoco model="%s_bullet">' % name,
              '  <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>',
              '  <option timestep="%.12g" gravity="0 0 %.12g" integrator="Euler"/>' % (spec["timestep"], -spec["gravity"] + 0.0),
-             '  <size njmax="1000" nconmax="400"/>',
              '  <worldbody>']
     if spec["floor"]:
         lines.append('    <geom name="floor" type="plane" size="100 100 0.1" contype="2" '

@@ -4,7 +4,6 @@
 <mujoco model="inverted_pendulum_bullet">
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
   <option timestep="0.0165" gravity="0 0 -9.8" integrator="Euler"/>
-  <size njmax="1000" nconmax="400"/>
   <worldbody>
     <geom name="rail" type="capsule" size="0.02 1" pos="0 0 0" quat="0.707106781187 0 0.707106781187 0" contype="0" conaffinity="0" rgba="0.3 0.3 0.7 1"/>
     <body name="cart" pos="0 0 0">

@@ -4,7 +4,6 @@
 <mujoco model="reacher_bullet">
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
   <option timestep="0.0165" gravity="0 0 0" integrator="Euler"/>
-  <size njmax="1000" nconmax="400"/>
   <worldbody>
     <geom name="ground" type="plane" size="1 1 10" pos="0 0 0" quat="1 0 0 0" contype="0" conaffinity="0" rgba="0.9 0.9 0.9 1"/>
     <geom name="sideS" type="capsule" size="0.02" fromto="-0.3 -0.3 0.01 0.3 -0.3 0.01" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>

@@ -4,7 +4,6 @@
 <mujoco model="walker2d_bullet">
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
   <option timestep="0.004125" gravity="0 0 -9.8" integrator="Euler"/>
-  <size njmax="1000" nconmax="400"/>
   <worldbody>
     <geom name="floor" type="plane" size="100 100 0.1" contype="2" conaffinity="2147483645" friction="0 0 0" margin="0.02" gap="0.02" rgba="0.9 0.9 0.9 1"/>
     <body name="torso" pos="0 0 0">

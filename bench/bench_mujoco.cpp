@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <ctime>
 #include <map>
 #include <memory>
 #include <random>
@@ -158,6 +159,78 @@ void BM_Env(benchmark::State& state, std::string task, double noise) {
                                                          benchmark::Counter::kIsRate);
 }
 
+// CPU time of this thread, in seconds (excludes time the thread is not running).
+double thread_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+// Bullet tasks: the env and the raw replay of the same recorded states in alternating
+// chunks of 64 steps, each timed on this thread's CPU clock, so that both see the same
+// machine (the project machine is shared; separate runs drift by +-20 %). The raw replay
+// also resets where the env's episodes end (mj_resetData, the recorded start state,
+// mj_forward), as BM_Raw does. Counters: both rates and env_over_raw.
+void BM_Pair(benchmark::State& state, std::string task) {
+  constexpr size_t kChunk = 64;
+  const Recording& rec = recording(task);
+  auto env = make_env(task, {{"noise", 0.0}});
+  MujocoEnv& sim = dynamic_cast<NoisyEnv&>(*env).inner();
+  const mjModel* m = sim.model();
+  mjData* d = mj_makeData(m);
+  const int fs = sim.frame_skip();
+  env->seed(1);
+  env->reset();
+  std::vector<size_t> episode_after(rec.actions.size(), 0);  // episode started after step j
+  for (size_t j = 0, e = 0; j < rec.actions.size(); ++j) {
+    if (rec.ends_episode[j]) ++e;
+    episode_after[j] = e;
+  }
+  size_t k = 0;
+  double env_time = 0.0, raw_time = 0.0;
+  size_t steps = 0;
+  for (auto _ : state) {
+    const size_t begin = k;
+    double t0 = thread_seconds();
+    for (size_t i = 0; i < kChunk; ++i) {
+      const auto r = env->step(rec.actions[begin + i]);
+      benchmark::DoNotOptimize(r.reward);
+      if (r.done()) env->reset();
+    }
+    double t1 = thread_seconds();
+    for (size_t i = 0; i < kChunk; ++i) {
+      const size_t j = begin + i;
+      std::copy(rec.step_qpos[j].begin(), rec.step_qpos[j].end(), d->qpos);
+      std::copy(rec.step_qvel[j].begin(), rec.step_qvel[j].end(), d->qvel);
+      std::copy(rec.step_warm[j].begin(), rec.step_warm[j].end(), d->qacc_warmstart);
+      for (int a = 0; a < m->nu; ++a) d->ctrl[a] = rec.actions[j][a];
+      for (int f = 0; f < fs; ++f) mj_step(m, d);
+      benchmark::DoNotOptimize(d->qpos[0]);
+      if (rec.ends_episode[j]) {
+        const size_t e = episode_after[j];
+        mj_resetData(m, d);
+        std::copy(rec.start_qpos[e].begin(), rec.start_qpos[e].end(), d->qpos);
+        std::copy(rec.start_qvel[e].begin(), rec.start_qvel[e].end(), d->qvel);
+        mj_forward(m, d);
+      }
+    }
+    double t2 = thread_seconds();
+    env_time += t1 - t0;
+    raw_time += t2 - t1;
+    steps += kChunk;
+    k += kChunk;
+    if (k + kChunk > rec.actions.size()) {
+      k = 0;
+      env->seed(1);
+      env->reset();
+    }
+  }
+  mj_deleteData(d);
+  state.counters["env_steps_per_s"] = static_cast<double>(steps) / env_time;
+  state.counters["raw_steps_per_s"] = static_cast<double>(steps) / raw_time;
+  state.counters["env_over_raw"] = raw_time / env_time;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -170,6 +243,7 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark(("Raw/" + t).c_str(), BM_Raw, t)->MinTime(1.0);
     benchmark::RegisterBenchmark(("Env/" + t + "/noise0").c_str(), BM_Env, t, 0.0)->MinTime(1.0);
     benchmark::RegisterBenchmark(("Env/" + t + "/paper_noise").c_str(), BM_Env, t, -1.0)->MinTime(1.0);
+    if (is_bullet(t)) benchmark::RegisterBenchmark(("Pair/" + t).c_str(), BM_Pair, t)->MinTime(2.0);
   }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

@@ -363,6 +363,42 @@ TEST(BulletTasks, LinkDampingSlowsAFreeFlight) {
   EXPECT_GT(w, 2.0 * 0.70);
 }
 
+TEST(BulletTasks, LinkDampingIsTheJacobianTransposeOfEachBodysDampingForce) {
+  // Independent route: each body's force and torque from mj_objectVelocity, mapped to
+  // generalized forces by MuJoCo's mj_applyFT, against the env's O(n) recursion.
+  HumanoidBullet humanoid;
+  AntBullet ant;
+  for (BulletEnv* env : std::vector<BulletEnv*>{&humanoid, &ant}) {
+    env->reset();
+    const mjModel* m = env->model();
+    std::vector<double> q = qpos0(*env), v(m->nv);
+    q[2] += 0.3;
+    for (int i = 0; i < m->nv; ++i) v[i] = 1.5 * std::sin(1.7 * i + 0.3);  // several rad/s, m/s
+    env->set_state(q, v);
+    mjData* d = env->data();
+    std::vector<double> expected(m->nv, 0.0), got(m->nv, 0.0);
+    for (int b = 1; b < m->nbody; ++b) {
+      double vel[6];
+      mj_objectVelocity(m, d, mjOBJ_BODY, b, vel, 0);  // at the centre of mass, world frame
+      const double speed = std::sqrt(vel[3] * vel[3] + vel[4] * vel[4] + vel[5] * vel[5]);
+      const double spin = std::sqrt(vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2]);
+      double force[3], w_local[3], t_local[3], torque[3];
+      for (int k = 0; k < 3; ++k) force[k] = -m->body_mass[b] * vel[3 + k] * 0.04 * (1 + speed);
+      mju_mulMatTVec(w_local, d->ximat + 9 * b, vel, 3, 3);
+      for (int k = 0; k < 3; ++k) t_local[k] = -m->body_inertia[3 * b + k] * w_local[k] * 0.04 * (1 + spin);
+      mju_mulMatVec(torque, d->ximat + 9 * b, t_local, 3, 3);
+      mj_applyFT(m, d, force, torque, d->xipos + 3 * b, b, expected.data());
+    }
+    env->link_damping(got.data());
+    double largest = 0.0;
+    for (int i = 0; i < m->nv; ++i) {
+      EXPECT_NEAR(got[i], expected[i], 1e-9 * (1 + std::abs(expected[i]))) << env->name() << " dof " << i;
+      largest = std::max(largest, std::abs(expected[i]));
+    }
+    EXPECT_GT(largest, 1.0) << env->name();  // not trivially zero
+  }
+}
+
 // ---- Reacher ----
 
 TEST(BulletTasks, ReacherObservationKeepsPyBulletsJointReading) {

@@ -48,30 +48,61 @@ void BulletEnv::physics_substep() {
   mj_step2(model(), d);
 }
 
-void BulletEnv::apply_link_damping() {
+void BulletEnv::apply_link_damping() { link_damping(data()->qfrc_applied); }
+
+void BulletEnv::link_damping(double* qfrc) const {
   const mjModel* m = model();
-  mjData* d = data();
+  const mjData* d = data();
+  // Each body's damping force F (world, at its centre of mass) and torque T, written as a
+  // spatial force at the subtree centre of mass of its root (the point cvel and cdof refer
+  // to): (T + r x F, F). Summed from the leaves to the root, the generalized force on a dof
+  // is cdof . (the sum over the bodies it carries) = J^T f, computed in O(nbody + nv)
+  // instead of one Jacobian per body (xfrc_applied cost about 10 % of a locomotion step).
+  wrench_.assign(6 * m->nbody, 0.0);
   for (int b = 1; b < m->nbody; ++b) {
-    double* f = d->xfrc_applied + 6 * b;  // force (world), then torque (world), at the COM
     const double mass = m->body_mass[b];
-    if (mass == 0.0) {
-      for (int k = 0; k < 6; ++k) f[k] = 0.0;
-      continue;
-    }
-    double vel[6];  // angular, linear; world frame, at the centre of mass
-    mj_objectVelocity(m, d, mjOBJ_BODY, b, vel, 0);  // mjOBJ_BODY: the inertial frame
-    const double* lin = vel + 3;
-    const double speed = mju_norm3(lin);
-    for (int k = 0; k < 3; ++k) f[k] = -mass * lin[k] * (kLinearDamping + kLinearDamping * speed);
+    if (mass == 0.0) continue;
+    const double* w = d->cvel + 6 * b;  // (angular, linear at the root's subtree com)
+    const double* v = w + 3;
+    const double* root = d->subtree_com + 3 * m->body_rootid[b];
+    const double* com = d->xipos + 3 * b;
+    const double r[3] = {com[0] - root[0], com[1] - root[1], com[2] - root[2]};
+    // Linear velocity of the body's own centre of mass: v + w x r.
+    const double lin[3] = {v[0] + w[1] * r[2] - w[2] * r[1], v[1] + w[2] * r[0] - w[0] * r[2],
+                           v[2] + w[0] * r[1] - w[1] * r[0]};
+    const double speed = std::sqrt(lin[0] * lin[0] + lin[1] * lin[1] + lin[2] * lin[2]);
+    const double lin_gain = -mass * (kLinearDamping + kLinearDamping * speed);
+    const double force[3] = {lin_gain * lin[0], lin_gain * lin[1], lin_gain * lin[2]};
     // Angular: -(I w_local) (k + k |w|) in the inertial frame, rotated back to the world.
-    const double* rot = d->ximat + 9 * b;
-    double w_local[3], t_local[3];
-    mju_mulMatTVec(w_local, rot, vel, 3, 3);
-    const double spin = mju_norm3(w_local);
+    const double* rot = d->ximat + 9 * b;  // columns: the inertial axes in world coordinates
+    const double spin = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    const double ang_gain = -(kAngularDamping + kAngularDamping * spin);
+    double t_local[3], torque[3];
     for (int k = 0; k < 3; ++k) {
-      t_local[k] = -m->body_inertia[3 * b + k] * w_local[k] * (kAngularDamping + kAngularDamping * spin);
+      const double w_local = rot[k] * w[0] + rot[3 + k] * w[1] + rot[6 + k] * w[2];
+      t_local[k] = ang_gain * m->body_inertia[3 * b + k] * w_local;
     }
-    mju_mulMatVec(f + 3, rot, t_local, 3, 3);
+    for (int k = 0; k < 3; ++k) {
+      torque[k] = rot[3 * k] * t_local[0] + rot[3 * k + 1] * t_local[1] + rot[3 * k + 2] * t_local[2];
+    }
+    double* f = wrench_.data() + 6 * b;
+    f[0] = torque[0] + r[1] * force[2] - r[2] * force[1];
+    f[1] = torque[1] + r[2] * force[0] - r[0] * force[2];
+    f[2] = torque[2] + r[0] * force[1] - r[1] * force[0];
+    f[3] = force[0];
+    f[4] = force[1];
+    f[5] = force[2];
+  }
+  for (int b = m->nbody - 1; b > 0; --b) {
+    const int parent = m->body_parentid[b];
+    if (parent == 0) continue;  // trees rooted at the world keep their own reference point
+    for (int k = 0; k < 6; ++k) wrench_[6 * parent + k] += wrench_[6 * b + k];
+  }
+  for (int i = 0; i < m->nv; ++i) {
+    const double* cdof = d->cdof + 6 * i;
+    const double* f = wrench_.data() + 6 * m->dof_bodyid[i];
+    qfrc[i] = cdof[0] * f[0] + cdof[1] * f[1] + cdof[2] * f[2] + cdof[3] * f[3] +
+                         cdof[4] * f[4] + cdof[5] * f[5];
   }
 }
 

@@ -8,7 +8,8 @@
 //    (linear and angular 0.04): before every MuJoCo substep each body gets the force
 //    -m v (0.04 + 0.04 |v|) at its centre of mass and the torque -(I w) (0.04 + 0.04 |w|)
 //    in its inertial frame (btMultiBody::computeAccelerationsArticulatedBodyAlgorithmMultiDof),
-//    computed from the state the substep starts from (mj_step1, xfrc_applied, mj_step2);
+//    computed from the state the substep starts from (mj_step1, then the generalized force
+//    J^T f in qfrc_applied, then mj_step2);
 //  - the action exactly as the agent gave it (given_action()): PyBullet clips it only for
 //    the torques and computes its costs on the unclipped values;
 //  - PyBullet's joint reading (Joint.current_relative_position, robot_bases.py) and Euler
@@ -47,6 +48,9 @@ class BulletEnv : public MujocoEnv {
   std::array<double, 2> relative_joint(int joint) const;
   // Id of a named joint; raises EnvError naming the task when absent.
   int joint_id(const char* joint) const;
+  // Bullet's link damping of the current state as generalized forces (nv values into
+  // `qfrc`); needs positions and velocities computed (mj_step1 or mj_forward).
+  void link_damping(double* qfrc) const;
 
  protected:
   void physics_substep() override;
@@ -54,8 +58,10 @@ class BulletEnv : public MujocoEnv {
   const Action& given_action() const { return given_action_; }
 
  private:
+  // Sets qfrc_applied to Bullet's link damping of the current state (mj_step1 done).
   void apply_link_damping();
   Action given_action_;
+  mutable std::vector<double> wrench_;  // per body: damping as a spatial force, then subtree sums
 };
 
 }  // namespace splinerl::envs::mujoco

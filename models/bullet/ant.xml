@@ -6,63 +6,63 @@
   <option timestep="0.004125" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
     <geom name="floor" type="plane" size="100 100 0.1" contype="2" conaffinity="2147483645" friction="0 0 0" margin="0.02" gap="0.02" rgba="0.9 0.9 0.9 1"/>
-    <body name="torso" pos="0 0 0.75">
-      <inertial pos="0 0 0" mass="65.4498469498" diaginertia="1.63624617374 1.63624617374 1.63624617374"/>
+    <body name="torso" pos="0.0 0.0 0.75">
+      <inertial pos="0.0 0.0 0.0" mass="65.44984694978736" diaginertia="1.636246173744684 1.636246173744684 1.636246173744684"/>
       <freejoint name="root"/>
-      <geom name="torso_geom" type="sphere" size="0.25" pos="0 0 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
-      <body name="front_left_leg" pos="0 0 0">
-        <inertial pos="0.1 0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-        <geom name="aux_1_geom" type="capsule" size="0.08" fromto="0 0 0 0.2 0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba=".8 .5 .3 1"/>
-        <body name="aux_1" pos="0.2 0.2 0">
-          <inertial pos="0.1 0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-          <joint name="hip_1" type="hinge" axis="0 0 1" pos="0 0 0" limited="true" range="-0.698131700798 0.698131700798"/>
-          <geom name="left_leg_geom" type="capsule" size="0.08" fromto="0 0 0 0.2 0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba=".8 .5 .3 1"/>
-          <body name="front_left_foot" pos="0.2 0.2 0">
-            <inertial pos="0.2 0.2 0" mass="13.5184409065" diaginertia="0.526317965961 0.526317965961 0.92285889922"/>
-            <joint name="ankle_1" type="hinge" axis="-1 1 0" pos="0 0 0" limited="true" range="0.523598775598 1.74532925199"/>
-            <geom name="left_ankle_geom" type="capsule" size="0.08" fromto="0 0 0 0.4 0.4 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba=".8 .5 .3 1"/>
+      <geom name="torso_geom" type="sphere" size="0.25" pos="0.0 0.0 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
+      <body name="front_left_leg" pos="0.0 0.0 0.0">
+        <inertial pos="0.1 0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+        <geom name="aux_1_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 0.2 0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba=".8 .5 .3 1"/>
+        <body name="aux_1" pos="0.2 0.2 0.0">
+          <inertial pos="0.1 0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+          <joint name="hip_1" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-0.6981317007977318 0.6981317007977318"/>
+          <geom name="left_leg_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 0.2 0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba=".8 .5 .3 1"/>
+          <body name="front_left_foot" pos="0.2 0.2 0.0">
+            <inertial pos="0.2 0.2 0.0" mass="13.518440906536053" diaginertia="0.526317965961137 0.526317965961137 0.9228588992195279"/>
+            <joint name="ankle_1" type="hinge" axis="-1.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="0.5235987755982988 1.7453292519943295"/>
+            <geom name="left_ankle_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 0.4 0.4 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba=".8 .5 .3 1"/>
           </body>
         </body>
       </body>
-      <body name="front_right_leg" pos="0 0 0">
-        <inertial pos="-0.1 0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-        <geom name="aux_2_geom" type="capsule" size="0.08" fromto="0 0 0 -0.2 0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
-        <body name="aux_2" pos="-0.2 0.2 0">
-          <inertial pos="-0.1 0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-          <joint name="hip_2" type="hinge" axis="0 0 1" pos="0 0 0" limited="true" range="-0.698131700798 0.698131700798"/>
-          <geom name="right_leg_geom" type="capsule" size="0.08" fromto="0 0 0 -0.2 0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
-          <body name="front_right_foot" pos="-0.2 0.2 0">
-            <inertial pos="-0.2 0.2 0" mass="13.5184409065" diaginertia="0.526317965961 0.526317965961 0.92285889922"/>
-            <joint name="ankle_2" type="hinge" axis="1 1 0" pos="0 0 0" limited="true" range="-1.74532925199 -0.523598775598"/>
-            <geom name="right_ankle_geom" type="capsule" size="0.08" fromto="0 0 0 -0.4 0.4 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
+      <body name="front_right_leg" pos="0.0 0.0 0.0">
+        <inertial pos="-0.1 0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+        <geom name="aux_2_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 -0.2 0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
+        <body name="aux_2" pos="-0.2 0.2 0.0">
+          <inertial pos="-0.1 0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+          <joint name="hip_2" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-0.6981317007977318 0.6981317007977318"/>
+          <geom name="right_leg_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 -0.2 0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
+          <body name="front_right_foot" pos="-0.2 0.2 0.0">
+            <inertial pos="-0.2 0.2 0.0" mass="13.518440906536053" diaginertia="0.526317965961137 0.526317965961137 0.9228588992195279"/>
+            <joint name="ankle_2" type="hinge" axis="1.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-1.7453292519943295 -0.5235987755982988"/>
+            <geom name="right_ankle_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 -0.4 0.4 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
           </body>
         </body>
       </body>
-      <body name="left_back_leg" pos="0 0 0">
-        <inertial pos="-0.1 -0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-        <geom name="aux_3_geom" type="capsule" size="0.08" fromto="0 0 0 -0.2 -0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
-        <body name="aux_3" pos="-0.2 -0.2 0">
-          <inertial pos="-0.1 -0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-          <joint name="hip_3" type="hinge" axis="0 0 1" pos="0 0 0" limited="true" range="-0.698131700798 0.698131700798"/>
-          <geom name="back_leg_geom" type="capsule" size="0.08" fromto="0 0 0 -0.2 -0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
-          <body name="left_back_foot" pos="-0.2 -0.2 0">
-            <inertial pos="-0.2 -0.2 0" mass="13.5184409065" diaginertia="0.526317965961 0.526317965961 0.92285889922"/>
-            <joint name="ankle_3" type="hinge" axis="-1 1 0" pos="0 0 0" limited="true" range="-1.74532925199 -0.523598775598"/>
-            <geom name="third_ankle_geom" type="capsule" size="0.08" fromto="0 0 0 -0.4 -0.4 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba="0.8 0.6 0.4 1"/>
+      <body name="left_back_leg" pos="0.0 0.0 0.0">
+        <inertial pos="-0.1 -0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+        <geom name="aux_3_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 -0.2 -0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
+        <body name="aux_3" pos="-0.2 -0.2 0.0">
+          <inertial pos="-0.1 -0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+          <joint name="hip_3" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-0.6981317007977318 0.6981317007977318"/>
+          <geom name="back_leg_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 -0.2 -0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
+          <body name="left_back_foot" pos="-0.2 -0.2 0.0">
+            <inertial pos="-0.2 -0.2 0.0" mass="13.518440906536053" diaginertia="0.526317965961137 0.526317965961137 0.9228588992195279"/>
+            <joint name="ankle_3" type="hinge" axis="-1.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-1.7453292519943295 -0.5235987755982988"/>
+            <geom name="third_ankle_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 -0.4 -0.4 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba="0.8 0.6 0.4 1"/>
           </body>
         </body>
       </body>
-      <body name="right_back_leg" pos="0 0 0">
-        <inertial pos="0.1 -0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-        <geom name="aux_4_geom" type="capsule" size="0.08" fromto="0 0 0 0.2 -0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba=".8 .5 .3 1"/>
-        <body name="aux_4" pos="0.2 -0.2 0">
-          <inertial pos="0.1 -0.1 0" mass="7.83155074569" diaginertia="0.163940462277 0.163940462277 0.252698037394"/>
-          <joint name="hip_4" type="hinge" axis="0 0 1" pos="0 0 0" limited="true" range="-0.698131700798 0.698131700798"/>
-          <geom name="rightback_leg_geom" type="capsule" size="0.08" fromto="0 0 0 0.2 -0.2 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba=".8 .5 .3 1"/>
-          <body name="right_back_foot" pos="0.2 -0.2 0">
-            <inertial pos="0.2 -0.2 0" mass="13.5184409065" diaginertia="0.526317965961 0.526317965961 0.92285889922"/>
-            <joint name="ankle_4" type="hinge" axis="1 1 0" pos="0 0 0" limited="true" range="0.523598775598 1.74532925199"/>
-            <geom name="fourth_ankle_geom" type="capsule" size="0.08" fromto="0 0 0 0.4 -0.4 0" contype="1" conaffinity="0" friction="1.2 0 0" rgba=".8 .5 .3 1"/>
+      <body name="right_back_leg" pos="0.0 0.0 0.0">
+        <inertial pos="0.1 -0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+        <geom name="aux_4_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 0.2 -0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba=".8 .5 .3 1"/>
+        <body name="aux_4" pos="0.2 -0.2 0.0">
+          <inertial pos="0.1 -0.1 0.0" mass="7.8315507456933435" diaginertia="0.16394046227651402 0.16394046227651402 0.25269803739437197"/>
+          <joint name="hip_4" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-0.6981317007977318 0.6981317007977318"/>
+          <geom name="rightback_leg_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 0.2 -0.2 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba=".8 .5 .3 1"/>
+          <body name="right_back_foot" pos="0.2 -0.2 0.0">
+            <inertial pos="0.2 -0.2 0.0" mass="13.518440906536053" diaginertia="0.526317965961137 0.526317965961137 0.9228588992195279"/>
+            <joint name="ankle_4" type="hinge" axis="1.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="0.5235987755982988 1.7453292519943295"/>
+            <geom name="fourth_ankle_geom" type="capsule" size="0.08" fromto="0.0 0.0 0.0 0.4 -0.4 0.0" contype="1" conaffinity="0" friction="1.2000000000000002 0 0" rgba=".8 .5 .3 1"/>
           </body>
         </body>
       </body>
@@ -83,13 +83,13 @@
     <exclude body1="torso" body2="right_back_foot"/>
   </contact>
   <actuator>
-    <motor name="hip_1" joint="hip_1" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="ankle_1" joint="ankle_1" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="hip_2" joint="hip_2" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="ankle_2" joint="ankle_2" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="hip_3" joint="hip_3" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="ankle_3" joint="ankle_3" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="hip_4" joint="hip_4" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="ankle_4" joint="ankle_4" gear="250" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="hip_1" joint="hip_1" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="ankle_1" joint="ankle_1" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="hip_2" joint="hip_2" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="ankle_2" joint="ankle_2" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="hip_3" joint="hip_3" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="ankle_3" joint="ankle_3" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="hip_4" joint="hip_4" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="ankle_4" joint="ankle_4" gear="250.0" ctrllimited="true" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

@@ -125,8 +125,12 @@ def axisangle_to_quat(a):
     return [math.cos(h)] + [math.sin(h) * c for c in axis]
 
 
+def num(x):
+    return repr(float(x) + 0.0)  # shortest text that reads back as the same double; no "-0"
+
+
 def fmt(v):
-    return " ".join("%.12g" % (x + 0.0) for x in v)  # + 0.0: no "-0"
+    return " ".join(num(x) for x in v)
 
 
 # ---- the importer's reading of one geom -------------------------------------------
@@ -325,8 +329,8 @@ def write_body(out, body, indent, free, motors_by_joint, collides):
     if body.quat:
         attrs += ' quat="%s"' % fmt(body.quat)
     out.append('%s<body %s>' % (pad, attrs))
-    out.append('%s  <inertial pos="%s" mass="%.12g" diaginertia="%s"/>'
-               % (pad, fmt(body.com), body.mass, fmt(body.inertia)))
+    out.append('%s  <inertial pos="%s" mass="%s" diaginertia="%s"/>'
+               % (pad, fmt(body.com), num(body.mass), fmt(body.inertia)))
     if free:
         out.append('%s  <freejoint name="root"/>' % pad)
     for j in body.joints:
@@ -340,13 +344,13 @@ def write_body(out, body, indent, free, motors_by_joint, collides):
     for g in body.geoms:
         a = 'name="%s" type="%s"' % (g.name, g.type) if g.name else 'type="%s"' % g.type
         if g.fromto:
-            a += ' size="%.12g" fromto="%s"' % (g.radius(), fmt(g.fromto))
+            a += ' size="%s" fromto="%s"' % (num(g.radius()), fmt(g.fromto))
         else:
             a += ' size="%s" pos="%s"' % (fmt(g.size[:3] if g.type == "box" else g.size[:2] if g.type == "capsule" else g.size[:1]), fmt(g.pos))
             if g.quat != [1.0, 0.0, 0.0, 0.0]:
                 a += ' quat="%s"' % fmt(g.quat)
         friction = body_friction * (FLOOR_FRICTION if collides else 1.0)
-        a += ' contype="%d" conaffinity="%d" friction="%.12g 0 0"' % (g.contype, g.conaffinity, friction)
+        a += ' contype="%d" conaffinity="%d" friction="%s 0 0"' % (g.contype, g.conaffinity, num(friction))
         if g.rgba:
             a += ' rgba="%s"' % g.rgba
         out.append('%s  <geom %s/>' % (pad, a))
@@ -358,7 +362,7 @@ def write_body(out, body, indent, free, motors_by_joint, collides):
 def static_geom(el, defaults):
     g = Geom(el, defaults)
     if g.fromto:
-        shape = 'size="%.12g" fromto="%s"' % (g.radius(), fmt(g.fromto))
+        shape = 'size="%s" fromto="%s"' % (num(g.radius()), fmt(g.fromto))
     else:
         shape = 'size="%s" pos="%s" quat="%s"' % (fmt(g.size), fmt(g.pos), fmt(g.quat))
     return '    <geom name="%s" type="%s" %s contype="0" conaffinity="0" rgba="%s"/>' % (
@@ -380,7 +384,7 @@ def convert(name, spec, src_dir, out_dir):
              '     see that file and docs/envs.md for every rule. Do not edit by hand. -->',
              '<mujoco model="%s_bullet">' % name,
              '  <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>',
-             '  <option timestep="%.12g" gravity="0 0 %.12g" integrator="Euler"/>' % (spec["timestep"], -spec["gravity"] + 0.0),
+             '  <option timestep="%s" gravity="0 0 %s" integrator="Euler"/>' % (num(spec["timestep"]), num(-spec["gravity"])),
              '  <worldbody>']
     if spec["floor"]:
         lines.append('    <geom name="floor" type="plane" size="100 100 0.1" contype="2" '
@@ -405,8 +409,8 @@ def convert(name, spec, src_dir, out_dir):
         lines.append('  </contact>')
     lines.append('  <actuator>')
     for joint, torque in spec["motors"]:
-        lines.append('    <motor name="%s" joint="%s" gear="%.12g" ctrllimited="true" ctrlrange="-1 1"/>'
-                     % (joint, joint, round(torque, 9)))
+        lines.append('    <motor name="%s" joint="%s" gear="%s" ctrllimited="true" ctrlrange="-1 1"/>'
+                     % (joint, joint, num(round(torque, 9))))
     lines.append('  </actuator>')
     lines.append('</mujoco>')
     out = os.path.join(out_dir, name + ".xml")

@@ -6,40 +6,40 @@
   <option timestep="0.004125" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
     <geom name="floor" type="plane" size="100 100 0.1" contype="2" conaffinity="2147483645" friction="0 0 0" margin="0.02" gap="0.02" rgba="0.9 0.9 0.9 1"/>
-    <body name="torso" pos="0 0 0.7">
-      <inertial pos="0 0 0" mass="9.45733323824" diaginertia="0.118509543656 1.56463483518 1.49275624927"/>
-      <joint name="ignorex" type="slide" axis="1 0 0" pos="0 0 0" limited="false"/>
-      <joint name="ignorez" type="slide" axis="0 0 1" pos="0 0 0" limited="false"/>
-      <joint name="ignorey" type="hinge" axis="0 1 0" pos="0 0 0" limited="false"/>
-      <geom name="torso" type="capsule" size="0.046" fromto="-0.5 0 0 0.5 0 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-      <geom name="head" type="capsule" size="0.046 0.15" pos="0.6 0 0.1" quat="0.906870042299 0 0.421410401367 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-      <body name="bthigh" pos="-0.5 0 0">
-        <inertial pos="0 0 0" mass="2.33552699932" diaginertia="0.026652967541 0.0432892144003 0.0199308969463"/>
-        <joint name="bthigh" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-0.52 1.05"/>
-        <geom name="bthigh" type="capsule" size="0.046 0.145" pos="0.1 0 -0.13" quat="-0.323289566864 0 -0.946300087687 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-        <body name="bshin" pos="0.16 0 -0.25">
-          <inertial pos="0 0 0" mass="2.40200309987" diaginertia="0.0148346236973 0.0439253280735 0.0324791300824"/>
-          <joint name="bshin" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-0.785 0.785"/>
-          <geom name="bshin" type="capsule" size="0.046 0.15" pos="-0.14 0 -0.07" quat="0.527619931548 0 -0.849480551768 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.9 0.6 0.6 1"/>
-          <body name="bfoot" pos="-0.28 0 -0.14">
-            <inertial pos="0 0 0" mass="10" diaginertia="0.0792770835958 0.094460238575 0.0292898216459"/>
-            <joint name="bfoot" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-0.4 0.785"/>
-            <geom name="bfoot" type="capsule" size="0.046 0.094" pos="0.03 0 -0.097" quat="0.990901331205 0 -0.134590311007 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.9 0.6 0.6 1"/>
+    <body name="torso" pos="0.0 0.0 0.7">
+      <inertial pos="0.0 0.0 0.0" mass="9.45733323824098" diaginertia="0.11850954365627804 1.5646348351754384 1.492756249272514"/>
+      <joint name="ignorex" type="slide" axis="1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+      <joint name="ignorez" type="slide" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="false"/>
+      <joint name="ignorey" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+      <geom name="torso" type="capsule" size="0.046" fromto="-0.5 0.0 0.0 0.5 0.0 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+      <geom name="head" type="capsule" size="0.046 0.15" pos="0.6 0.0 0.1" quat="0.9068700422993367 0.0 0.42141040136664804 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+      <body name="bthigh" pos="-0.5 0.0 0.0">
+        <inertial pos="0.0 0.0 0.0" mass="2.3355269993219285" diaginertia="0.026652967541004595 0.04328921440028784 0.01993089694632671"/>
+        <joint name="bthigh" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.52 1.05"/>
+        <geom name="bthigh" type="capsule" size="0.046 0.145" pos="0.1 0.0 -0.13" quat="-0.32328956686350335 0.0 -0.9463000876874145 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+        <body name="bshin" pos="0.16 0.0 -0.25">
+          <inertial pos="0.0 0.0 0.0" mass="2.4020030998718886" diaginertia="0.014834623697272549 0.04392532807348488 0.032479130082431605"/>
+          <joint name="bshin" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.785 0.785"/>
+          <geom name="bshin" type="capsule" size="0.046 0.15" pos="-0.14 0.0 -0.07" quat="0.5276199315484069 0.0 -0.8494805517684643 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.9 0.6 0.6 1"/>
+          <body name="bfoot" pos="-0.28 0.0 -0.14">
+            <inertial pos="0.0 0.0 0.0" mass="10.0" diaginertia="0.07927708359576201 0.09446023857497368 0.02928982164587833"/>
+            <joint name="bfoot" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.4 0.785"/>
+            <geom name="bfoot" type="capsule" size="0.046 0.094" pos="0.03 0.0 -0.097" quat="0.9909013312045479 0.0 -0.1345903110073483 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.9 0.6 0.6 1"/>
           </body>
         </body>
       </body>
-      <body name="fthigh" pos="0.5 0 0">
-        <inertial pos="0 0 0" mass="2.175984358" diaginertia="0.0245667596842 0.0350761953371 0.0135790242539"/>
-        <joint name="fthigh" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-1.5 0.8"/>
-        <geom name="fthigh" type="capsule" size="0.046 0.133" pos="-0.07 0 -0.12" quat="0.966389978135 0 0.257080551892 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-        <body name="fshin" pos="-0.14 0 -0.24">
-          <inertial pos="0 0 0" mass="1.81701341503" diaginertia="0.0151692756646 0.0231691224008 0.0105630469937"/>
-          <joint name="fshin" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-1.2 1.1"/>
-          <geom name="fshin" type="capsule" size="0.046 0.106" pos="0.065 0 -0.09" quat="0.955336489126 0 -0.295520206661 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.9 0.6 0.6 1"/>
-          <body name="ffoot" pos="0.13 0 -0.18">
-            <inertial pos="0 0 0" mass="10" diaginertia="0.0564330967687 0.0850624037515 0.0427359736495"/>
-            <joint name="ffoot" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-3.1 -0.3"/>
-            <geom name="ffoot" type="capsule" size="0.046 0.07" pos="0.045 0 -0.07" quat="0.955336489126 0 -0.295520206661 0" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.9 0.6 0.6 1"/>
+      <body name="fthigh" pos="0.5 0.0 0.0">
+        <inertial pos="0.0 0.0 0.0" mass="2.175984358002025" diaginertia="0.024566759684249897 0.035076195337091456 0.013579024253863084"/>
+        <joint name="fthigh" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-1.5 0.8"/>
+        <geom name="fthigh" type="capsule" size="0.046 0.133" pos="-0.07 0.0 -0.12" quat="0.9663899781345132 0.0 0.2570805518921551 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+        <body name="fshin" pos="-0.14 0.0 -0.24">
+          <inertial pos="0.0 0.0 0.0" mass="1.8170134150322406" diaginertia="0.015169275664550022 0.023169122400756074 0.0105630469936782"/>
+          <joint name="fshin" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-1.2 1.1"/>
+          <geom name="fshin" type="capsule" size="0.046 0.106" pos="0.065 0.0 -0.09" quat="0.955336489125606 0.0 -0.29552020666133955 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.9 0.6 0.6 1"/>
+          <body name="ffoot" pos="0.13 0.0 -0.18">
+            <inertial pos="0.0 0.0 0.0" mass="10.0" diaginertia="0.056433096768679546 0.08506240375147414 0.042735973649461266"/>
+            <joint name="ffoot" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-3.1 -0.3"/>
+            <geom name="ffoot" type="capsule" size="0.046 0.07" pos="0.045 0.0 -0.07" quat="0.955336489125606 0.0 -0.29552020666133955 0.0" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.9 0.6 0.6 1"/>
           </body>
         </body>
       </body>
@@ -54,11 +54,11 @@
     <exclude body1="torso" body2="ffoot"/>
   </contact>
   <actuator>
-    <motor name="bthigh" joint="bthigh" gear="108" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="bshin" joint="bshin" gear="81" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="bfoot" joint="bfoot" gear="54" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="fthigh" joint="fthigh" gear="126" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="fshin" joint="fshin" gear="54" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="ffoot" joint="ffoot" gear="27" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="bthigh" joint="bthigh" gear="108.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="bshin" joint="bshin" gear="81.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="bfoot" joint="bfoot" gear="54.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="fthigh" joint="fthigh" gear="126.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="fshin" joint="fshin" gear="54.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="ffoot" joint="ffoot" gear="27.0" ctrllimited="true" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

@@ -6,77 +6,77 @@
   <option timestep="0.004125" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
     <geom name="floor" type="plane" size="100 100 0.1" contype="2" conaffinity="2147483645" friction="0 0 0" margin="0.02" gap="0.02" rgba="0.9 0.9 0.9 1"/>
-    <body name="torso" pos="0 0 1.4">
-      <inertial pos="-0.01 0 -0.12" mass="8.90746237048" diaginertia="0.281772726319 0.221498897613 0.132127358495"/>
+    <body name="torso" pos="0.0 0.0 1.4">
+      <inertial pos="-0.01 0.0 -0.12" mass="8.90746237047826" diaginertia="0.2817727263194623 0.2214988976125594 0.13212735849542756"/>
       <freejoint name="root"/>
-      <geom name="torso1" type="capsule" size="0.07" fromto="0 -0.07 0 0 0.07 0" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-      <geom name="head" type="sphere" size="0.09" pos="0 0 0.19" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-      <geom name="uwaist" type="capsule" size="0.06" fromto="-0.01 -0.06 -0.12 -0.01 0.06 -0.12" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-      <body name="lwaist" pos="-0.01 0 -0.26" quat="0.999998000006 0 -0.00199999600001 0">
-        <inertial pos="0 0 0" mass="2.26194671058" diaginertia="0.0135716802635 0.0054286721054 0.0135716802635"/>
-        <joint name="abdomen_z" type="hinge" axis="0 0 1" pos="0 0 0.065" limited="true" range="-0.785398163397 0.785398163397"/>
-        <joint name="abdomen_y" type="hinge" axis="0 1 0" pos="0 0 0.065" limited="true" range="-1.308996939 0.523598775598"/>
-        <geom name="lwaist" type="capsule" size="0.06" fromto="0 -0.06 0 0 0.06 0" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-        <body name="pelvis" pos="0 0 -0.165" quat="0.999998000006 0 -0.00199999600001 0">
-          <inertial pos="-0.02 0 0" mass="6.61619412846" diaginertia="0.125487148636 0.0745424538473 0.125487148636"/>
-          <joint name="abdomen_x" type="hinge" axis="1 0 0" pos="0 0 0.1" limited="true" range="-0.610865238198 0.610865238198"/>
-          <geom name="butt" type="capsule" size="0.09" fromto="-0.02 -0.07 0 -0.02 0.07 0" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-          <body name="right_thigh" pos="0 -0.1 -0.04">
-            <inertial pos="0 0.005 -0.17" mass="4.75175092881" diaginertia="0.132930232233 0.131306717333 0.0333018544261"/>
-            <joint name="right_hip_x" type="hinge" axis="1 0 0" pos="0 0 0" limited="true" range="-0.436332312999 0.0872664625997"/>
-            <joint name="right_hip_z" type="hinge" axis="0 0 1" pos="0 0 0" limited="true" range="-1.0471975512 0.610865238198"/>
-            <joint name="right_hip_y" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-2.09439510239 0.349065850399"/>
-            <geom name="right_thigh1" type="capsule" size="0.06" fromto="0 0 0 0 0.01 -0.34" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-            <body name="right_shin" pos="0 0.01 -0.403">
-              <inertial pos="0 0 -0.15" mass="2.75569616718" diaginertia="0.0597453300353 0.0597453300353 0.0145519128935"/>
-              <joint name="right_knee" type="hinge" axis="0 -1 0" pos="0 0 0.02" limited="true" range="-2.79252680319 -0.0349065850399"/>
-              <geom name="right_shin1" type="capsule" size="0.049" fromto="0 0 0 0 0 -0.3" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-              <body name="right_foot" pos="0 0 -0.45">
-                <inertial pos="0 0 0" mass="1.76714586764" diaginertia="0.00662679700367 0.00662679700367 0.00662679700367"/>
-                <geom name="right_foot" type="sphere" size="0.075" pos="0 0 0.1" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+      <geom name="torso1" type="capsule" size="0.07" fromto="0.0 -0.07 0.0 0.0 0.07 0.0" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+      <geom name="head" type="sphere" size="0.09" pos="0.0 0.0 0.19" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+      <geom name="uwaist" type="capsule" size="0.06" fromto="-0.01 -0.06 -0.12 -0.01 0.06 -0.12" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+      <body name="lwaist" pos="-0.01 0.0 -0.26" quat="0.9999980000060001 0.0 -0.0019999960000120004 0.0">
+        <inertial pos="0.0 0.0 0.0" mass="2.2619467105846507" diaginertia="0.013571680263507902 0.005428672105403161 0.013571680263507902"/>
+        <joint name="abdomen_z" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.065" limited="true" range="-0.7853981633974483 0.7853981633974483"/>
+        <joint name="abdomen_y" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.065" limited="true" range="-1.3089969389957472 0.5235987755982988"/>
+        <geom name="lwaist" type="capsule" size="0.06" fromto="0.0 -0.06 0.0 0.0 0.06 0.0" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+        <body name="pelvis" pos="0.0 0.0 -0.165" quat="0.9999980000060001 0.0 -0.0019999960000120004 0.0">
+          <inertial pos="-0.02 0.0 0.0" mass="6.616194128460104" diaginertia="0.12548714863646 0.07454245384731718 0.12548714863646"/>
+          <joint name="abdomen_x" type="hinge" axis="1.0 0.0 0.0" pos="0.0 0.0 0.1" limited="true" range="-0.6108652381980153 0.6108652381980153"/>
+          <geom name="butt" type="capsule" size="0.09" fromto="-0.02 -0.07 0.0 -0.02 0.07 0.0" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+          <body name="right_thigh" pos="0.0 -0.1 -0.04">
+            <inertial pos="0.0 0.005 -0.17" mass="4.751750928806241" diaginertia="0.13293023223335462 0.13130671733267912 0.03330185442605041"/>
+            <joint name="right_hip_x" type="hinge" axis="1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.4363323129985824 0.08726646259971647"/>
+            <joint name="right_hip_z" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-1.0471975511965976 0.6108652381980153"/>
+            <joint name="right_hip_y" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-2.0943951023931953 0.3490658503988659"/>
+            <geom name="right_thigh1" type="capsule" size="0.06" fromto="0.0 0.0 0.0 0.0 0.01 -0.34" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+            <body name="right_shin" pos="0.0 0.01 -0.403">
+              <inertial pos="0.0 0.0 -0.15" mass="2.755696167183642" diaginertia="0.05974533003531948 0.05974533003531948 0.01455191289350775"/>
+              <joint name="right_knee" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 0.02" limited="true" range="-2.792526803190927 -0.03490658503988659"/>
+              <geom name="right_shin1" type="capsule" size="0.049" fromto="0.0 0.0 0.0 0.0 0.0 -0.3" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+              <body name="right_foot" pos="0.0 0.0 -0.45">
+                <inertial pos="0.0 0.0 0.0" mass="1.7671458676442582" diaginertia="0.006626797003665966 0.006626797003665966 0.006626797003665968"/>
+                <geom name="right_foot" type="sphere" size="0.075" pos="0.0 0.0 0.1" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
               </body>
             </body>
           </body>
-          <body name="left_thigh" pos="0 0.1 -0.04">
-            <inertial pos="0 -0.005 -0.17" mass="4.75175092881" diaginertia="0.132930232233 0.131306717333 0.0333018544261"/>
-            <joint name="left_hip_x" type="hinge" axis="-1 0 0" pos="0 0 0" limited="true" range="-0.436332312999 0.0872664625997"/>
-            <joint name="left_hip_z" type="hinge" axis="0 0 -1" pos="0 0 0" limited="true" range="-1.0471975512 0.610865238198"/>
-            <joint name="left_hip_y" type="hinge" axis="0 1 0" pos="0 0 0" limited="true" range="-2.09439510239 0.349065850399"/>
-            <geom name="left_thigh1" type="capsule" size="0.06" fromto="0 0 0 0 -0.01 -0.34" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-            <body name="left_shin" pos="0 -0.01 -0.403">
-              <inertial pos="0 0 -0.15" mass="2.75569616718" diaginertia="0.0597453300353 0.0597453300353 0.0145519128935"/>
-              <joint name="left_knee" type="hinge" axis="0 -1 0" pos="0 0 0.02" limited="true" range="-2.79252680319 -0.0349065850399"/>
-              <geom name="left_shin1" type="capsule" size="0.049" fromto="0 0 0 0 0 -0.3" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-              <body name="left_foot" pos="0 0 -0.45">
-                <inertial pos="0 0 0" mass="1.76714586764" diaginertia="0.00662679700367 0.00662679700367 0.00662679700367"/>
-                <geom name="left_foot" type="sphere" size="0.075" pos="0 0 0.1" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+          <body name="left_thigh" pos="0.0 0.1 -0.04">
+            <inertial pos="0.0 -0.005 -0.17" mass="4.751750928806241" diaginertia="0.13293023223335462 0.13130671733267912 0.03330185442605041"/>
+            <joint name="left_hip_x" type="hinge" axis="-1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.4363323129985824 0.08726646259971647"/>
+            <joint name="left_hip_z" type="hinge" axis="0.0 0.0 -1.0" pos="0.0 0.0 0.0" limited="true" range="-1.0471975511965976 0.6108652381980153"/>
+            <joint name="left_hip_y" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-2.0943951023931953 0.3490658503988659"/>
+            <geom name="left_thigh1" type="capsule" size="0.06" fromto="0.0 0.0 0.0 0.0 -0.01 -0.34" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+            <body name="left_shin" pos="0.0 -0.01 -0.403">
+              <inertial pos="0.0 0.0 -0.15" mass="2.755696167183642" diaginertia="0.05974533003531948 0.05974533003531948 0.01455191289350775"/>
+              <joint name="left_knee" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 0.02" limited="true" range="-2.792526803190927 -0.03490658503988659"/>
+              <geom name="left_shin1" type="capsule" size="0.049" fromto="0.0 0.0 0.0 0.0 0.0 -0.3" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+              <body name="left_foot" pos="0.0 0.0 -0.45">
+                <inertial pos="0.0 0.0 0.0" mass="1.7671458676442582" diaginertia="0.006626797003665966 0.006626797003665966 0.006626797003665968"/>
+                <geom name="left_foot" type="sphere" size="0.075" pos="0.0 0.0 0.1" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
               </body>
             </body>
           </body>
         </body>
       </body>
-      <body name="right_upper_arm" pos="0 -0.17 0.06">
-        <inertial pos="0.08 -0.08 -0.08" mass="1.66108048484" diaginertia="0.0283491069412 0.0283491069412 0.0283491069412"/>
-        <joint name="right_shoulder1" type="hinge" axis="2 1 1" pos="0 0 0" limited="true" range="-1.4835298642 1.0471975512"/>
-        <joint name="right_shoulder2" type="hinge" axis="0 -1 1" pos="0 0 0" limited="true" range="-1.4835298642 1.0471975512"/>
-        <geom name="right_uarm1" type="capsule" size="0.04" fromto="0 0 0 0.16 -0.16 -0.16" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+      <body name="right_upper_arm" pos="0.0 -0.17 0.06">
+        <inertial pos="0.08 -0.08 -0.08" mass="1.6610804848382086" diaginertia="0.028349106941238763 0.028349106941238763 0.028349106941238763"/>
+        <joint name="right_shoulder1" type="hinge" axis="2.0 1.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-1.4835298641951802 1.0471975511965976"/>
+        <joint name="right_shoulder2" type="hinge" axis="0.0 -1.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-1.4835298641951802 1.0471975511965976"/>
+        <geom name="right_uarm1" type="capsule" size="0.04" fromto="0.0 0.0 0.0 0.16 -0.16 -0.16" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
         <body name="right_lower_arm" pos="0.18 -0.18 -0.18">
-          <inertial pos="0 0 0" mass="1.22954019283" diaginertia="0.0186898306245 0.0186898306245 0.0186898306245"/>
-          <joint name="right_elbow" type="hinge" axis="0 -1 1" pos="0 0 0" limited="true" range="-1.57079632679 0.872664625997"/>
-          <geom name="right_larm" type="capsule" size="0.031" fromto="0.01 0.01 0.01 0.17 0.17 0.17" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-          <geom name="right_hand" type="sphere" size="0.04" pos="0.18 0.18 0.18" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+          <inertial pos="0.0 0.0 0.0" mass="1.2295401928310803" diaginertia="0.018689830624494308 0.018689830624494308 0.018689830624494308"/>
+          <joint name="right_elbow" type="hinge" axis="0.0 -1.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-1.5707963267948966 0.8726646259971648"/>
+          <geom name="right_larm" type="capsule" size="0.031" fromto="0.01 0.01 0.01 0.17 0.17 0.17" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+          <geom name="right_hand" type="sphere" size="0.04" pos="0.18 0.18 0.18" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
         </body>
       </body>
-      <body name="left_upper_arm" pos="0 0.17 0.06">
-        <inertial pos="0.08 0.08 -0.08" mass="1.66108048484" diaginertia="0.0283491069412 0.0283491069412 0.0283491069412"/>
-        <joint name="left_shoulder1" type="hinge" axis="2 -1 1" pos="0 0 0" limited="true" range="-1.0471975512 1.4835298642"/>
-        <joint name="left_shoulder2" type="hinge" axis="0 1 1" pos="0 0 0" limited="true" range="-1.0471975512 1.4835298642"/>
-        <geom name="left_uarm1" type="capsule" size="0.04" fromto="0 0 0 0.16 0.16 -0.16" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+      <body name="left_upper_arm" pos="0.0 0.17 0.06">
+        <inertial pos="0.08 0.08 -0.08" mass="1.6610804848382086" diaginertia="0.028349106941238763 0.028349106941238763 0.028349106941238763"/>
+        <joint name="left_shoulder1" type="hinge" axis="2.0 -1.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-1.0471975511965976 1.4835298641951802"/>
+        <joint name="left_shoulder2" type="hinge" axis="0.0 1.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-1.0471975511965976 1.4835298641951802"/>
+        <geom name="left_uarm1" type="capsule" size="0.04" fromto="0.0 0.0 0.0 0.16 0.16 -0.16" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
         <body name="left_lower_arm" pos="0.18 0.18 -0.18">
-          <inertial pos="0 0 0" mass="1.22954019283" diaginertia="0.0186898306245 0.0186898306245 0.0186898306245"/>
-          <joint name="left_elbow" type="hinge" axis="0 -1 -1" pos="0 0 0" limited="true" range="-1.57079632679 0.872664625997"/>
-          <geom name="left_larm" type="capsule" size="0.031" fromto="0.01 -0.01 0.01 0.17 -0.17 0.17" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-          <geom name="left_hand" type="sphere" size="0.04" pos="0.18 -0.18 0.18" contype="1" conaffinity="1" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+          <inertial pos="0.0 0.0 0.0" mass="1.2295401928310803" diaginertia="0.018689830624494308 0.018689830624494308 0.018689830624494308"/>
+          <joint name="left_elbow" type="hinge" axis="0.0 -1.0 -1.0" pos="0.0 0.0 0.0" limited="true" range="-1.5707963267948966 0.8726646259971648"/>
+          <geom name="left_larm" type="capsule" size="0.031" fromto="0.01 -0.01 0.01 0.17 -0.17 0.17" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+          <geom name="left_hand" type="sphere" size="0.04" pos="0.18 -0.18 0.18" contype="1" conaffinity="1" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
         </body>
       </body>
     </body>
@@ -105,17 +105,17 @@
     <exclude body1="torso" body2="left_lower_arm"/>
   </contact>
   <actuator>
-    <motor name="abdomen_z" joint="abdomen_z" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="abdomen_y" joint="abdomen_y" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="abdomen_x" joint="abdomen_x" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="right_hip_x" joint="right_hip_x" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="right_hip_z" joint="right_hip_z" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="right_hip_y" joint="right_hip_y" gear="123" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="right_knee" joint="right_knee" gear="82" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="left_hip_x" joint="left_hip_x" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="left_hip_z" joint="left_hip_z" gear="41" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="left_hip_y" joint="left_hip_y" gear="123" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="left_knee" joint="left_knee" gear="82" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="abdomen_z" joint="abdomen_z" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="abdomen_y" joint="abdomen_y" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="abdomen_x" joint="abdomen_x" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="right_hip_x" joint="right_hip_x" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="right_hip_z" joint="right_hip_z" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="right_hip_y" joint="right_hip_y" gear="123.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="right_knee" joint="right_knee" gear="82.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="left_hip_x" joint="left_hip_x" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="left_hip_z" joint="left_hip_z" gear="41.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="left_hip_y" joint="left_hip_y" gear="123.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="left_knee" joint="left_knee" gear="82.0" ctrllimited="true" ctrlrange="-1 1"/>
     <motor name="right_shoulder1" joint="right_shoulder1" gear="30.75" ctrllimited="true" ctrlrange="-1 1"/>
     <motor name="right_shoulder2" joint="right_shoulder2" gear="30.75" ctrllimited="true" ctrlrange="-1 1"/>
     <motor name="right_elbow" joint="right_elbow" gear="30.75" ctrllimited="true" ctrlrange="-1 1"/>

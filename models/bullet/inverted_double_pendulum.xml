@@ -5,20 +5,20 @@
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
   <option timestep="0.0165" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
-    <geom name="floor" type="plane" size="40 40 40" pos="0 0 -3" quat="1 0 0 0" contype="0" conaffinity="0" rgba="0.8 0.9 0.8 1"/>
-    <geom name="rail" type="capsule" size="0.02 1" pos="0 0 0" quat="0.707106781187 0 0.707106781187 0" contype="0" conaffinity="0" rgba="0.3 0.3 0.7 1"/>
-    <body name="cart" pos="0 0 0">
-      <inertial pos="0 0 0" mass="10.471975512" diaginertia="0.0698131700798 0.174532925199 0.174532925199"/>
-      <joint name="slider" type="slide" axis="1 0 0" pos="0 0 0" limited="true" range="-1 1"/>
-      <geom name="cart" type="capsule" size="0.1 0.1" pos="0 0 0" quat="0.707106781187 0 0.707106781187 0" contype="0" conaffinity="1" friction="1 0 0" rgba="0.7 0.7 0 1"/>
-      <body name="pole" pos="0 0 0">
-        <inertial pos="0 0 0.3" mass="4.19873858152" diaginertia="0.217564637499 0.217564637499 0.0202239241677"/>
-        <joint name="hinge" type="hinge" axis="0 1 0" pos="0 0 0" limited="false"/>
-        <geom name="cpole" type="capsule" size="0.045" fromto="0 0 0 0 0 0.6" contype="0" conaffinity="1" friction="1 0 0" rgba="0 0.7 0.7 1"/>
-        <body name="pole2" pos="0 0 0.6">
-          <inertial pos="0 0 0.3" mass="4.19873858152" diaginertia="0.217564637499 0.217564637499 0.0202239241677"/>
-          <joint name="hinge2" type="hinge" axis="0 1 0" pos="0 0 0" limited="false"/>
-          <geom name="cpole2" type="capsule" size="0.045" fromto="0 0 0 0 0 0.6" contype="0" conaffinity="1" friction="1 0 0" rgba="0 0.7 0.7 1"/>
+    <geom name="floor" type="plane" size="40.0 40.0 40.0" pos="0.0 0.0 -3.0" quat="1.0 0.0 0.0 0.0" contype="0" conaffinity="0" rgba="0.8 0.9 0.8 1"/>
+    <geom name="rail" type="capsule" size="0.02 1.0" pos="0.0 0.0 0.0" quat="0.7071067811865476 0.0 0.7071067811865476 0.0" contype="0" conaffinity="0" rgba="0.3 0.3 0.7 1"/>
+    <body name="cart" pos="0.0 0.0 0.0">
+      <inertial pos="0.0 0.0 0.0" mass="10.471975511965978" diaginertia="0.06981317007977324 0.17453292519943314 0.1745329251994331"/>
+      <joint name="slider" type="slide" axis="1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-1.0 1.0"/>
+      <geom name="cart" type="capsule" size="0.1 0.1" pos="0.0 0.0 0.0" quat="0.7071067811865476 0.0 0.7071067811865476 0.0" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0.7 0.7 0 1"/>
+      <body name="pole" pos="0.0 0.0 0.0">
+        <inertial pos="0.0 0.0 0.3" mass="4.1987385815227585" diaginertia="0.2175646374992376 0.2175646374992376 0.02022392416766795"/>
+        <joint name="hinge" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+        <geom name="cpole" type="capsule" size="0.045" fromto="0.0 0.0 0.0 0.0 0.0 0.6" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0 0.7 0.7 1"/>
+        <body name="pole2" pos="0.0 0.0 0.6">
+          <inertial pos="0.0 0.0 0.3" mass="4.1987385815227585" diaginertia="0.2175646374992376 0.2175646374992376 0.02022392416766795"/>
+          <joint name="hinge2" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+          <geom name="cpole2" type="capsule" size="0.045" fromto="0.0 0.0 0.0 0.0 0.0 0.6" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0 0.7 0.7 1"/>
         </body>
       </body>
     </body>
@@ -27,6 +27,6 @@
     <exclude body1="cart" body2="pole2"/>
   </contact>
   <actuator>
-    <motor name="slider" joint="slider" gear="200" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="slider" joint="slider" gear="200.0" ctrllimited="true" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

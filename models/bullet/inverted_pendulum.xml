@@ -5,19 +5,19 @@
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
   <option timestep="0.0165" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
-    <geom name="rail" type="capsule" size="0.02 1" pos="0 0 0" quat="0.707106781187 0 0.707106781187 0" contype="0" conaffinity="0" rgba="0.3 0.3 0.7 1"/>
-    <body name="cart" pos="0 0 0">
-      <inertial pos="0 0 0" mass="10.471975512" diaginertia="0.0698131700798 0.174532925199 0.174532925199"/>
-      <joint name="slider" type="slide" axis="1 0 0" pos="0 0 0" limited="true" range="-1 1"/>
-      <geom name="cart" type="capsule" size="0.1 0.1" pos="0 0 0" quat="0.707106781187 0 0.707106781187 0" contype="0" conaffinity="1" friction="1 0 0" rgba="0.7 0.7 0 1"/>
-      <body name="pole" pos="0 0 0">
-        <inertial pos="0.0005 0 0.3" mass="5.01859164136" diaginertia="0.266390190051 0.266539493153 0.0266508126955"/>
-        <joint name="hinge" type="hinge" axis="0 1 0" pos="0 0 0" limited="false"/>
-        <geom name="cpole" type="capsule" size="0.049" fromto="0 0 0 0.001 0 0.6" contype="0" conaffinity="1" friction="1 0 0" rgba="0 0.7 0.7 1"/>
+    <geom name="rail" type="capsule" size="0.02 1.0" pos="0.0 0.0 0.0" quat="0.7071067811865476 0.0 0.7071067811865476 0.0" contype="0" conaffinity="0" rgba="0.3 0.3 0.7 1"/>
+    <body name="cart" pos="0.0 0.0 0.0">
+      <inertial pos="0.0 0.0 0.0" mass="10.471975511965978" diaginertia="0.06981317007977324 0.17453292519943314 0.1745329251994331"/>
+      <joint name="slider" type="slide" axis="1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-1.0 1.0"/>
+      <geom name="cart" type="capsule" size="0.1 0.1" pos="0.0 0.0 0.0" quat="0.7071067811865476 0.0 0.7071067811865476 0.0" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0.7 0.7 0 1"/>
+      <body name="pole" pos="0.0 0.0 0.0">
+        <inertial pos="0.0005 0.0 0.3" mass="5.018591641363305" diaginertia="0.2663901900513252 0.26653949315265574 0.02665081269548972"/>
+        <joint name="hinge" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+        <geom name="cpole" type="capsule" size="0.049" fromto="0.0 0.0 0.0 0.001 0.0 0.6" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0 0.7 0.7 1"/>
       </body>
     </body>
   </worldbody>
   <actuator>
-    <motor name="slider" joint="slider" gear="100" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="slider" joint="slider" gear="100.0" ctrllimited="true" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

@@ -3,33 +3,33 @@
      see that file and docs/envs.md for every rule. Do not edit by hand. -->
 <mujoco model="reacher_bullet">
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
-  <option timestep="0.0165" gravity="0 0 0" integrator="Euler"/>
+  <option timestep="0.0165" gravity="0 0 0.0" integrator="Euler"/>
   <worldbody>
-    <geom name="ground" type="plane" size="1 1 10" pos="0 0 0" quat="1 0 0 0" contype="0" conaffinity="0" rgba="0.9 0.9 0.9 1"/>
+    <geom name="ground" type="plane" size="1.0 1.0 10.0" pos="0.0 0.0 0.0" quat="1.0 0.0 0.0 0.0" contype="0" conaffinity="0" rgba="0.9 0.9 0.9 1"/>
     <geom name="sideS" type="capsule" size="0.02" fromto="-0.3 -0.3 0.01 0.3 -0.3 0.01" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>
     <geom name="sideE" type="capsule" size="0.02" fromto="0.3 -0.3 0.01 0.3 0.3 0.01" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>
     <geom name="sideN" type="capsule" size="0.02" fromto="-0.3 0.3 0.01 0.3 0.3 0.01" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>
     <geom name="sideW" type="capsule" size="0.02" fromto="-0.3 -0.3 0.01 -0.3 0.3 0.01" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>
-    <geom name="root" type="cylinder" size="0.011" fromto="0 0 0 0 0 0.02" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>
-    <body name="body0" pos="0 0 0.01">
-      <inertial pos="0.05 0 0" mass="0.0356047167407" diaginertia="5.93411945678e-05 0.00014835298642 0.00014835298642"/>
-      <joint name="joint0" type="hinge" axis="0 0 1" pos="0 0 0" limited="false"/>
-      <geom name="link0" type="capsule" size="0.01" fromto="0 0 0 0.1 0 0" contype="0" conaffinity="1" friction="1 0 0" rgba="0.0 0.4 0.6 1"/>
-      <body name="body1" pos="0.1 0 0">
-        <inertial pos="0.05 0 0" mass="0.0356047167407" diaginertia="5.93411945678e-05 0.00014835298642 0.00014835298642"/>
-        <joint name="joint1" type="hinge" axis="0 0 1" pos="0 0 0" limited="true" range="-3 3"/>
-        <geom name="link1" type="capsule" size="0.01" fromto="0 0 0 0.1 0 0" contype="0" conaffinity="1" friction="1 0 0" rgba="0.0 0.4 0.6 1"/>
-        <body name="fingertip" pos="0.11 0 0">
-          <inertial pos="0 0 0" mass="0.00418879020479" diaginertia="1.67551608191e-07 1.67551608191e-07 1.67551608191e-07"/>
-          <geom name="fingertip" type="sphere" size="0.01" pos="0 0 0" contype="0" conaffinity="1" friction="1 0 0" rgba="0.0 0.8 0.6 1"/>
+    <geom name="root" type="cylinder" size="0.011" fromto="0.0 0.0 0.0 0.0 0.0 0.02" contype="0" conaffinity="0" rgba="0.9 0.4 0.6 1"/>
+    <body name="body0" pos="0.0 0.0 0.01">
+      <inertial pos="0.05 0.0 0.0" mass="0.03560471674068433" diaginertia="5.9341194567807226e-05 0.00014835298641951807 0.00014835298641951807"/>
+      <joint name="joint0" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="false"/>
+      <geom name="link0" type="capsule" size="0.01" fromto="0.0 0.0 0.0 0.1 0.0 0.0" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0.0 0.4 0.6 1"/>
+      <body name="body1" pos="0.1 0.0 0.0">
+        <inertial pos="0.05 0.0 0.0" mass="0.03560471674068433" diaginertia="5.9341194567807226e-05 0.00014835298641951807 0.00014835298641951807"/>
+        <joint name="joint1" type="hinge" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="true" range="-3.0 3.0"/>
+        <geom name="link1" type="capsule" size="0.01" fromto="0.0 0.0 0.0 0.1 0.0 0.0" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0.0 0.4 0.6 1"/>
+        <body name="fingertip" pos="0.11 0.0 0.0">
+          <inertial pos="0.0 0.0 0.0" mass="0.004188790204786391" diaginertia="1.6755160819145568e-07 1.6755160819145568e-07 1.6755160819145568e-07"/>
+          <geom name="fingertip" type="sphere" size="0.01" pos="0.0 0.0 0.0" contype="0" conaffinity="1" friction="1.0 0 0" rgba="0.0 0.8 0.6 1"/>
         </body>
       </body>
     </body>
-    <body name="target" pos="0 0 0.01">
-      <inertial pos="0 0 0" mass="0.00305362805929" diaginertia="9.8937549121e-08 9.8937549121e-08 9.8937549121e-08"/>
-      <joint name="target_x" type="slide" axis="1 0 0" pos="0 0 0" limited="true" range="-0.27 0.27"/>
-      <joint name="target_y" type="slide" axis="0 1 0" pos="0 0 0" limited="true" range="-0.27 0.27"/>
-      <geom name="target" type="sphere" size="0.009" pos="0 0 0" contype="0" conaffinity="0" friction="1 0 0" rgba="0.9 0.2 0.2 1"/>
+    <body name="target" pos="0.0 0.0 0.01">
+      <inertial pos="0.0 0.0 0.0" mass="0.003053628059289278" diaginertia="9.89375491209726e-08 9.89375491209726e-08 9.89375491209726e-08"/>
+      <joint name="target_x" type="slide" axis="1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.27 0.27"/>
+      <joint name="target_y" type="slide" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="true" range="-0.27 0.27"/>
+      <geom name="target" type="sphere" size="0.009" pos="0.0 0.0 0.0" contype="0" conaffinity="0" friction="1.0 0 0" rgba="0.9 0.2 0.2 1"/>
     </body>
   </worldbody>
   <contact>

@@ -6,39 +6,39 @@
   <option timestep="0.004125" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
     <geom name="floor" type="plane" size="100 100 0.1" contype="2" conaffinity="2147483645" friction="0 0 0" margin="0.02" gap="0.02" rgba="0.9 0.9 0.9 1"/>
-    <body name="torso" pos="0 0 0">
-      <inertial pos="0 0 1.25" mass="3.66519142919" diaginertia="0.112643549924 0.112643549924 0.0197920337176"/>
-      <joint name="ignorex" type="slide" axis="1 0 0" pos="0 0 0" limited="false"/>
-      <joint name="ignorez" type="slide" axis="0 0 1" pos="0 0 0" limited="false"/>
-      <joint name="ignorey" type="hinge" axis="0 1 0" pos="0 0 0" limited="false"/>
-      <geom name="torso_geom" type="capsule" size="0.05" fromto="0 0 1.45 0 0 1.05" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-      <body name="thigh" pos="0 0 0">
-        <inertial pos="0 0 0.825" mass="4.05789051089" diaginertia="0.145171033027 0.145171033027 0.0219126087588"/>
-        <joint name="thigh_joint" type="hinge" axis="0 -1 0" pos="0 0 1.05" limited="true" range="-2.61799387799 0"/>
-        <geom name="thigh_geom" type="capsule" size="0.05" fromto="0 0 1.05 0 0 0.6" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-        <body name="leg" pos="0 0 0">
-          <inertial pos="0 0 0.35" mass="2.78135669598" diaginertia="0.106896809015 0.106896809015 0.0118671219028"/>
-          <joint name="leg_joint" type="hinge" axis="0 -1 0" pos="0 0 0.6" limited="true" range="-2.61799387799 0"/>
-          <geom name="leg_geom" type="capsule" size="0.04" fromto="0 0 0.6 0 0 0.1" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
-          <body name="foot" pos="0 0 0">
-            <inertial pos="0.1 0 0.1" mass="3.16672539482" diaginertia="0.0211115026321 0.0527787565803 0.0527787565803"/>
-            <joint name="foot_joint" type="hinge" axis="0 -1 0" pos="0 0 0.1" limited="true" range="-0.785398163397 0.785398163397"/>
-            <geom name="foot_geom" type="capsule" size="0.06" fromto="0 0 0.1 0.2 0 0.1" contype="1" conaffinity="0" friction="0.64 0 0" rgba="0.8 0.6 .4 1"/>
+    <body name="torso" pos="0.0 0.0 0.0">
+      <inertial pos="0.0 0.0 1.25" mass="3.665191429188092" diaginertia="0.112643549923714 0.112643549923714 0.019792033717615693"/>
+      <joint name="ignorex" type="slide" axis="1.0 0.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+      <joint name="ignorez" type="slide" axis="0.0 0.0 1.0" pos="0.0 0.0 0.0" limited="false"/>
+      <joint name="ignorey" type="hinge" axis="0.0 1.0 0.0" pos="0.0 0.0 0.0" limited="false"/>
+      <geom name="torso_geom" type="capsule" size="0.05" fromto="0.0 0.0 1.45 0.0 0.0 1.05" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+      <body name="thigh" pos="0.0 0.0 0.0">
+        <inertial pos="0.0 0.0 0.825" mass="4.057890510886817" diaginertia="0.14517103302697593 0.14517103302697593 0.02191260875878881"/>
+        <joint name="thigh_joint" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 1.05" limited="true" range="-2.6179938779914944 0.0"/>
+        <geom name="thigh_geom" type="capsule" size="0.05" fromto="0.0 0.0 1.05 0.0 0.0 0.6" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+        <body name="leg" pos="0.0 0.0 0.0">
+          <inertial pos="0.0 0.0 0.35" mass="2.781356695978164" diaginertia="0.10689680901542742 0.10689680901542742 0.011867121902840167"/>
+          <joint name="leg_joint" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 0.6" limited="true" range="-2.6179938779914944 0.0"/>
+          <geom name="leg_geom" type="capsule" size="0.04" fromto="0.0 0.0 0.6 0.0 0.0 0.1" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
+          <body name="foot" pos="0.0 0.0 0.0">
+            <inertial pos="0.1 0.0 0.1" mass="3.1667253948185112" diaginertia="0.02111150263212341 0.052778756580308527 0.052778756580308527"/>
+            <joint name="foot_joint" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 0.1" limited="true" range="-0.7853981633974483 0.7853981633974483"/>
+            <geom name="foot_geom" type="capsule" size="0.06" fromto="0.0 0.0 0.1 0.2 0.0 0.1" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba="0.8 0.6 .4 1"/>
           </body>
         </body>
       </body>
-      <body name="thigh_left" pos="0 0 0">
-        <inertial pos="0 0 0.825" mass="4.05789051089" diaginertia="0.145171033027 0.145171033027 0.0219126087588"/>
-        <joint name="thigh_left_joint" type="hinge" axis="0 -1 0" pos="0 0 1.05" limited="true" range="-2.61799387799 0"/>
-        <geom name="thigh_left_geom" type="capsule" size="0.05" fromto="0 0 1.05 0 0 0.6" contype="1" conaffinity="0" friction="0.64 0 0" rgba=".7 .3 .6 1"/>
-        <body name="leg_left" pos="0 0 0">
-          <inertial pos="0 0 0.35" mass="2.78135669598" diaginertia="0.106896809015 0.106896809015 0.0118671219028"/>
-          <joint name="leg_left_joint" type="hinge" axis="0 -1 0" pos="0 0 0.6" limited="true" range="-2.61799387799 0"/>
-          <geom name="leg_left_geom" type="capsule" size="0.04" fromto="0 0 0.6 0 0 0.1" contype="1" conaffinity="0" friction="0.64 0 0" rgba=".7 .3 .6 1"/>
-          <body name="foot_left" pos="0 0 0">
-            <inertial pos="0.1 0 0.1" mass="3.16672539482" diaginertia="0.0211115026321 0.0527787565803 0.0527787565803"/>
-            <joint name="foot_left_joint" type="hinge" axis="0 -1 0" pos="0 0 0.1" limited="true" range="-0.785398163397 0.785398163397"/>
-            <geom name="foot_left_geom" type="capsule" size="0.06" fromto="0 0 0.1 0.2 0 0.1" contype="1" conaffinity="0" friction="0.64 0 0" rgba=".7 .3 .6 1"/>
+      <body name="thigh_left" pos="0.0 0.0 0.0">
+        <inertial pos="0.0 0.0 0.825" mass="4.057890510886817" diaginertia="0.14517103302697593 0.14517103302697593 0.02191260875878881"/>
+        <joint name="thigh_left_joint" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 1.05" limited="true" range="-2.6179938779914944 0.0"/>
+        <geom name="thigh_left_geom" type="capsule" size="0.05" fromto="0.0 0.0 1.05 0.0 0.0 0.6" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba=".7 .3 .6 1"/>
+        <body name="leg_left" pos="0.0 0.0 0.0">
+          <inertial pos="0.0 0.0 0.35" mass="2.781356695978164" diaginertia="0.10689680901542742 0.10689680901542742 0.011867121902840167"/>
+          <joint name="leg_left_joint" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 0.6" limited="true" range="-2.6179938779914944 0.0"/>
+          <geom name="leg_left_geom" type="capsule" size="0.04" fromto="0.0 0.0 0.6 0.0 0.0 0.1" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba=".7 .3 .6 1"/>
+          <body name="foot_left" pos="0.0 0.0 0.0">
+            <inertial pos="0.1 0.0 0.1" mass="3.1667253948185112" diaginertia="0.02111150263212341 0.052778756580308527 0.052778756580308527"/>
+            <joint name="foot_left_joint" type="hinge" axis="0.0 -1.0 0.0" pos="0.0 0.0 0.1" limited="true" range="-0.7853981633974483 0.7853981633974483"/>
+            <geom name="foot_left_geom" type="capsule" size="0.06" fromto="0.0 0.0 0.1 0.2 0.0 0.1" contype="1" conaffinity="0" friction="0.6400000000000001 0 0" rgba=".7 .3 .6 1"/>
           </body>
         </body>
       </body>
@@ -53,11 +53,11 @@
     <exclude body1="torso" body2="foot_left"/>
   </contact>
   <actuator>
-    <motor name="thigh_joint" joint="thigh_joint" gear="40" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="leg_joint" joint="leg_joint" gear="40" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="foot_joint" joint="foot_joint" gear="12" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="thigh_left_joint" joint="thigh_left_joint" gear="40" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="leg_left_joint" joint="leg_left_joint" gear="40" ctrllimited="true" ctrlrange="-1 1"/>
-    <motor name="foot_left_joint" joint="foot_left_joint" gear="12" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="thigh_joint" joint="thigh_joint" gear="40.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="leg_joint" joint="leg_joint" gear="40.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="foot_joint" joint="foot_joint" gear="12.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="thigh_left_joint" joint="thigh_left_joint" gear="40.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="leg_left_joint" joint="leg_left_joint" gear="40.0" ctrllimited="true" ctrlrange="-1 1"/>
+    <motor name="foot_left_joint" joint="foot_left_joint" gear="12.0" ctrllimited="true" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

@@ -95,6 +95,48 @@ TEST(BulletTasks, HopperObservationTiltedAndClipped) {
   EXPECT_EQ(obs[9], 5.0);
 }
 
+TEST(BulletTasks, AntObservationTurnsTheSpeedIntoTheHeadingAndReadsTheJoints) {
+  AntBullet env;
+  env.reset();
+  // Torso yawed by 0.5 rad, moving at (1, 0.5, -0.2) m/s in the world; hip_1 at 20 deg of
+  // its [-40, 40], ankle_1 at 60 deg of [30, 100], hip_1 turning at 3 rad/s.
+  const double yaw = 0.5;
+  std::vector<double> q = qpos0(env), v(14, 0.0);
+  q[3] = std::cos(yaw / 2);
+  q[6] = std::sin(yaw / 2);
+  const int hip1 = env.model()->jnt_qposadr[env.joint_id("hip_1")];
+  const int ankle1 = env.model()->jnt_qposadr[env.joint_id("ankle_1")];
+  q[hip1] = 20 * kDeg;
+  q[ankle1] = 60 * kDeg;
+  v[0] = 1.0;
+  v[1] = 0.5;
+  v[2] = -0.2;
+  v[env.model()->jnt_dofadr[env.joint_id("hip_1")]] = 3.0;
+  env.set_state(q, v);
+  const auto obs = env.observation();
+  ASSERT_EQ(obs.size(), 28u);
+  EXPECT_NEAR(obs[0], 0.0, 1e-12);  // torso at its reset height 0.75
+  const auto xy = env.parts_xy();
+  EXPECT_NEAR(obs[1], std::sin(std::atan2(-xy[1], 1000 - xy[0]) - yaw), 1e-12);
+  EXPECT_NEAR(obs[3], 0.3 * (std::cos(yaw) * 1.0 + std::sin(yaw) * 0.5), 1e-12);  // turned by -yaw
+  EXPECT_NEAR(obs[4], 0.3 * (-std::sin(yaw) * 1.0 + std::cos(yaw) * 0.5), 1e-12);
+  EXPECT_NEAR(obs[5], 0.3 * -0.2, 1e-12);
+  EXPECT_NEAR(obs[6], 0.0, 1e-12);
+  EXPECT_NEAR(obs[7], 0.0, 1e-12);
+  // hip_1 and ankle_1 come first (the file's order), positions and speeds interleaved.
+  EXPECT_NEAR(obs[8], normalized(20 * kDeg, -40 * kDeg, 40 * kDeg), 1e-12);
+  EXPECT_NEAR(obs[9], 0.3, 1e-12);
+  EXPECT_NEAR(obs[10], normalized(60 * kDeg, 30 * kDeg, 100 * kDeg), 1e-12);
+  // A roll of 0.3 rad about x reads as roll.
+  q[3] = std::cos(0.15);
+  q[4] = std::sin(0.15);
+  q[6] = 0.0;
+  env.set_state(q, std::vector<double>(14, 0.0));
+  EXPECT_NEAR(env.observation()[6], 0.3, 1e-12);
+  // 21 parts: torso, 4 x (leg root, hip link, hip joint, foot, ankle joint); plus the floor.
+  EXPECT_EQ(env.part_count(), 22);
+}
+
 // ---- reward terms ----
 
 TEST(BulletTasks, HopperRewardTermsOnAConstructedStep) {

@@ -95,9 +95,9 @@ void append_mujoco_envs(std::vector<RegistryEntry>& out) {
                       Walker2D::kObservationSize, 6, 1.0, 0.005, task_factory<Walker2D>()));
   out.push_back(entry("HalfCheetah", "planar cheetah running forward, MuJoCo (Gym HalfCheetah-v4)",
                       HalfCheetah::kObservationSize, 6, 1.0, 0.005, task_factory<HalfCheetah>()));
-  out.push_back(entry("HalfCheetah1", "HalfCheetah with more state noise (paper's HalfCheetah1)",
+  out.push_back(entry("HalfCheetah1", "HalfCheetah (Gym HalfCheetah-v4) with more state noise (paper's HalfCheetah1)",
                       HalfCheetah::kObservationSize, 6, 1.0, 0.008, task_factory<HalfCheetah>()));
-  out.push_back(entry("HalfCheetah2", "HalfCheetah with more state noise (paper's HalfCheetah2)",
+  out.push_back(entry("HalfCheetah2", "HalfCheetah (Gym HalfCheetah-v4) with more state noise (paper's HalfCheetah2)",
                       HalfCheetah::kObservationSize, 6, 1.0, 0.01, task_factory<HalfCheetah>()));
   out.push_back(entry("Ant", "four-legged ant walking forward, MuJoCo (Gym Ant-v4)",
                       Ant::kObservationSize, 8, 1.0, 0.01, task_factory<Ant>()));

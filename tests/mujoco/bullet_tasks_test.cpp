@@ -441,6 +441,22 @@ TEST(BulletTasks, LinkDampingIsTheJacobianTransposeOfEachBodysDampingForce) {
   }
 }
 
+TEST(BulletTasks, GeneralizedVelocitiesAreClampedAtBulletsHundred) {
+  // btMultiBody's m_maxCoordinateVelocity: no joint (nor the free base) exceeds 100 after a
+  // step. Without it, random play sent Humanoid's joints past 150 rad/s and MuJoCo diverged.
+  HumanoidBullet env;
+  env.reset();
+  std::vector<double> q = qpos0(env), v(23, 0.0);
+  q[2] += 0.5;  // in the air
+  v[10] = 250.0;  // a hip, far beyond
+  v[0] = -140.0;  // the base's x speed
+  env.set_state(q, v);
+  env.step(Action(17, 0.0));
+  for (int i = 0; i < 23; ++i) EXPECT_LE(std::abs(env.data()->qvel[i]), 100.0) << "dof " << i;
+  // Clamped to -100 in the first substep, then damped: 0.04 (1 + 100) per second.
+  EXPECT_LT(env.data()->qvel[0], -90.0);
+}
+
 // ---- Reacher ----
 
 TEST(BulletTasks, ReacherObservationKeepsPyBulletsJointReading) {

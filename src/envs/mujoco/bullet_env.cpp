@@ -1,6 +1,7 @@
 // Shared base of the *Bullet tasks; see include/splinerl/envs/mujoco/bullet_env.h.
 #include "splinerl/envs/mujoco/bullet_env.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace splinerl::envs::mujoco {
@@ -42,10 +43,14 @@ std::array<double, 2> BulletEnv::relative_joint(int j) const {
 }
 
 void BulletEnv::physics_substep() {
+  const mjModel* m = model();
   mjData* d = data();
-  mj_step1(model(), d);  // positions and velocities of the state this substep starts from
+  mj_step1(m, d);  // positions and velocities of the state this substep starts from
   apply_link_damping();
-  mj_step2(model(), d);
+  mj_step2(m, d);
+  // btMultiBody::applyDeltaVeeMultiDof clamps every generalized velocity (the base's six and
+  // each joint's) to +-m_maxCoordinateVelocity after each velocity update.
+  for (int i = 0; i < m->nv; ++i) d->qvel[i] = std::clamp(d->qvel[i], -kMaxVelocity, kMaxVelocity);
 }
 
 void BulletEnv::apply_link_damping() { link_damping(data()->qfrc_applied); }

@@ -10,6 +10,8 @@
 //    in its inertial frame (btMultiBody::computeAccelerationsArticulatedBodyAlgorithmMultiDof),
 //    computed from the state the substep starts from (mj_step1, then the generalized force
 //    J^T f in qfrc_applied, then mj_step2);
+//  - Bullet's clamp of every generalized velocity to +-100 (m_maxCoordinateVelocity) after
+//    each substep;
 //  - the action exactly as the agent gave it (given_action()): PyBullet clips it only for
 //    the torques and computes its costs on the unclipped values;
 //  - PyBullet's joint reading (Joint.current_relative_position, robot_bases.py) and Euler
@@ -33,6 +35,7 @@ class BulletEnv : public MujocoEnv {
  public:
   static constexpr double kLinearDamping = 0.04;   // btMultiBody::m_linearDamping default
   static constexpr double kAngularDamping = 0.04;  // btMultiBody::m_angularDamping default
+  static constexpr double kMaxVelocity = 100.0;    // btMultiBody::m_maxCoordinateVelocity default
 
   // `model_file` is relative to model_dir(), e.g. "bullet/hopper.xml".
   BulletEnv(std::string name, const std::string& model_file, int frame_skip, int observation_size,

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "mujoco_test_util.h"
 #include "splinerl/envs/mujoco/ant_bullet.h"
@@ -135,6 +136,55 @@ TEST(BulletTasks, AntObservationTurnsTheSpeedIntoTheHeadingAndReadsTheJoints) {
   EXPECT_NEAR(env.observation()[6], 0.3, 1e-12);
   // 21 parts: torso, 4 x (leg root, hip link, hip joint, foot, ankle joint); plus the floor.
   EXPECT_EQ(env.part_count(), 22);
+}
+
+TEST(BulletTasks, ResetsFollowRobotSpecificReset) {
+  // Over many seeds: the root and every velocity as in the file, each actuated joint within
+  // U(-0.1, 0.1) and spread over it; the pendulums' hinge, Reacher's target and joints.
+  std::vector<std::unique_ptr<BulletWalker>> walkers;
+  walkers.push_back(std::make_unique<HopperBullet>());
+  walkers.push_back(std::make_unique<AntBullet>());
+  walkers.push_back(std::make_unique<HumanoidBullet>());
+  for (auto& env : walkers) {
+    const mjModel* m = env->model();
+    double lo = 1.0, hi = -1.0;
+    for (std::uint64_t seed = 0; seed < 40; ++seed) {
+      env->seed(seed);
+      env->reset();
+      const mjData* d = env->data();
+      for (int i = 0; i < m->nv; ++i) ASSERT_EQ(d->qvel[i], 0.0) << env->name();
+      std::vector<bool> actuated(m->nq, false);
+      for (int j : env->joints()) {
+        const double q = d->qpos[m->jnt_qposadr[j]];
+        actuated[m->jnt_qposadr[j]] = true;
+        ASSERT_GE(q, -0.1);
+        ASSERT_LT(q, 0.1);
+        lo = std::min(lo, q);
+        hi = std::max(hi, q);
+      }
+      for (int i = 0; i < m->nq; ++i) {
+        if (!actuated[i]) {
+          ASSERT_EQ(d->qpos[i], m->qpos0[i]) << env->name() << " qpos " << i;
+        }
+      }
+    }
+    EXPECT_LT(lo, -0.09) << env->name();
+    EXPECT_GT(hi, 0.09) << env->name();
+  }
+  for (std::uint64_t seed = 0; seed < 40; ++seed) {
+    InvertedPendulumSwingupBullet swing;
+    swing.seed(seed);
+    swing.reset();
+    EXPECT_NEAR(swing.theta(), 3.1415, 0.1);
+    EXPECT_EQ(swing.data()->qpos[0], 0.0);
+    ReacherBullet reacher;
+    reacher.seed(seed);
+    const auto obs = reacher.reset();
+    EXPECT_LE(std::abs(obs[0]), 0.27);
+    EXPECT_LE(std::abs(obs[1]), 0.27);
+    EXPECT_LE(std::abs(reacher.data()->qpos[0]), 3.14);
+    EXPECT_LE(std::abs(reacher.data()->qpos[1]), 3.14);
+  }
 }
 
 // ---- reward terms ----

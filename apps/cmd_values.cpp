@@ -58,7 +58,7 @@ splinerl::cli::RegisterCommand reg({"values", "Print a trained run's values at s
     auto env = envs::make_env(cfg.run.env, cfg.env);
     const auto range = env->reward_range();
     double lo = -INFINITY, hi = INFINITY;
-    if (range) std::tie(lo, hi) = envs::value_bounds(*range, cfg.agent.gamma);
+    if (range) std::tie(lo, hi) = envs::value_bounds(*range, config::discount(cfg));
 
     std::vector<std::vector<double>> obs;  // distinct start states (a deterministic start gives one)
     for (int64_t i = 0; i < *states; ++i) {
@@ -95,7 +95,7 @@ splinerl::cli::RegisterCommand reg({"values", "Print a trained run's values at s
     const bool within = known && vmin >= lo && vmax <= hi;
     if (*json) {
       nlohmann::json j = {{"run", *run}, {"checkpoint", *checkpoint}, {"episode", r.episode}, {"env", cfg.run.env},
-                          {"head", cfg.head.kind}, {"gamma", cfg.agent.gamma}, {"taus", t}, {"values", rows},
+                          {"head", cfg.head.kind}, {"gamma", splinerl::config::discount(cfg)}, {"taus", t}, {"values", rows},
                           {"min", vmin}, {"max", vmax}};
       if (known) {
         auto side = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
@@ -106,7 +106,7 @@ splinerl::cli::RegisterCommand reg({"values", "Print a trained run's values at s
       return 0;
     }
     std::cout << "values of " << *run << " (" << *checkpoint << " checkpoint, episode " << r.episode << "; "
-              << cfg.run.env << ", head " << cfg.head.kind << ", gamma " << cfg.agent.gamma << ") at " << S
+              << cfg.run.env << ", head " << cfg.head.kind << ", gamma " << config::discount(cfg) << ") at " << S
               << (S == 1 ? " start state:\n" : " start states:\n");
     std::cout << "  state action      mean   quantiles at tau = (2i+1)/" << 2 * n << "\n";
     for (const auto& row : rows) {
@@ -123,7 +123,7 @@ splinerl::cli::RegisterCommand reg({"values", "Print a trained run's values at s
     } else {
       std::cout << "values range from " << number(vmin) << " to " << number(vmax) << "; " << cfg.run.env
                 << "'s rewards (in [" << number(range->first) << ", " << number(range->second) << "]) and gamma "
-                << cfg.agent.gamma << " allow [" << number(lo) << ", " << number(hi) << "]: "
+                << config::discount(cfg) << " allow [" << number(lo) << ", " << number(hi) << "]: "
                 << (within ? "within the bounds" : "OUTSIDE the bounds (no return of the task can reach them)") << "\n";
     }
     return 0;

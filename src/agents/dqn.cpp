@@ -1,5 +1,7 @@
 #include "splinerl/agents/dqn.h"
 
+#include "splinerl/config/config.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -10,36 +12,22 @@ namespace splinerl::agents {
 
 using torch::Tensor;
 
-uint64_t derive_seed(uint64_t seed, uint64_t stream) {
-  uint64_t z = seed + 0x9E3779B97F4A7C15ULL * (stream + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  return z ^ (z >> 31);
-}
-
-QNetworkImpl::QNetworkImpl(int64_t obs_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
-                           const heads::HeadConfig& head_config, const std::string& activation) {
-  body = register_module("body", nets::Mlp(obs_dim, hidden, activation));
-  head = register_module("head", heads::make_head(head_config, body->output_dim(), num_actions));
-}
 
 namespace {
-void check_config(const DqnConfig& c) {
-  auto fail = [](const std::string& m) { throw std::invalid_argument(m); };
-  if (!(c.gamma >= 0 && c.gamma <= 1)) fail("agent.gamma must be in [0, 1]");
-  if (!(c.lr > 0)) fail("agent.lr must be > 0");
-  if (!(c.adam_eps > 0)) fail("agent.adam_eps must be > 0");
-  if (c.batch_size < 1) fail("agent.batch_size must be >= 1");
-  if (c.learning_starts < 1) fail("agent.learning_starts must be >= 1");
-  if (c.train_every < 1) fail("agent.train_every must be >= 1");
-  if (c.target_update_interval < 1) fail("agent.target_update_interval must be >= 1");
-  if (!(c.max_grad_norm >= 0)) fail("agent.max_grad_norm must be >= 0");
+// The [agent] keys' declared ranges (config::check_agent_config), as invalid_argument.
+const DqnConfig& check_config(const DqnConfig& c) {
+  try {
+    config::check_agent_config(c);
+  } catch (const config::ConfigError& e) {
+    throw std::invalid_argument(e.what());
+  }
+  return c;
 }
 }  // namespace
 
 DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
                    int64_t num_actions, uint64_t seed, const config::ExplorationSection& exploration)
-    : config_((check_config(config), config)),
+    : config_(check_config(config)),
       exploration_(exploration),
       obs_dim_(obs_dim),
       num_actions_(num_actions),
@@ -49,44 +37,24 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
   space_.kind = envs::ActionSpace::Kind::Discrete;
   space_.n = static_cast<int>(num_actions);
   torch::manual_seed(derive_seed(seed, 3));
-  online_ = QNetwork(obs_dim, num_actions, config.hidden, head, config.activation);
-  target_ = QNetwork(obs_dim, num_actions, config.hidden, head, config.activation);
-  nets::hard_update(*target_, *online_);
-  for (auto& p : target_->parameters()) p.set_requires_grad(false);
-  // The body and the head's main parameters go to Adam; an auxiliary network (FQF's
-  // fraction proposal) gets its own RMSProp (Appendix A.2).
-  std::vector<Tensor> main = online_->body->parameters();
-  for (auto& p : online_->head->main_parameters()) main.push_back(p);
-  optimizer_ = std::make_unique<torch::optim::Adam>(main, torch::optim::AdamOptions(config.lr).eps(config.adam_eps));
-  auto aux = online_->head->auxiliary_parameters();
-  if (!aux.empty()) {
-    aux_optimizer_ = std::make_unique<torch::optim::RMSprop>(aux, torch::optim::RMSpropOptions(online_->head->auxiliary_lr()));
-  }
+  CriticOptions co;
+  co.input_dim = obs_dim;
+  co.num_actions = num_actions;
+  co.hidden = config.hidden;
+  co.activation = config.activation;
+  co.lr = config.lr;
+  co.adam_eps = config.adam_eps;
+  co.max_grad_norm = config.max_grad_norm;
+  critic_ = std::make_unique<Critic>(co, head);
   stat_specs_ = {{"loss", Reduce::Mean, "the head's loss, mean over the batch"},
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of the main gradient before any clip"}};
-  if (aux_optimizer_) stat_specs_.push_back({"aux_loss", Reduce::Mean, "loss of the head's auxiliary network"});
+  if (critic_->has_auxiliary()) stat_specs_.push_back({"aux_loss", Reduce::Mean, "loss of the head's auxiliary network"});
   stat_specs_.push_back({"q_mean", Reduce::Mean, "mean predicted value (all states, actions, quantiles of the batch)"});
   stat_specs_.push_back({"q_min", Reduce::Min, "smallest predicted value"});
   stat_specs_.push_back({"q_max", Reduce::Max, "largest predicted value"});
   stat_specs_.push_back({"q_absmax", Reduce::Max, "largest absolute predicted value"});
-  for (auto& d : online_->head->diagnostic_specs()) stat_specs_.push_back(d);
+  for (auto& d : online()->head->diagnostic_specs()) stat_specs_.push_back(d);
 }
-
-namespace {
-// Mean, min, max and largest absolute value of a tensor's elements.
-std::array<double, 4> value_summary(const Tensor& values) {
-  const Tensor c = values.detach().to(torch::kDouble).contiguous();
-  const double* p = c.data_ptr<double>();
-  const int64_t n = c.numel();
-  double sum = 0.0, lo = INFINITY, hi = -INFINITY;
-  for (int64_t i = 0; i < n; ++i) {
-    sum += p[i];
-    lo = std::min(lo, p[i]);
-    hi = std::max(hi, p[i]);
-  }
-  return {sum / static_cast<double>(n), lo, hi, std::max(std::abs(lo), std::abs(hi))};
-}
-}  // namespace
 
 Tensor DqnAgent::obs_tensor(const std::vector<double>& obs) const {
   TORCH_CHECK(static_cast<int64_t>(obs.size()) == obs_dim_, "observation has ", obs.size(),
@@ -99,8 +67,8 @@ Tensor DqnAgent::obs_tensor(const std::vector<double>& obs) const {
 
 int64_t DqnAgent::greedy(const std::vector<double>& obs) {
   torch::NoGradGuard ng;
-  Tensor f = online_->features(obs_tensor(obs));
-  return online_->head->forward(f, heads::Pass::Act).mean.argmax(1).item<int64_t>();
+  Tensor f = online()->features(obs_tensor(obs));
+  return online()->head->forward(f, heads::Pass::Act).mean.argmax(1).item<int64_t>();
 }
 
 int64_t DqnAgent::act(const std::vector<double>& obs, double epsilon) {
@@ -157,9 +125,9 @@ Tensor DqnAgent::td_target(const replay::Batch& b) {
   // Hasselt et al. 2016); no bootstrap from terminal states (truncated transitions do
   // bootstrap).
   torch::NoGradGuard ng;
-  heads::ReturnSamples next = target_->head->forward(target_->features(b.next_obs), heads::Pass::Target);
+  heads::ReturnSamples next = target()->head->forward(target()->features(b.next_obs), heads::Pass::Target);
   Tensor chooser = config_.double_q
-                       ? online_->head->forward(online_->features(b.next_obs), heads::Pass::Act).mean
+                       ? online()->head->forward(online()->features(b.next_obs), heads::Pass::Act).mean
                        : next.mean;
   return bellman_target(b.rewards, b.terminated, config_.gamma, next.values, chooser);
 }
@@ -171,45 +139,36 @@ UpdateStats DqnAgent::update(const replay::Batch& b) {
   const int64_t B = actions.size(0);
 
   // Online distribution of the taken actions at the head's training fractions.
-  Tensor features = online_->features(b.obs);
-  heads::ReturnSamples online = online_->head->forward(features, heads::Pass::Train);
-  const int64_t N = online.values.size(-1);
-  Tensor pred = online.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
+  QNetwork& net = online();
+  Tensor features = net->features(b.obs);
+  heads::ReturnSamples train = net->head->forward(features, heads::Pass::Train);
+  const int64_t N = train.values.size(-1);
+  Tensor pred = train.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
   const Tensor target = td_target(b);
 
-  Tensor loss = online_->head->loss(pred, online.taus, target).mean();
-  optimizer_->zero_grad();
-  loss.backward();
+  Tensor loss = net->head->loss(pred, train.taus, target).mean();
   UpdateStats stats;
-  const std::vector<Tensor>& params = optimizer_->param_groups()[0].params();
-  if (config_.max_grad_norm > 0) {
-    stats.grad_norm = torch::nn::utils::clip_grad_norm_(params, config_.max_grad_norm);  // the norm before clipping
-  } else {
-    stats.grad_norm = nets::grad_norm(params);
-  }
-  optimizer_->step();
-
+  stats.grad_norm = critic_->step(loss);
   stats.loss = loss.item<double>();
-  if (aux_optimizer_) {
-    Tensor aux = online_->head->auxiliary_loss(features.detach(), actions, online).mean();
-    aux_optimizer_->zero_grad();
-    aux.backward();
-    aux_optimizer_->step();
-    stats.auxiliary_loss = aux.item<double>();
-  }
+  stats.auxiliary_loss = critic_->auxiliary_step(features, actions, train);
   stats.values = {stats.loss, stats.grad_norm};
-  if (aux_optimizer_) stats.values.push_back(stats.auxiliary_loss);
-  for (double v : value_summary(online.values)) stats.values.push_back(v);
-  for (double v : online.diagnostics) stats.values.push_back(v);
+  if (critic_->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
+  for (double v : value_summary(train.values)) stats.values.push_back(v);
+  for (double v : train.diagnostics) stats.values.push_back(v);
   TORCH_CHECK(stats.values.size() == stat_specs_.size(), "DqnAgent: the update has ", stats.values.size(),
               " statistics but declares ", stat_specs_.size(), " (the head's diagnostics do not match its specs)");
-  if (++updates_ % config_.target_update_interval == 0) nets::hard_update(*target_, *online_);
+  ++updates_;
+  if (config_.target_update_tau > 0) {
+    critic_->soft_update(config_.target_update_tau);
+  } else if (updates_ % config_.target_update_interval == 0) {
+    critic_->hard_update();
+  }
   return stats;
 }
 
 Tensor DqnAgent::quantile_function(const Tensor& obs, const Tensor& taus) {
   torch::NoGradGuard ng;
-  return online_->head->quantile_function(online_->features(obs.to(torch::kFloat32)), taus.to(torch::kFloat32));
+  return online()->head->quantile_function(online()->features(obs.to(torch::kFloat32)), taus.to(torch::kFloat32));
 }
 
 Tensor DqnAgent::quantile_function(const Tensor& obs, const Tensor& actions, const Tensor& taus) {
@@ -224,33 +183,16 @@ Tensor DqnAgent::values(const Tensor& obs, const Tensor& actions) {
 
 Tensor DqnAgent::q_values(const Tensor& obs) {
   torch::NoGradGuard ng;
-  return online_->head->forward(online_->features(obs.to(torch::kFloat32)), heads::Pass::Act).mean;
+  return online()->head->forward(online()->features(obs.to(torch::kFloat32)), heads::Pass::Act).mean;
 }
 
-void DqnAgent::save_policy(torch::serialize::OutputArchive& ar) const {
-  torch::serialize::OutputArchive net;
-  online_->save(net);
-  ar.write("online", net);
-}
+void DqnAgent::save_policy(torch::serialize::OutputArchive& ar) const { critic_->save_online(ar); }
 
-void DqnAgent::load_policy(torch::serialize::InputArchive& ar) {
-  torch::serialize::InputArchive net;
-  ar.read("online", net);
-  online_->load(net);
-}
+void DqnAgent::load_policy(torch::serialize::InputArchive& ar) { critic_->load_online(ar); }
 
 void DqnAgent::save(torch::serialize::OutputArchive& ar) const {
-  save_policy(ar);
-  torch::serialize::OutputArchive tgt, opt, rep;
-  target_->save(tgt);
-  ar.write("target", tgt);
-  optimizer_->save(opt);
-  ar.write("optimizer", opt);
-  if (aux_optimizer_) {
-    torch::serialize::OutputArchive aux;
-    aux_optimizer_->save(aux);
-    ar.write("aux_optimizer", aux);
-  }
+  critic_->save(ar);  // online, target, optimizer (and aux_optimizer)
+  torch::serialize::OutputArchive rep;
   replay_.save(rep);
   ar.write("replay", rep);
   std::ostringstream rng;
@@ -260,17 +202,8 @@ void DqnAgent::save(torch::serialize::OutputArchive& ar) const {
 }
 
 void DqnAgent::load(torch::serialize::InputArchive& ar) {
-  load_policy(ar);
-  torch::serialize::InputArchive tgt, opt, rep;
-  ar.read("target", tgt);
-  target_->load(tgt);
-  ar.read("optimizer", opt);
-  optimizer_->load(opt);
-  if (aux_optimizer_) {
-    torch::serialize::InputArchive aux;
-    ar.read("aux_optimizer", aux);
-    aux_optimizer_->load(aux);
-  }
+  critic_->load(ar);
+  torch::serialize::InputArchive rep;
   ar.read("replay", rep);
   replay_.load(rep);
   c10::IValue rng;

@@ -3,13 +3,21 @@
 #include <stdexcept>
 
 #include "splinerl/agents/agent.h"
+#include "splinerl/agents/ddpg.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/config/config.h"
 
 namespace splinerl::agents {
 
+uint64_t derive_seed(uint64_t seed, uint64_t stream) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ULL * (stream + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
 const std::vector<std::string>& agent_names() {
-  static const std::vector<std::string> names = {"dqn"};
+  static const std::vector<std::string> names = {"dqn", "ddpg"};
   return names;
 }
 
@@ -20,6 +28,13 @@ std::unique_ptr<Agent> make_agent(const config::RunConfig& c, int64_t obs_dim, c
                                   " has continuous actions (a Box of " + std::to_string(space.n) + ")");
     }
     return std::make_unique<DqnAgent>(c.agent, c.head, obs_dim, space.n, c.run.seed, c.exploration);
+  }
+  if (c.run.agent == "ddpg") {
+    if (space.discrete()) {
+      throw std::invalid_argument("run.agent = \"ddpg\" needs continuous actions, but " + c.run.env + " has " +
+                                  std::to_string(space.n) + " discrete actions (use run.agent = \"dqn\")");
+    }
+    return std::make_unique<DdpgAgent>(c.ddpg, c.head, obs_dim, space, c.run.seed);
   }
   std::string known;
   for (const auto& n : agent_names()) known += (known.empty() ? "" : ", ") + n;

@@ -6,6 +6,7 @@
 #include <toml++/toml.h>
 
 #include <cmath>
+#include <variant>
 #include <fstream>
 #include <limits>
 #include <set>
@@ -121,6 +122,151 @@ class Section {
   std::set<std::string> seen_;
 };
 
+// One key of an agent's [agent] section, declared once: the parser, to_toml and
+// agent_keys() (the listing) all read this table, and check_agent_config validates a
+// struct built in code against the same ranges.
+template <class S>
+struct Key {
+  const char* name;
+  const char* doc;
+  std::variant<double S::*, int64_t S::*, bool S::*, std::string S::*, std::vector<int64_t> S::*> member;
+  double lo = 0.0, hi = 0.0;   // numbers and integers; list entries
+  bool lo_open = false, hi_open = false;
+  std::vector<std::string> choices = {};  // strings; empty: any
+};
+
+constexpr double kIntMax = 9.2e18;
+
+template <class S>
+void read_keys(Section& sec, S& out, const std::vector<Key<S>>& keys) {
+  for (const auto& k : keys) {
+    if (auto m = std::get_if<double S::*>(&k.member)) {
+      sec.number(k.name, out.*(*m), k.lo, k.hi, k.lo_open, k.hi_open);
+    } else if (auto m = std::get_if<int64_t S::*>(&k.member)) {
+      sec.integer(k.name, out.*(*m), static_cast<int64_t>(k.lo),
+                  k.hi >= kIntMax ? std::numeric_limits<int64_t>::max() : static_cast<int64_t>(k.hi));
+    } else if (auto m = std::get_if<bool S::*>(&k.member)) {
+      sec.boolean(k.name, out.*(*m));
+    } else if (auto m = std::get_if<std::string S::*>(&k.member)) {
+      sec.str(k.name, out.*(*m), k.choices);
+    } else if (auto m = std::get_if<std::vector<int64_t> S::*>(&k.member)) {
+      sec.int_list(k.name, out.*(*m), static_cast<int64_t>(k.lo), static_cast<int64_t>(k.hi));
+    }
+  }
+}
+
+template <class S>
+toml::table write_keys(const S& in, const std::vector<Key<S>>& keys) {
+  toml::table t;
+  for (const auto& k : keys) {
+    if (auto m = std::get_if<double S::*>(&k.member)) {
+      t.insert(k.name, in.*(*m));
+    } else if (auto m = std::get_if<int64_t S::*>(&k.member)) {
+      t.insert(k.name, in.*(*m));
+    } else if (auto m = std::get_if<bool S::*>(&k.member)) {
+      t.insert(k.name, in.*(*m));
+    } else if (auto m = std::get_if<std::string S::*>(&k.member)) {
+      t.insert(k.name, in.*(*m));
+    } else if (auto m = std::get_if<std::vector<int64_t> S::*>(&k.member)) {
+      toml::array a;
+      for (auto v : in.*(*m)) a.push_back(v);
+      t.insert(k.name, a);
+    }
+  }
+  return t;
+}
+
+// Validates a struct against its key table: the same messages as the parser's.
+template <class S>
+void check_keys(const S& in, const std::vector<Key<S>>& keys) {
+  toml::table t = write_keys(in, keys);
+  Section sec(&t, "agent");
+  S copy = in;
+  read_keys(sec, copy, keys);
+}
+
+template <class S>
+std::vector<KeyDoc> docs_of(const std::vector<Key<S>>& keys, const S& defaults) {
+  std::vector<KeyDoc> out;
+  for (const auto& k : keys) {
+    std::ostringstream v;
+    if (auto m = std::get_if<double S::*>(&k.member)) v << defaults.*(*m);
+    if (auto m = std::get_if<int64_t S::*>(&k.member)) v << defaults.*(*m);
+    if (auto m = std::get_if<bool S::*>(&k.member)) v << (defaults.*(*m) ? "true" : "false");
+    if (auto m = std::get_if<std::string S::*>(&k.member)) v << '"' << defaults.*(*m) << '"';
+    if (auto m = std::get_if<std::vector<int64_t> S::*>(&k.member)) {
+      v << '[';
+      for (size_t i = 0; i < (defaults.*(*m)).size(); ++i) v << (i ? ", " : "") << (defaults.*(*m))[i];
+      v << ']';
+    }
+    std::string range;
+    if (std::holds_alternative<double S::*>(k.member) || std::holds_alternative<int64_t S::*>(k.member) ||
+        std::holds_alternative<std::vector<int64_t> S::*>(k.member)) {
+      std::ostringstream r;
+      r << (k.lo_open ? "(" : "[") << k.lo << ", ";
+      if (k.hi >= kIntMax) {
+        r << "inf";
+      } else {
+        r << k.hi;
+      }
+      r << (k.hi_open ? ")" : "]");
+      range = r.str();
+    } else if (!k.choices.empty()) {
+      range = join(k.choices);
+    } else if (std::holds_alternative<bool S::*>(k.member)) {
+      range = "true, false";
+    }
+    out.push_back({k.name, v.str(), range, k.doc});
+  }
+  return out;
+}
+
+const std::vector<Key<DqnConfig>>& dqn_keys() {
+  using C = DqnConfig;
+  static const std::vector<Key<C>> keys = {
+      {"gamma", "discount factor (Table 2)", &C::gamma, 0, 1},
+      {"lr", "Adam learning rate (Table 2)", &C::lr, 0, 1, true},
+      {"adam_eps", "Adam epsilon", &C::adam_eps, 0, 1, true},
+      {"batch_size", "minibatch size (Table 2)", &C::batch_size, 1, 1 << 20},
+      {"replay_capacity", "transitions kept", &C::replay_capacity, 1, 4294967296.0},
+      {"learning_starts", "env steps before the first update", &C::learning_starts, 1, kIntMax},
+      {"train_every", "env steps per update", &C::train_every, 1, kIntMax},
+      {"target_update_interval", "updates between hard target copies (when target_update_tau = 0)",
+       &C::target_update_interval, 1, kIntMax},
+      {"target_update_tau", "soft target update after every update, target <- tau online + (1 - tau) target; 0: hard copies",
+       &C::target_update_tau, 0, 1},
+      {"max_grad_norm", "gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
+      {"double_q", "Double DQN target: the online net picks a*, the target net evaluates it", &C::double_q},
+      {"activation", "feature extractor activation", &C::activation, 0, 0, false, false, nets::activation_names()},
+      {"hidden", "feature extractor layer sizes (Table 2)", &C::hidden, 1, 1 << 16},
+  };
+  return keys;
+}
+
+const std::vector<Key<DdpgConfig>>& ddpg_keys() {
+  using C = DdpgConfig;
+  static const std::vector<Key<C>> keys = {
+      {"gamma", "discount factor (Table 4)", &C::gamma, 0, 1},
+      {"actor_lr", "Adam learning rate of the actor (Table 4)", &C::actor_lr, 0, 1, true},
+      {"critic_lr", "Adam learning rate of the critic (Table 4)", &C::critic_lr, 0, 1, true},
+      {"critic_weight_decay", "L2 weight decay of the critic (A.3)", &C::critic_weight_decay, 0, 1},
+      {"adam_eps", "Adam epsilon (both networks)", &C::adam_eps, 0, 1, true},
+      {"tau", "soft target update sigma (A.3)", &C::tau, 0, 1, true},
+      {"batch_size", "minibatch size (Table 4)", &C::batch_size, 1, 1 << 20},
+      {"replay_capacity", "transitions kept", &C::replay_capacity, 1, 4294967296.0},
+      {"learning_starts", "env steps before the first update", &C::learning_starts, 1, kIntMax},
+      {"random_steps", "uniformly random actions for the first env steps", &C::random_steps, 0, kIntMax},
+      {"train_every", "env steps per update", &C::train_every, 1, kIntMax},
+      {"actor_hidden", "actor layer sizes (Table 4)", &C::actor_hidden, 1, 1 << 16},
+      {"critic_hidden", "critic feature extractor layer sizes (Table 4)", &C::critic_hidden, 1, 1 << 16},
+      {"activation", "activation of both networks", &C::activation, 0, 0, false, false, nets::activation_names()},
+      {"ou_theta", "Ornstein-Uhlenbeck mean reversion", &C::ou_theta, 0, 1},
+      {"ou_sigma", "Ornstein-Uhlenbeck scale, in the actor's [-1, 1] units (A.3)", &C::ou_sigma, 0, 10},
+      {"max_grad_norm", "critic gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
+  };
+  return keys;
+}
+
 const toml::table* section(const toml::table& root, const char* name) {
   const toml::node* n = root.get(name);
   if (!n) return nullptr;
@@ -171,7 +317,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
   {
     Section s(section(root, "run"), "run");
     s.str("env", c.run.env);
-    s.str("agent", c.run.agent, {"dqn"});
+    s.str("agent", c.run.agent, {"dqn", "ddpg"});
     s.unsigned_int("seed", c.run.seed);
     s.integer("episodes", c.run.episodes, 0, kMax);
     s.integer("steps", c.run.steps, 0, kMax);
@@ -196,20 +342,13 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     }
   }
   {
+    // [agent]: the keys of the agent run.agent names (declared once, above).
     Section s(section(root, "agent"), "agent");
-    auto& a = c.agent;
-    s.number("gamma", a.gamma, 0, 1);
-    s.number("lr", a.lr, 0, 1, true);
-    s.number("adam_eps", a.adam_eps, 0, 1, true);
-    s.integer("batch_size", a.batch_size, 1, 1 << 20);
-    s.integer("replay_capacity", a.replay_capacity, 1, int64_t(1) << 32);
-    s.integer("learning_starts", a.learning_starts, 1, kMax);
-    s.integer("train_every", a.train_every, 1, kMax);
-    s.integer("target_update_interval", a.target_update_interval, 1, kMax);
-    s.number("max_grad_norm", a.max_grad_norm, 0, 1e12);
-    s.boolean("double_q", a.double_q);
-    s.str("activation", a.activation, nets::activation_names());
-    s.int_list("hidden", a.hidden, 1, 1 << 16);
+    if (c.run.agent == "ddpg") {
+      read_keys(s, c.ddpg, ddpg_keys());
+    } else {
+      read_keys(s, c.agent, dqn_keys());
+    }
     s.finish();
   }
   {
@@ -303,17 +442,9 @@ std::string to_toml(const RunConfig& c) {
   toml::table env;
   for (const auto& [k, v] : c.env) env.insert(k, v);
   root.insert("env", env);
-  toml::array hidden;
-  for (auto h : c.agent.hidden) hidden.push_back(h);
-  const auto& a = c.agent;
-  root.insert("agent", toml::table{{"gamma", a.gamma}, {"lr", a.lr}, {"adam_eps", a.adam_eps},
-                                    {"batch_size", a.batch_size}, {"replay_capacity", a.replay_capacity},
-                                    {"learning_starts", a.learning_starts}, {"train_every", a.train_every},
-                                    {"target_update_interval", a.target_update_interval},
-                                    {"max_grad_norm", a.max_grad_norm}, {"double_q", a.double_q},
-                                    {"activation", a.activation}, {"hidden", hidden}});
+  root.insert("agent", c.run.agent == "ddpg" ? write_keys(c.ddpg, ddpg_keys()) : write_keys(c.agent, dqn_keys()));
   const auto& e = c.exploration;
-  root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
+  if (c.run.agent == "dqn") root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
                                           {"epsilon_min", e.epsilon_min}, {"decay", e.decay},
                                           {"halve_every_episodes", e.halve_every_episodes},
                                           {"random_steps", e.random_steps},
@@ -337,6 +468,17 @@ std::string to_toml(const RunConfig& c) {
   out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
   return out.str();
 }
+
+double discount(const RunConfig& c) { return c.run.agent == "ddpg" ? c.ddpg.gamma : c.agent.gamma; }
+
+std::vector<KeyDoc> agent_keys(const std::string& agent) {
+  if (agent == "dqn") return docs_of(dqn_keys(), DqnConfig{});
+  if (agent == "ddpg") return docs_of(ddpg_keys(), DdpgConfig{});
+  fail("no agent \"" + agent + "\" (known: dqn, ddpg)");
+}
+
+void check_agent_config(const DqnConfig& c) { check_keys(c, dqn_keys()); }
+void check_agent_config(const DdpgConfig& c) { check_keys(c, ddpg_keys()); }
 
 double epsilon_at(const ExplorationSection& e, int64_t steps, int64_t episodes) {
   if (steps < e.random_steps) return 1.0;

@@ -2,6 +2,7 @@
 #include <memory>
 
 #include "splinerl/envs/cartpole.h"
+#include "splinerl/envs/point_reach.h"
 #include "splinerl/envs/registry_entries.h"
 #include "splinerl/envs/windy_gridworld.h"
 
@@ -34,6 +35,18 @@ void append_classic_envs(std::vector<RegistryEntry>& out) {
     e.make = [](const EnvOptions& o) -> std::unique_ptr<Env> {
       return std::make_unique<WindyGridworld>(windy_gridworld_options(o));
     };
+    out.push_back(std::move(e));
+  }
+  {
+    RegistryEntry e;
+    e.info.name = "PointReach";
+    e.info.observation_size = 2;
+    e.info.action_space = PointReach().action_space();
+    e.info.summary =
+        "Toy continuous task (not in the paper): a point in [-1, 1] moved by step_size * a must reach a target; "
+        "reward -|x - g|, 20 steps; for testing continuous agents in seconds";
+    e.info.default_options = point_reach_default_options();
+    e.make = [](const EnvOptions& o) -> std::unique_ptr<Env> { return std::make_unique<PointReach>(point_reach_options(o)); };
     out.push_back(std::move(e));
   }
 }

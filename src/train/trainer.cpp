@@ -489,7 +489,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   }
   if (std::isfinite(s.q_absmax)) j["max_q_absmax"] = s.q_absmax;
   if (const auto range = env->reward_range()) {
-    const auto b = envs::value_bounds(*range, cfg.agent.gamma);
+    const auto b = envs::value_bounds(*range, config::discount(cfg));
     auto side = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     j["value_bounds"] = {side(b.first), side(b.second)};
   }

@@ -85,6 +85,9 @@ class Agent {
   virtual void load_policy(torch::serialize::InputArchive& archive) = 0;
 };
 
+// Derives independent seeds for a run's random streams from its one seed (SplitMix64).
+uint64_t derive_seed(uint64_t seed, uint64_t stream);
+
 // Builds the agent that run.agent names for a task with these spaces; raises
 // std::invalid_argument naming the mismatch (a DQN on continuous actions, say) or the
 // unknown name.

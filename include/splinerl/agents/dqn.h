@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "splinerl/agents/agent.h"
+#include "splinerl/agents/critic.h"
 #include "splinerl/config/agent_config.h"
 #include "splinerl/heads/head.h"
 #include "splinerl/nets/mlp.h"
@@ -20,16 +21,6 @@ namespace splinerl::agents {
 
 using DqnConfig = config::DqnConfig;  // include/splinerl/config/agent_config.h
 
-// Features + head, the unit copied into the target network.
-class QNetworkImpl : public torch::nn::Module {
- public:
-  QNetworkImpl(int64_t obs_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
-               const heads::HeadConfig& head, const std::string& activation = "relu");
-  torch::Tensor features(const torch::Tensor& obs) { return body->forward(obs); }
-  nets::Mlp body{nullptr};
-  heads::Head head;
-};
-TORCH_MODULE(QNetwork);
 
 // DQN with any head. Explore: epsilon-greedy on the head's mean, epsilon from the
 // exploration schedule at the agent's own count of steps and episodes; Evaluate: greedy,
@@ -87,8 +78,8 @@ class DqnAgent : public Agent {
   torch::Tensor q_values(const torch::Tensor& obs);
 
   // The networks themselves (tests and analyses; the trainer does not need them).
-  QNetwork& online() { return online_; }
-  QNetwork& target() { return target_; }
+  QNetwork& online() { return critic_->online(); }
+  QNetwork& target() { return critic_->target(); }
   int64_t num_actions() const { return num_actions_; }
   const DqnConfig& config() const { return config_; }
 
@@ -99,9 +90,7 @@ class DqnAgent : public Agent {
   config::ExplorationSection exploration_;
   int64_t obs_dim_, num_actions_;
   envs::ActionSpace space_;
-  QNetwork online_{nullptr}, target_{nullptr};
-  std::unique_ptr<torch::optim::Adam> optimizer_;
-  std::unique_ptr<torch::optim::RMSprop> aux_optimizer_;  // only when the head has one
+  std::unique_ptr<Critic> critic_;
   replay::ReplayBuffer replay_;
   std::mt19937_64 explore_rng_, eval_rng_;
   int64_t updates_ = 0, steps_ = 0, episodes_ = 0;
@@ -116,7 +105,5 @@ class DqnAgent : public Agent {
 torch::Tensor bellman_target(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
                              const torch::Tensor& next_values, const torch::Tensor& chooser);
 
-// Derives independent seeds for a run's random streams from its one seed (SplitMix64).
-uint64_t derive_seed(uint64_t seed, uint64_t stream);
 
 }  // namespace splinerl::agents

@@ -17,13 +17,39 @@ struct DqnConfig {
   int64_t replay_capacity = 100000;        // transitions kept
   int64_t learning_starts = 1000;          // env steps before the first update
   int64_t train_every = 1;                 // env steps per update
-  int64_t target_update_interval = 100;    // updates between hard target copies
+  int64_t target_update_interval = 100;    // updates between hard target copies ...
+  double target_update_tau = 0.0;          // ... or, when > 0, a soft update after every
+                                           // update: target <- tau online + (1 - tau) target
   double max_grad_norm = 0.0;              // gradient-norm clip; 0 = off
   bool double_q = false;                   // Double DQN: the online net picks the target
                                            // action a*, the target net evaluates it (not in
                                            // the paper; off by default)
   std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
   std::string activation = "relu";         // its activation (nets::Mlp; not in the paper)
+};
+
+// DDPG (Lillicrap et al. 2016) with a distributional critic (the paper's Algorithms 1-3,
+// Appendix A.3, Table 4).
+struct DdpgConfig {
+  double gamma = 0.99;                        // discount factor (Table 4)
+  double actor_lr = 1e-4;                     // Adam, actor (Table 4)
+  double critic_lr = 1e-3;                    // Adam, critic (Table 4)
+  double critic_weight_decay = 1e-2;          // L2 weight decay of the critic (A.3)
+  double adam_eps = 1e-8;                     // Adam epsilon, both networks
+  double tau = 0.001;                         // soft target update sigma (A.3)
+  int64_t batch_size = 64;                    // minibatch size (Table 4)
+  int64_t replay_capacity = 1000000;          // transitions kept (paper silent: the whole run)
+  int64_t learning_starts = 10000;            // env steps before the first update (paper silent)
+  int64_t random_steps = 10000;               // uniformly random actions for the first steps
+                                              // (paper silent; as TD3 and SB3's zoo)
+  int64_t train_every = 1;                    // env steps per update
+  std::vector<int64_t> actor_hidden = {400, 300};   // actor (Table 4)
+  std::vector<int64_t> critic_hidden = {400, 300};  // critic's feature extractor (Table 4);
+                                                    // the action joins the state at its input
+  std::string activation = "relu";            // both networks' activation (paper silent)
+  double ou_theta = 0.15;                     // OU mean reversion (Lillicrap et al.)
+  double ou_sigma = 0.1;                      // OU scale, in the actor's [-1, 1] units (A.3)
+  double max_grad_norm = 0.0;                 // critic gradient-norm clip; 0 = off
 };
 
 struct ExplorationSection {

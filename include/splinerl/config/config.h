@@ -20,7 +20,7 @@ class ConfigError : public std::runtime_error {
 
 struct RunSection {
   std::string env = "CartPole";        // task name (splinerl envs lists them)
-  std::string agent = "dqn";           // dqn (ddpg and sac follow)
+  std::string agent = "dqn";           // dqn | ddpg (its keys are the [agent] section's)
   uint64_t seed = 0;                   // derives every RNG of the run
   int64_t episodes = 800;              // stop after this many episodes (Table 2) ...
   int64_t steps = 0;                   // ... or after this many env steps when > 0
@@ -36,7 +36,8 @@ struct RunSection {
 struct RunConfig {
   RunSection run;
   std::map<std::string, double> env;   // options of the task (validated by the task)
-  DqnConfig agent;
+  DqnConfig agent;                     // [agent] when run.agent = "dqn"
+  DdpgConfig ddpg;                     // [agent] when run.agent = "ddpg"
   ExplorationSection exploration;
   heads::HeadConfig head;
 };
@@ -49,6 +50,19 @@ RunConfig load_config(const std::string& path, const std::vector<std::string>& o
 // The resolved configuration as TOML (every key, defaults included); parse_config of it
 // gives the same RunConfig.
 std::string to_toml(const RunConfig& config);
+
+// The discount of the agent run.agent names.
+double discount(const RunConfig& config);
+
+// Every key of an agent's [agent] section with its default, range and one-line doc.
+struct KeyDoc {
+  std::string name, default_value, range, doc;
+};
+std::vector<KeyDoc> agent_keys(const std::string& agent);
+// Raises ConfigError naming the key (agent.KEY) when a value built in code is out of its
+// declared range.
+void check_agent_config(const DqnConfig& config);
+void check_agent_config(const DdpgConfig& config);
 
 
 }  // namespace splinerl::config

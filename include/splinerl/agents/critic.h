@@ -1,0 +1,78 @@
+// The critic unit that DQN's, DDPG's and SAC's critics share (DESIGN.md): a feature
+// extractor and a return-distribution head (QNetwork), fed the state (DQN: one output per
+// action) or the state with the action (DDPG, SAC: one output), its target copy, its Adam
+// optimizer and the head's own auxiliary optimizer (FQF's fraction network, RMSProp),
+// hard and soft target updates, and its part of a checkpoint.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "splinerl/heads/head.h"
+#include "splinerl/nets/mlp.h"
+
+namespace splinerl::agents {
+
+// Features + head, the unit copied into the target network.
+class QNetworkImpl : public torch::nn::Module {
+ public:
+  QNetworkImpl(int64_t input_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
+               const heads::HeadConfig& head, const std::string& activation = "relu");
+  torch::Tensor features(const torch::Tensor& input) { return body->forward(input); }
+  nets::Mlp body{nullptr};
+  heads::Head head;
+};
+TORCH_MODULE(QNetwork);
+
+struct CriticOptions {
+  int64_t input_dim = 0;                 // the state's size, plus the action's for DDPG/SAC
+  int64_t num_actions = 1;               // DQN: the discrete actions; DDPG/SAC: 1
+  std::vector<int64_t> hidden = {128, 128};
+  std::string activation = "relu";
+  double lr = 1e-3;                      // Adam
+  double adam_eps = 1e-8;
+  double weight_decay = 0.0;             // Adam's L2 weight decay (DDPG's critic: 1e-2)
+  double max_grad_norm = 0.0;            // gradient-norm clip before the step; 0: none
+};
+
+class Critic {
+ public:
+  // Builds the online network, then the target network, and copies the first into the
+  // second (the order in which the global torch generator initializes them).
+  Critic(const CriticOptions& options, const heads::HeadConfig& head);
+
+  QNetwork& online() { return online_; }
+  QNetwork& target() { return target_; }
+  const CriticOptions& options() const { return options_; }
+  bool has_auxiliary() const { return aux_optimizer_ != nullptr; }
+
+  // One Adam step on `loss` (zero_grad, backward, clip when set, step). Returns the
+  // gradient norm before any clip.
+  double step(const torch::Tensor& loss);
+  // One RMSProp step of the head's auxiliary network on its loss for the Train pass
+  // `train` (features detached inside); returns the loss, 0 without an auxiliary network.
+  double auxiliary_step(const torch::Tensor& features, const torch::Tensor& actions,
+                        const heads::ReturnSamples& train);
+  void hard_update();
+  void soft_update(double tau);  // target <- tau online + (1 - tau) target
+
+  // Writes "online", "target", "optimizer" (and "aux_optimizer") into `archive`.
+  void save(torch::serialize::OutputArchive& archive) const;
+  void load(torch::serialize::InputArchive& archive);
+  void save_online(torch::serialize::OutputArchive& archive) const;  // "online" only
+  void load_online(torch::serialize::InputArchive& archive);
+
+ private:
+  CriticOptions options_;
+  QNetwork online_{nullptr}, target_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+  std::unique_ptr<torch::optim::RMSprop> aux_optimizer_;
+};
+
+// Mean, min, max and largest absolute value of a tensor's elements (the value watch).
+std::vector<double> value_summary(const torch::Tensor& values);
+
+}  // namespace splinerl::agents

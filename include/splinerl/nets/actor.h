@@ -1,0 +1,28 @@
+// The deterministic actor of DDPG (Lillicrap et al. 2016): an MLP extractor, a linear layer
+// to the action dimension and tanh, so that actions lie in [-1, 1] (agents map them to
+// the task's [low, high]).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <string>
+#include <vector>
+
+#include "splinerl/nets/mlp.h"
+
+namespace splinerl::nets {
+
+class DeterministicActorImpl : public torch::nn::Module {
+ public:
+  DeterministicActorImpl(int64_t obs_dim, int64_t action_dim, const std::vector<int64_t>& hidden,
+                         const std::string& activation = "relu");
+  // obs [B, obs_dim] -> actions [B, action_dim] in (-1, 1).
+  torch::Tensor forward(const torch::Tensor& obs);
+
+ private:
+  Mlp body_{nullptr};
+  torch::nn::Linear out_{nullptr};
+};
+TORCH_MODULE(DeterministicActor);
+
+}  // namespace splinerl::nets

@@ -1,0 +1,113 @@
+#include "splinerl/agents/critic.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace splinerl::agents {
+
+using torch::Tensor;
+
+QNetworkImpl::QNetworkImpl(int64_t input_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
+                           const heads::HeadConfig& head_config, const std::string& activation) {
+  body = register_module("body", nets::Mlp(input_dim, hidden, activation));
+  head = register_module("head", heads::make_head(head_config, body->output_dim(), num_actions));
+}
+
+Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_(o) {
+  online_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation);
+  target_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation);
+  nets::hard_update(*target_, *online_);
+  for (auto& p : target_->parameters()) p.set_requires_grad(false);
+  // The body and the head's main parameters go to Adam; an auxiliary network (FQF's
+  // fraction proposal) gets its own RMSProp (Appendix A.2).
+  std::vector<Tensor> main = online_->body->parameters();
+  for (auto& p : online_->head->main_parameters()) main.push_back(p);
+  optimizer_ = std::make_unique<torch::optim::Adam>(
+      main, torch::optim::AdamOptions(o.lr).eps(o.adam_eps).weight_decay(o.weight_decay));
+  auto aux = online_->head->auxiliary_parameters();
+  if (!aux.empty()) {
+    aux_optimizer_ =
+        std::make_unique<torch::optim::RMSprop>(aux, torch::optim::RMSpropOptions(online_->head->auxiliary_lr()));
+  }
+}
+
+double Critic::step(const Tensor& loss) {
+  optimizer_->zero_grad();
+  loss.backward();
+  const std::vector<Tensor>& params = optimizer_->param_groups()[0].params();
+  double norm;
+  if (options_.max_grad_norm > 0) {
+    norm = torch::nn::utils::clip_grad_norm_(params, options_.max_grad_norm);  // the norm before clipping
+  } else {
+    norm = nets::grad_norm(params);
+  }
+  optimizer_->step();
+  return norm;
+}
+
+double Critic::auxiliary_step(const Tensor& features, const Tensor& actions, const heads::ReturnSamples& train) {
+  if (!aux_optimizer_) return 0.0;
+  Tensor aux = online_->head->auxiliary_loss(features.detach(), actions, train).mean();
+  aux_optimizer_->zero_grad();
+  aux.backward();
+  aux_optimizer_->step();
+  return aux.item<double>();
+}
+
+void Critic::hard_update() { nets::hard_update(*target_, *online_); }
+void Critic::soft_update(double tau) { nets::soft_update(*target_, *online_, tau); }
+
+void Critic::save_online(torch::serialize::OutputArchive& ar) const {
+  torch::serialize::OutputArchive net;
+  online_->save(net);
+  ar.write("online", net);
+}
+
+void Critic::load_online(torch::serialize::InputArchive& ar) {
+  torch::serialize::InputArchive net;
+  ar.read("online", net);
+  online_->load(net);
+}
+
+void Critic::save(torch::serialize::OutputArchive& ar) const {
+  save_online(ar);
+  torch::serialize::OutputArchive tgt, opt;
+  target_->save(tgt);
+  ar.write("target", tgt);
+  optimizer_->save(opt);
+  ar.write("optimizer", opt);
+  if (aux_optimizer_) {
+    torch::serialize::OutputArchive aux;
+    aux_optimizer_->save(aux);
+    ar.write("aux_optimizer", aux);
+  }
+}
+
+void Critic::load(torch::serialize::InputArchive& ar) {
+  load_online(ar);
+  torch::serialize::InputArchive tgt, opt;
+  ar.read("target", tgt);
+  target_->load(tgt);
+  ar.read("optimizer", opt);
+  optimizer_->load(opt);
+  if (aux_optimizer_) {
+    torch::serialize::InputArchive aux;
+    ar.read("aux_optimizer", aux);
+    aux_optimizer_->load(aux);
+  }
+}
+
+std::vector<double> value_summary(const Tensor& values) {
+  const Tensor c = values.detach().to(torch::kDouble).contiguous();
+  const double* p = c.data_ptr<double>();
+  const int64_t n = c.numel();
+  double sum = 0.0, lo = INFINITY, hi = -INFINITY;
+  for (int64_t i = 0; i < n; ++i) {
+    sum += p[i];
+    lo = std::min(lo, p[i]);
+    hi = std::max(hi, p[i]);
+  }
+  return {sum / static_cast<double>(n), lo, hi, std::max(std::abs(lo), std::abs(hi))};
+}
+
+}  // namespace splinerl::agents

@@ -137,7 +137,23 @@ Tensor DdpgAgent::critic_target(const replay::Batch& b) {
 UpdateStats DdpgAgent::update() { return update(replay_.sample(config_.batch_size)); }
 
 UpdateStats DdpgAgent::update(const replay::Batch& b) {
-  // Critic (Algorithms 1-3): the head's loss between Z(s, a) at its training fractions and
+  UpdateStats stats = critic_step(b);
+  const double actor_loss = actor_step(b);
+  // Soft target updates (A.3: sigma = 0.001).
+  critic_->soft_update(config_.tau);
+  nets::soft_update(*target_actor_, *actor_, config_.tau);
+  ++updates_;
+  // critic_step left loss, grad_norm, (aux_loss) and the value watch in place of the
+  // actor's loss; put it after them.
+  const size_t at = critic_->has_auxiliary() ? 3 : 2;
+  stats.values.insert(stats.values.begin() + static_cast<std::ptrdiff_t>(at), actor_loss);
+  TORCH_CHECK(stats.values.size() == stat_specs_.size(), "DdpgAgent: the update has ", stats.values.size(),
+              " statistics but declares ", stat_specs_.size());
+  return stats;
+}
+
+UpdateStats DdpgAgent::critic_step(const replay::Batch& b) {
+  // Algorithms 1-3: the head's loss between Z(s, a) at its training fractions and
   // r + gamma (1 - terminated) Z'(s', mu'(s')).
   QNetwork& net = critic_->online();
   const Tensor features = net->features(critic_input(b.obs, b.actions));
@@ -150,28 +166,23 @@ UpdateStats DdpgAgent::update(const replay::Batch& b) {
   stats.loss = loss.item<double>();
   const Tensor zeros = torch::zeros({b.obs.size(0)}, torch::kLong);
   stats.auxiliary_loss = critic_->auxiliary_step(features, zeros, train);
+  stats.values = {stats.loss, stats.grad_norm};
+  if (critic_->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
+  for (double v : value_summary(train.values)) stats.values.push_back(v);
+  for (double v : train.diagnostics) stats.values.push_back(v);
+  return stats;
+}
 
-  // Actor: maximize the critic's mean at (s, mu(s)); only the actor's parameters step (the
-  // critic's gradients from this pass are cleared by its next step).
+double DdpgAgent::actor_step(const replay::Batch& b) {
+  // Maximize the critic's mean at (s, mu(s)) (Algorithm 1 lines 16-18). Only the actor
+  // steps; the gradients this pass leaves on the critic are cleared by its next step.
+  QNetwork& net = critic_->online();
   const Tensor q = net->head->forward(net->features(critic_input(b.obs, actor_->forward(b.obs))), heads::Pass::Act).mean;
   const Tensor actor_loss = -q.mean();
   actor_optimizer_->zero_grad();
   actor_loss.backward();
   actor_optimizer_->step();
-
-  // Soft target updates (A.3: sigma = 0.001).
-  critic_->soft_update(config_.tau);
-  nets::soft_update(*target_actor_, *actor_, config_.tau);
-  ++updates_;
-
-  stats.values = {stats.loss, stats.grad_norm};
-  if (critic_->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
-  stats.values.push_back(actor_loss.item<double>());
-  for (double v : value_summary(train.values)) stats.values.push_back(v);
-  for (double v : train.diagnostics) stats.values.push_back(v);
-  TORCH_CHECK(stats.values.size() == stat_specs_.size(), "DdpgAgent: the update has ", stats.values.size(),
-              " statistics but declares ", stat_specs_.size());
-  return stats;
+  return actor_loss.item<double>();
 }
 
 Tensor DdpgAgent::quantile_function(const Tensor& obs, const Tensor& actions, const Tensor& taus) {

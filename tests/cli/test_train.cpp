@@ -376,3 +376,27 @@ TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {
   EXPECT_NE(no_run.output.find("config.toml missing"), std::string::npos) << no_run.output;
   fs::remove_all(d);
 }
+
+// DDPG (SPL and FQF critics) on the PointReach toy task: one seed gives the same run twice,
+// and a run cut after its checkpoint and resumed equals the one never interrupted (the
+// replay buffer, OU noise, warm-up RNG, actor, critic, targets and optimizers all restored).
+TEST(Train, DdpgIsDeterministicAndResumesExactly) {
+  for (std::string head : {"spl", "fqf"}) {
+    const std::string args = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR + "/configs/ddpg/" + head +
+                             ".toml --set run.env=PointReach --set agent.learning_starts=100 --set agent.random_steps=60"
+                             " --set agent.actor_hidden=[16] --set agent.critic_hidden=[16] --set run.checkpoint_interval=4"
+                             " --set run.eval_interval=5 --set run.eval_episodes=2 --set head.num_bins=4 --set head.num_quantiles=4";
+    fs::path whole = fresh_dir("ddpg_whole_" + head), again = fresh_dir("ddpg_again_" + head),
+             split = fresh_dir("ddpg_split_" + head);
+    ASSERT_EQ(run(args + " --episodes 20 --out " + whole.string()).code, 0);
+    ASSERT_EQ(run(args + " --episodes 20 --out " + again.string()).code, 0);
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(again / "episodes.csv")) << head;
+    ASSERT_EQ(run(args + " --episodes 9 --out " + split.string()).code, 0);
+    Result r = run("train --resume --quiet --episodes 20 --out " + split.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << head;
+    const std::string header = slurp(whole / "episodes.csv").substr(0, slurp(whole / "episodes.csv").find('\n'));
+    EXPECT_NE(header.find(",actor_loss,"), std::string::npos) << header;
+    for (auto& d : {whole, again, split}) fs::remove_all(d);
+  }
+}

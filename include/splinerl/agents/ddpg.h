@@ -44,7 +44,12 @@ class DdpgAgent : public Agent {
   void seed_evaluation(uint64_t) override {}  // the evaluation policy is deterministic
   bool ready() const override;
   UpdateStats update() override;
+  // The update on a given batch: critic_step, actor_step, then the soft target updates.
   UpdateStats update(const replay::Batch& batch);
+  // Its parts: one critic step (its statistics, without the actor's loss) and one actor
+  // step (returns the actor's loss); neither touches the target networks.
+  UpdateStats critic_step(const replay::Batch& batch);
+  double actor_step(const replay::Batch& batch);
   int64_t updates() const override { return updates_; }
   // loss, grad_norm (the critic's), aux_loss (FQF), actor_loss, q_mean, q_min, q_max,
   // q_absmax (the critic's Train pass), then the head's own.

@@ -12,34 +12,27 @@ namespace splinerl::agents {
 using torch::Tensor;
 
 namespace {
-void check_config(const DdpgConfig& c, const envs::ActionSpace& space) {
+const DdpgConfig& check_config(const DdpgConfig& c) {
   auto fail = [](const std::string& m) { throw std::invalid_argument(m); };
-  if (space.discrete()) fail("run.agent = \"ddpg\" needs continuous actions (a Box), but the task's are discrete");
-  if (space.n < 1 || static_cast<int>(space.low.size()) != space.n || static_cast<int>(space.high.size()) != space.n) {
-    fail("ddpg: the task's action box is malformed");
-  }
-  for (int i = 0; i < space.n; ++i) {
-    if (!(space.high[i] > space.low[i])) fail("ddpg: the task's action bounds must satisfy low < high");
-  }
   try {
     config::check_agent_config(c);  // the [agent] keys' declared ranges
   } catch (const config::ConfigError& e) {
     fail(e.what());
   }
+  return c;
 }
 }  // namespace
 
 DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
                      const envs::ActionSpace& space, uint64_t seed)
-    : config_((check_config(config, space), config)),
+    : config_(check_config(config)),
       obs_dim_(obs_dim),
+      box_(space, "ddpg"),
       action_dim_(space.n),
       space_(space),
       replay_(config.replay_capacity, obs_dim, space.n, derive_seed(seed, 1)),
       noise_(space.n, 0.0, config.ou_theta, config.ou_sigma, derive_seed(seed, 4)),
       explore_rng_(derive_seed(seed, 2)) {
-  low_ = torch::tensor(space.low, torch::kFloat32);
-  high_ = torch::tensor(space.high, torch::kFloat32);
   torch::manual_seed(derive_seed(seed, 3));
   actor_ = nets::DeterministicActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
   target_actor_ = nets::DeterministicActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
@@ -68,17 +61,6 @@ DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, in
   for (auto& d : critic_->online()->head->diagnostic_specs()) stat_specs_.push_back(d);
 }
 
-Tensor DdpgAgent::to_unit(const Tensor& a) const { return (a - low_) / (high_ - low_) * 2.0 - 1.0; }
-
-std::vector<double> DdpgAgent::to_task(const std::vector<double>& u) const {
-  std::vector<double> a(u.size());
-  for (size_t i = 0; i < u.size(); ++i) {
-    const double c = std::clamp(u[i], -1.0, 1.0);
-    a[i] = space_.low[i] + (c + 1.0) * 0.5 * (space_.high[i] - space_.low[i]);
-  }
-  return a;
-}
-
 Tensor DdpgAgent::critic_input(const Tensor& obs, const Tensor& unit_actions) const {
   return torch::cat({obs, unit_actions}, 1);
 }
@@ -87,10 +69,7 @@ envs::Action DdpgAgent::act(const envs::Observation& obs, ActMode mode) {
   TORCH_CHECK(static_cast<int64_t>(obs.size()) == obs_dim_, "observation has ", obs.size(),
               " elements, the agent expects ", obs_dim_);
   std::vector<double> u(action_dim_);
-  if (mode == ActMode::Explore && steps_ < config_.random_steps) {
-    for (auto& v : u) v = static_cast<double>(explore_rng_() >> 11) * 0x1.0p-53 * 2.0 - 1.0;
-    return to_task(u);
-  }
+  if (mode == ActMode::Explore && steps_ < config_.random_steps) return box_.to_task(box_.random_unit(explore_rng_));
   {
     torch::NoGradGuard ng;
     Tensor o = torch::empty({1, obs_dim_}, torch::kFloat32);
@@ -102,19 +81,14 @@ envs::Action DdpgAgent::act(const envs::Observation& obs, ActMode mode) {
     const auto& n = noise_.sample();
     for (int64_t i = 0; i < action_dim_; ++i) u[i] += n[i];
   }
-  return to_task(u);
+  return box_.to_task(u);
 }
 
 void DdpgAgent::observe(const envs::Observation& obs, const envs::Action& action, double reward,
                         const envs::Observation& next_obs, bool terminated) {
   TORCH_CHECK(static_cast<int64_t>(action.size()) == action_dim_, "DdpgAgent: action has ", action.size(),
               " numbers, the task's have ", action_dim_);
-  std::vector<double> u(action_dim_);
-  for (int64_t i = 0; i < action_dim_; ++i) {
-    const double a = std::clamp(action[i], space_.low[i], space_.high[i]);
-    u[i] = (a - space_.low[i]) / (space_.high[i] - space_.low[i]) * 2.0 - 1.0;
-  }
-  replay_.add(obs, u, reward, next_obs, terminated);
+  replay_.add(obs, box_.to_unit(action), reward, next_obs, terminated);
   ++steps_;
 }
 
@@ -188,7 +162,7 @@ double DdpgAgent::actor_step(const replay::Batch& b) {
 Tensor DdpgAgent::quantile_function(const Tensor& obs, const Tensor& actions, const Tensor& taus) {
   torch::NoGradGuard ng;
   const Tensor o = obs.to(torch::kFloat32);
-  const Tensor a = actions.defined() ? to_unit(actions.to(torch::kFloat32)) : actor_->forward(o);
+  const Tensor a = actions.defined() ? box_.to_unit(actions.to(torch::kFloat32)) : actor_->forward(o);
   QNetwork& net = critic_->online();
   return net->head->quantile_function(net->features(critic_input(o, a)), taus.to(torch::kFloat32));
 }
@@ -196,7 +170,7 @@ Tensor DdpgAgent::quantile_function(const Tensor& obs, const Tensor& actions, co
 Tensor DdpgAgent::values(const Tensor& obs, const Tensor& actions) {
   torch::NoGradGuard ng;
   const Tensor o = obs.to(torch::kFloat32);
-  const Tensor a = actions.defined() ? to_unit(actions.to(torch::kFloat32)) : actor_->forward(o);
+  const Tensor a = actions.defined() ? box_.to_unit(actions.to(torch::kFloat32)) : actor_->forward(o);
   QNetwork& net = critic_->online();
   return net->head->forward(net->features(critic_input(o, a)), heads::Pass::Act).mean;
 }

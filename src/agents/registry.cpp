@@ -5,6 +5,7 @@
 #include "splinerl/agents/agent.h"
 #include "splinerl/agents/ddpg.h"
 #include "splinerl/agents/dqn.h"
+#include "splinerl/agents/sac.h"
 #include "splinerl/config/config.h"
 
 namespace splinerl::agents {
@@ -17,7 +18,7 @@ uint64_t derive_seed(uint64_t seed, uint64_t stream) {
 }
 
 const std::vector<std::string>& agent_names() {
-  static const std::vector<std::string> names = {"dqn", "ddpg"};
+  static const std::vector<std::string> names = {"dqn", "ddpg", "sac"};
   return names;
 }
 
@@ -35,6 +36,13 @@ std::unique_ptr<Agent> make_agent(const config::RunConfig& c, int64_t obs_dim, c
                                   std::to_string(space.n) + " discrete actions (use run.agent = \"dqn\")");
     }
     return std::make_unique<DdpgAgent>(c.ddpg, c.head, obs_dim, space, c.run.seed);
+  }
+  if (c.run.agent == "sac") {
+    if (space.discrete()) {
+      throw std::invalid_argument("run.agent = \"sac\" needs continuous actions, but " + c.run.env + " has " +
+                                  std::to_string(space.n) + " discrete actions (use run.agent = \"dqn\")");
+    }
+    return std::make_unique<SacAgent>(c.sac, c.head, obs_dim, space, c.run.seed);
   }
   std::string known;
   for (const auto& n : agent_names()) known += (known.empty() ? "" : ", ") + n;

@@ -267,6 +267,32 @@ const std::vector<Key<DdpgConfig>>& ddpg_keys() {
   return keys;
 }
 
+const std::vector<Key<SacConfig>>& sac_keys() {
+  using C = SacConfig;
+  static const std::vector<Key<C>> keys = {
+      {"gamma", "discount factor (Table 5)", &C::gamma, 0, 1},
+      {"actor_lr", "Adam learning rate of the policy (Table 5)", &C::actor_lr, 0, 1, true},
+      {"critic_lr", "Adam learning rate of the critics and the value network (Table 5)", &C::critic_lr, 0, 1, true},
+      {"alpha_lr", "Adam learning rate of the temperature (Table 5's entropy learning rate)", &C::alpha_lr, 0, 1, true},
+      {"initial_alpha", "the temperature at the start", &C::initial_alpha, 0, 1e6, true},
+      {"target_entropy_scale", "target entropy = -scale x action dimension", &C::target_entropy_scale, -1e3, 1e3},
+      {"adam_eps", "Adam epsilon (every network)", &C::adam_eps, 0, 1, true},
+      {"tau", "soft target update sigma (A.3)", &C::tau, 0, 1, true},
+      {"batch_size", "minibatch size (Table 5)", &C::batch_size, 1, 1 << 20},
+      {"replay_capacity", "transitions kept", &C::replay_capacity, 1, 4294967296.0},
+      {"learning_starts", "env steps before the first update", &C::learning_starts, 1, kIntMax},
+      {"random_steps", "uniformly random actions for the first env steps", &C::random_steps, 0, kIntMax},
+      {"train_every", "env steps per update", &C::train_every, 1, kIntMax},
+      {"actor_hidden", "policy layer sizes (Table 5)", &C::actor_hidden, 1, 1 << 16},
+      {"critic_hidden", "critics' and value network's layer sizes (Table 5)", &C::critic_hidden, 1, 1 << 16},
+      {"activation", "activation of every network", &C::activation, 0, 0, false, false, nets::activation_names()},
+      {"variant", "paper: Algorithms 4-6 with a value network; twin: target critics, no value network",
+       &C::variant, 0, 0, false, false, {"paper", "twin"}},
+      {"max_grad_norm", "critics' gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
+  };
+  return keys;
+}
+
 const toml::table* section(const toml::table& root, const char* name) {
   const toml::node* n = root.get(name);
   if (!n) return nullptr;
@@ -317,7 +343,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
   {
     Section s(section(root, "run"), "run");
     s.str("env", c.run.env);
-    s.str("agent", c.run.agent, {"dqn", "ddpg"});
+    s.str("agent", c.run.agent, {"dqn", "ddpg", "sac"});
     s.unsigned_int("seed", c.run.seed);
     s.integer("episodes", c.run.episodes, 0, kMax);
     s.integer("steps", c.run.steps, 0, kMax);
@@ -346,6 +372,8 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     Section s(section(root, "agent"), "agent");
     if (c.run.agent == "ddpg") {
       read_keys(s, c.ddpg, ddpg_keys());
+    } else if (c.run.agent == "sac") {
+      read_keys(s, c.sac, sac_keys());
     } else {
       read_keys(s, c.agent, dqn_keys());
     }
@@ -442,7 +470,9 @@ std::string to_toml(const RunConfig& c) {
   toml::table env;
   for (const auto& [k, v] : c.env) env.insert(k, v);
   root.insert("env", env);
-  root.insert("agent", c.run.agent == "ddpg" ? write_keys(c.ddpg, ddpg_keys()) : write_keys(c.agent, dqn_keys()));
+  root.insert("agent", c.run.agent == "ddpg"  ? write_keys(c.ddpg, ddpg_keys())
+                       : c.run.agent == "sac" ? write_keys(c.sac, sac_keys())
+                                              : write_keys(c.agent, dqn_keys()));
   const auto& e = c.exploration;
   if (c.run.agent == "dqn") root.insert("exploration", toml::table{{"schedule", e.schedule}, {"epsilon_start", e.epsilon_start},
                                           {"epsilon_min", e.epsilon_min}, {"decay", e.decay},
@@ -469,16 +499,22 @@ std::string to_toml(const RunConfig& c) {
   return out.str();
 }
 
-double discount(const RunConfig& c) { return c.run.agent == "ddpg" ? c.ddpg.gamma : c.agent.gamma; }
+double discount(const RunConfig& c) {
+  if (c.run.agent == "ddpg") return c.ddpg.gamma;
+  if (c.run.agent == "sac") return c.sac.gamma;
+  return c.agent.gamma;
+}
 
 std::vector<KeyDoc> agent_keys(const std::string& agent) {
   if (agent == "dqn") return docs_of(dqn_keys(), DqnConfig{});
   if (agent == "ddpg") return docs_of(ddpg_keys(), DdpgConfig{});
-  fail("no agent \"" + agent + "\" (known: dqn, ddpg)");
+  if (agent == "sac") return docs_of(sac_keys(), SacConfig{});
+  fail("no agent \"" + agent + "\" (known: dqn, ddpg, sac)");
 }
 
 void check_agent_config(const DqnConfig& c) { check_keys(c, dqn_keys()); }
 void check_agent_config(const DdpgConfig& c) { check_keys(c, ddpg_keys()); }
+void check_agent_config(const SacConfig& c) { check_keys(c, sac_keys()); }
 
 double epsilon_at(const ExplorationSection& e, int64_t steps, int64_t episodes) {
   if (steps < e.random_steps) return 1.0;

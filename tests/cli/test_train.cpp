@@ -6,6 +6,7 @@
 #include <signal.h>
 
 #include <algorithm>
+#include <array>
 
 #include <cstdio>
 #include <filesystem>
@@ -377,26 +378,32 @@ TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {
   fs::remove_all(d);
 }
 
-// DDPG (SPL and FQF critics) on the PointReach toy task: one seed gives the same run twice,
-// and a run cut after its checkpoint and resumed equals the one never interrupted (the
-// replay buffer, OU noise, warm-up RNG, actor, critic, targets and optimizers all restored).
-TEST(Train, DdpgIsDeterministicAndResumesExactly) {
-  for (std::string head : {"spl", "fqf"}) {
-    const std::string args = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR + "/configs/ddpg/" + head +
+// DDPG (SPL and FQF critics) and SAC (QR critics, both variants) on the PointReach toy
+// task: one seed gives the same run twice, and a run cut after its checkpoint and resumed
+// equals the one never interrupted (the replay buffer, OU noise, warm-up RNG, actors,
+// critics, value network, temperature, targets and optimizers all restored).
+TEST(Train, ContinuousAgentsAreDeterministicAndResumeExactly) {
+  for (auto [agent, head, extra] : std::vector<std::array<std::string, 3>>{
+           {"ddpg", "spl", ""}, {"ddpg", "fqf", ""}, {"sac", "qr", " --set agent.variant=paper"},
+           {"sac", "qr", " --set agent.variant=twin"}}) {
+    const std::string args = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR + "/configs/" + agent + "/" + head +
                              ".toml --set run.env=PointReach --set agent.learning_starts=100 --set agent.random_steps=60"
                              " --set agent.actor_hidden=[16] --set agent.critic_hidden=[16] --set run.checkpoint_interval=4"
-                             " --set run.eval_interval=5 --set run.eval_episodes=2 --set head.num_bins=4 --set head.num_quantiles=4";
-    fs::path whole = fresh_dir("ddpg_whole_" + head), again = fresh_dir("ddpg_again_" + head),
-             split = fresh_dir("ddpg_split_" + head);
+                             " --set run.eval_interval=5 --set run.eval_episodes=2 --set head.num_bins=4 --set head.num_quantiles=4" +
+                             extra;
+    const std::string name = agent + "_" + head + (extra.empty() ? "" : extra.substr(extra.find('=') + 1));
+    fs::path whole = fresh_dir("cont_whole_" + name), again = fresh_dir("cont_again_" + name),
+             split = fresh_dir("cont_split_" + name);
     ASSERT_EQ(run(args + " --episodes 20 --out " + whole.string()).code, 0);
     ASSERT_EQ(run(args + " --episodes 20 --out " + again.string()).code, 0);
-    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(again / "episodes.csv")) << head;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(again / "episodes.csv")) << name;
     ASSERT_EQ(run(args + " --episodes 9 --out " + split.string()).code, 0);
     Result r = run("train --resume --quiet --episodes 20 --out " + split.string());
     ASSERT_EQ(r.code, 0) << r.output;
-    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << head;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << name;
     const std::string header = slurp(whole / "episodes.csv").substr(0, slurp(whole / "episodes.csv").find('\n'));
     EXPECT_NE(header.find(",actor_loss,"), std::string::npos) << header;
+    EXPECT_NE(slurp(whole / "config.toml").find("agent = '" + agent + "'"), std::string::npos);
     for (auto& d : {whole, again, split}) fs::remove_all(d);
   }
 }

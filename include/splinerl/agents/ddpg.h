@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "splinerl/agents/agent.h"
+#include "splinerl/agents/box_actions.h"
 #include "splinerl/agents/critic.h"
 #include "splinerl/agents/noise.h"
 #include "splinerl/config/agent_config.h"
@@ -68,17 +69,15 @@ class DdpgAgent : public Agent {
   nets::DeterministicActor& actor() { return actor_; }
   nets::DeterministicActor& target_actor() { return target_actor_; }
   Critic& critic() { return *critic_; }
-  // Task actions <-> the actor's [-1, 1] units (the replay buffer stores the latter).
-  torch::Tensor to_unit(const torch::Tensor& actions) const;
-  std::vector<double> to_task(const std::vector<double>& unit) const;
 
  private:
   torch::Tensor critic_input(const torch::Tensor& obs, const torch::Tensor& unit_actions) const;
 
   DdpgConfig config_;
-  int64_t obs_dim_, action_dim_;
+  int64_t obs_dim_;
+  BoxActions box_;  // task actions <-> the actor's [-1, 1] units (the replay buffer's)
+  int64_t action_dim_;
   envs::ActionSpace space_;
-  torch::Tensor low_, high_;  // [action_dim]
   nets::DeterministicActor actor_{nullptr}, target_actor_{nullptr};
   std::unique_ptr<torch::optim::Adam> actor_optimizer_;
   std::unique_ptr<Critic> critic_;

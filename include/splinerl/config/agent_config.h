@@ -52,6 +52,33 @@ struct DdpgConfig {
   double max_grad_norm = 0.0;                 // critic gradient-norm clip; 0 = off
 };
 
+// SAC (Haarnoja et al. 2018) with distributional critics (the paper's Algorithms 4-6,
+// Appendix A.3, Table 5).
+struct SacConfig {
+  double gamma = 0.99;                         // discount factor (Table 5)
+  double actor_lr = 3e-3;                      // Adam, policy (Table 5)
+  double critic_lr = 3e-3;                     // Adam, both critics and the value network (Table 5)
+  double alpha_lr = 3e-3;                      // Adam, the temperature (Table 5's entropy lr)
+  double initial_alpha = 1.0;                  // the temperature at the start
+  double target_entropy_scale = 1.0;           // target entropy = -scale x action dimension
+  double adam_eps = 1e-8;
+  double tau = 0.005;                          // soft target update sigma (A.3)
+  int64_t batch_size = 64;                     // minibatch size (Table 5)
+  int64_t replay_capacity = 1000000;           // transitions kept (paper silent)
+  int64_t learning_starts = 10000;             // env steps before the first update (paper silent)
+  int64_t random_steps = 10000;                // uniformly random actions first (paper silent)
+  int64_t train_every = 1;                     // env steps per update
+  std::vector<int64_t> actor_hidden = {256, 256};   // policy (Table 5)
+  std::vector<int64_t> critic_hidden = {256, 256};  // critics' and value network's extractor (Table 5)
+  std::string activation = "relu";
+  // "paper": Algorithms 4-6 as written: a state-value network V and its target, two
+  // distributional critics trained towards r + gamma V_target(s'); "twin": the modern form
+  // (Haarnoja et al. 2018b), no V, two target critics, target samples
+  // r + gamma (Z'(s', a') - alpha log pi(a'|s')) of the target critic with the smaller mean.
+  std::string variant = "paper";
+  double max_grad_norm = 0.0;                  // critics' gradient-norm clip; 0 = off
+};
+
 struct ExplorationSection {
   std::string schedule = "linear";     // linear: minus `decay` per env step; halving: halve
                                        // every `halve_every_episodes` episodes

@@ -20,7 +20,7 @@ class ConfigError : public std::runtime_error {
 
 struct RunSection {
   std::string env = "CartPole";        // task name (splinerl envs lists them)
-  std::string agent = "dqn";           // dqn | ddpg (its keys are the [agent] section's)
+  std::string agent = "dqn";           // dqn | ddpg | sac (its keys are the [agent] section's)
   uint64_t seed = 0;                   // derives every RNG of the run
   int64_t episodes = 800;              // stop after this many episodes (Table 2) ...
   int64_t steps = 0;                   // ... or after this many env steps when > 0
@@ -38,6 +38,7 @@ struct RunConfig {
   std::map<std::string, double> env;   // options of the task (validated by the task)
   DqnConfig agent;                     // [agent] when run.agent = "dqn"
   DdpgConfig ddpg;                     // [agent] when run.agent = "ddpg"
+  SacConfig sac;                       // [agent] when run.agent = "sac"
   ExplorationSection exploration;
   heads::HeadConfig head;
 };
@@ -63,6 +64,7 @@ std::vector<KeyDoc> agent_keys(const std::string& agent);
 // declared range.
 void check_agent_config(const DqnConfig& config);
 void check_agent_config(const DdpgConfig& config);
+void check_agent_config(const SacConfig& config);
 
 
 }  // namespace splinerl::config

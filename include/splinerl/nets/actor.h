@@ -25,4 +25,25 @@ class DeterministicActorImpl : public torch::nn::Module {
 };
 TORCH_MODULE(DeterministicActor);
 
+// SAC's squashed Gaussian policy (Haarnoja et al. 2018, Appendix C): u ~ N(mu(s),
+// sigma(s)), a = tanh(u) in (-1, 1); log pi(a|s) with the tanh correction.
+class GaussianActorImpl : public torch::nn::Module {
+ public:
+  GaussianActorImpl(int64_t obs_dim, int64_t action_dim, const std::vector<int64_t>& hidden,
+                    const std::string& activation = "relu");
+  struct Sample {
+    torch::Tensor action;    // [B, action_dim] in (-1, 1), reparameterized (differentiable)
+    torch::Tensor log_prob;  // [B]
+  };
+  // A reparameterized sample (noise from the global torch generator).
+  Sample sample(const torch::Tensor& obs);
+  // The mean action tanh(mu(s)), the evaluation policy.
+  torch::Tensor mean_action(const torch::Tensor& obs);
+
+ private:
+  Mlp body_{nullptr};
+  torch::nn::Linear mu_{nullptr}, log_std_{nullptr};
+};
+TORCH_MODULE(GaussianActor);
+
 }  // namespace splinerl::nets

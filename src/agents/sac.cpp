@@ -1,0 +1,311 @@
+#include "splinerl/agents/sac.h"
+
+#include <sstream>
+#include <stdexcept>
+
+#include "splinerl/config/config.h"
+
+namespace splinerl::agents {
+
+using torch::Tensor;
+
+ValueNetworkImpl::ValueNetworkImpl(int64_t obs_dim, const std::vector<int64_t>& hidden, const std::string& activation) {
+  body_ = register_module("body", nets::Mlp(obs_dim, hidden, activation));
+  out_ = register_module("out", torch::nn::Linear(body_->output_dim(), 1));
+}
+
+Tensor ValueNetworkImpl::forward(const Tensor& obs) { return out_->forward(body_->forward(obs)).squeeze(-1); }
+
+namespace {
+const SacConfig& check_config(const SacConfig& c) {
+  try {
+    config::check_agent_config(c);  // the [agent] keys' declared ranges
+  } catch (const config::ConfigError& e) {
+    throw std::invalid_argument(e.what());
+  }
+  return c;
+}
+}  // namespace
+
+SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
+                   const envs::ActionSpace& space, uint64_t seed)
+    : config_(check_config(config)),
+      paper_(config.variant == "paper"),
+      obs_dim_(obs_dim),
+      box_(space, "sac"),
+      action_dim_(space.n),
+      space_(space),
+      target_entropy_(-config.target_entropy_scale * static_cast<double>(space.n)),
+      replay_(config.replay_capacity, obs_dim, space.n, derive_seed(seed, 1)),
+      explore_rng_(derive_seed(seed, 2)) {
+  torch::manual_seed(derive_seed(seed, 3));
+  actor_ = nets::GaussianActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
+  actor_optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(),
+                                                          torch::optim::AdamOptions(config.actor_lr).eps(config.adam_eps));
+  CriticOptions co;
+  co.input_dim = obs_dim + action_dim_;
+  co.num_actions = 1;
+  co.hidden = config.critic_hidden;
+  co.activation = config.activation;
+  co.lr = config.critic_lr;
+  co.adam_eps = config.adam_eps;
+  co.max_grad_norm = config.max_grad_norm;
+  for (auto& c : critics_) c = std::make_unique<Critic>(co, head);
+  if (paper_) {
+    value_ = ValueNetwork(obs_dim, config.critic_hidden, config.activation);
+    target_value_ = ValueNetwork(obs_dim, config.critic_hidden, config.activation);
+    nets::hard_update(*target_value_, *value_);
+    for (auto& p : target_value_->parameters()) p.set_requires_grad(false);
+    value_optimizer_ = std::make_unique<torch::optim::Adam>(value_->parameters(),
+                                                            torch::optim::AdamOptions(config.critic_lr).eps(config.adam_eps));
+  }
+  log_alpha_ = torch::full({1}, std::log(config.initial_alpha), torch::kFloat32).requires_grad_(true);
+  alpha_optimizer_ = std::make_unique<torch::optim::Adam>(std::vector<Tensor>{log_alpha_},
+                                                          torch::optim::AdamOptions(config.alpha_lr).eps(config.adam_eps));
+  stat_specs_ = {{"loss", Reduce::Mean, "the two critics' losses, averaged"},
+                 {"grad_norm", Reduce::MeanAndMax, "L2 norm of critic 1's gradient before any clip"}};
+  if (critics_[0]->has_auxiliary()) stat_specs_.push_back({"aux_loss", Reduce::Mean, "critic 1's auxiliary network loss"});
+  if (paper_) stat_specs_.push_back({"value_loss", Reduce::Mean, "the value network's loss"});
+  stat_specs_.push_back({"actor_loss", Reduce::Mean, "alpha log pi - min_i E[Z_i], over the batch"});
+  stat_specs_.push_back({"alpha", Reduce::Mean, "the temperature"});
+  stat_specs_.push_back({"entropy", Reduce::Mean, "-log pi(a|s) of the batch's policy samples"});
+  stat_specs_.push_back({"q_mean", Reduce::Mean, "mean predicted value (critic 1, all states and quantiles)"});
+  stat_specs_.push_back({"q_min", Reduce::Min, "smallest predicted value"});
+  stat_specs_.push_back({"q_max", Reduce::Max, "largest predicted value"});
+  stat_specs_.push_back({"q_absmax", Reduce::Max, "largest absolute predicted value"});
+  for (auto& d : critics_[0]->online()->head->diagnostic_specs()) stat_specs_.push_back(d);
+}
+
+double SacAgent::exploration() const { return steps_ < config_.random_steps ? 1.0 : alpha(); }
+
+envs::Action SacAgent::act(const envs::Observation& obs, ActMode mode) {
+  TORCH_CHECK(static_cast<int64_t>(obs.size()) == obs_dim_, "observation has ", obs.size(),
+              " elements, the agent expects ", obs_dim_);
+  if (mode == ActMode::Explore && steps_ < config_.random_steps) return box_.to_task(box_.random_unit(explore_rng_));
+  torch::NoGradGuard ng;
+  Tensor o = torch::empty({1, obs_dim_}, torch::kFloat32);
+  for (int64_t i = 0; i < obs_dim_; ++i) o[0][i] = static_cast<float>(obs[i]);
+  const Tensor a =
+      (mode == ActMode::Explore ? actor_->sample(o).action : actor_->mean_action(o)).to(torch::kDouble).contiguous();
+  return box_.to_task(std::vector<double>(a.data_ptr<double>(), a.data_ptr<double>() + action_dim_));
+}
+
+void SacAgent::observe(const envs::Observation& obs, const envs::Action& action, double reward,
+                       const envs::Observation& next_obs, bool terminated) {
+  TORCH_CHECK(static_cast<int64_t>(action.size()) == action_dim_, "SacAgent: action has ", action.size(),
+              " numbers, the task's have ", action_dim_);
+  replay_.add(obs, box_.to_unit(action), reward, next_obs, terminated);
+  ++steps_;
+}
+
+bool SacAgent::ready() const {
+  return replay_.size() >= std::max(config_.learning_starts, config_.batch_size) && steps_ % config_.train_every == 0;
+}
+
+Tensor SacAgent::min_mean(const Tensor& obs, const Tensor& a) {
+  const Tensor in = critic_input(obs, a);
+  Tensor m[2];
+  for (int i = 0; i < 2; ++i) {
+    QNetwork& net = critics_[i]->online();
+    m[i] = net->head->forward(net->features(in), heads::Pass::Act).mean.select(1, 0);
+  }
+  return torch::min(m[0], m[1]);
+}
+
+Tensor SacAgent::critic_target(const replay::Batch& b) {
+  torch::NoGradGuard ng;
+  const Tensor notdone = (1.0 - b.terminated).unsqueeze(1);
+  if (paper_) return b.rewards.unsqueeze(1) + config_.gamma * notdone * target_value_->forward(b.next_obs).unsqueeze(1);
+  const auto next = actor_->sample(b.next_obs);
+  const Tensor in = critic_input(b.next_obs, next.action);
+  heads::ReturnSamples z[2];
+  for (int i = 0; i < 2; ++i) {
+    QNetwork& tgt = critics_[i]->target();
+    z[i] = tgt->head->forward(tgt->features(in), heads::Pass::Target);
+  }
+  // Per row, the target critic with the smaller mean (clipped double Q on distributions).
+  const Tensor pick = (z[1].mean.select(1, 0) < z[0].mean.select(1, 0)).unsqueeze(1);
+  const Tensor samples = torch::where(pick, z[1].values.select(1, 0), z[0].values.select(1, 0));
+  const double alpha = log_alpha_.exp().item<double>();
+  return b.rewards.unsqueeze(1) + config_.gamma * notdone * (samples - alpha * next.log_prob.unsqueeze(1));
+}
+
+UpdateStats SacAgent::update() { return update(replay_.sample(config_.batch_size)); }
+
+UpdateStats SacAgent::update(const replay::Batch& b) {
+  const double alpha = log_alpha_.exp().item<double>();
+  UpdateStats stats;
+  double value_loss = 0.0;
+  // Algorithm 4 line 10: the value network, towards min_i E[Z_i(s, a)] - alpha log pi(a|s).
+  if (paper_) {
+    Tensor v_target;
+    {
+      torch::NoGradGuard ng;
+      const auto s = actor_->sample(b.obs);
+      v_target = min_mean(b.obs, s.action) - alpha * s.log_prob;
+    }
+    const Tensor loss = 0.5 * (value_->forward(b.obs) - v_target).pow(2).mean();
+    value_optimizer_->zero_grad();
+    loss.backward();
+    value_optimizer_->step();
+    value_loss = loss.item<double>();
+  }
+  // Line 11: each critic's head loss towards the target samples.
+  const Tensor target = critic_target(b);
+  const Tensor zeros = torch::zeros({b.obs.size(0)}, torch::kLong);
+  const Tensor in = critic_input(b.obs, b.actions);
+  heads::ReturnSamples first;
+  double loss_sum = 0.0;
+  for (int i = 0; i < 2; ++i) {
+    QNetwork& net = critics_[i]->online();
+    const Tensor features = net->features(in);
+    heads::ReturnSamples train = net->head->forward(features, heads::Pass::Train);
+    const Tensor loss = net->head->loss(train.values.select(1, 0), train.taus, target).mean();
+    const double norm = critics_[i]->step(loss);
+    const double aux = critics_[i]->auxiliary_step(features, zeros, train);
+    loss_sum += loss.item<double>();
+    if (i == 0) {
+      stats.grad_norm = norm;
+      stats.auxiliary_loss = aux;
+      first = train;
+    }
+  }
+  stats.loss = 0.5 * loss_sum;
+  // Line 12: the policy, reparameterized through the (just updated) critics.
+  const auto s = actor_->sample(b.obs);
+  const Tensor actor_loss = (alpha * s.log_prob - min_mean(b.obs, s.action)).mean();
+  actor_optimizer_->zero_grad();
+  actor_loss.backward();
+  actor_optimizer_->step();
+  // The temperature (Haarnoja et al. 2018b, Eq. 18), towards the target entropy.
+  const Tensor log_prob = s.log_prob.detach();
+  const Tensor alpha_loss = -(log_alpha_ * (log_prob + target_entropy_)).mean();
+  alpha_optimizer_->zero_grad();
+  alpha_loss.backward();
+  alpha_optimizer_->step();
+  // Line 13: soft target updates.
+  if (paper_) {
+    nets::soft_update(*target_value_, *value_, config_.tau);
+  } else {
+    for (auto& c : critics_) c->soft_update(config_.tau);
+  }
+  ++updates_;
+
+  stats.values = {stats.loss, stats.grad_norm};
+  if (critics_[0]->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
+  if (paper_) stats.values.push_back(value_loss);
+  stats.values.push_back(actor_loss.item<double>());
+  stats.values.push_back(alpha);
+  stats.values.push_back(-log_prob.mean().item<double>());
+  for (double v : value_summary(first.values)) stats.values.push_back(v);
+  for (double v : first.diagnostics) stats.values.push_back(v);
+  TORCH_CHECK(stats.values.size() == stat_specs_.size(), "SacAgent: the update has ", stats.values.size(),
+              " statistics but declares ", stat_specs_.size());
+  return stats;
+}
+
+Tensor SacAgent::quantile_function(const Tensor& obs, const Tensor& actions, const Tensor& taus) {
+  torch::NoGradGuard ng;
+  const Tensor o = obs.to(torch::kFloat32);
+  const Tensor a = actions.defined() ? box_.to_unit(actions.to(torch::kFloat32)) : actor_->mean_action(o);
+  QNetwork& net = critics_[0]->online();
+  return net->head->quantile_function(net->features(critic_input(o, a)), taus.to(torch::kFloat32));
+}
+
+Tensor SacAgent::values(const Tensor& obs, const Tensor& actions) {
+  torch::NoGradGuard ng;
+  const Tensor o = obs.to(torch::kFloat32);
+  const Tensor a = actions.defined() ? box_.to_unit(actions.to(torch::kFloat32)) : actor_->mean_action(o);
+  QNetwork& net = critics_[0]->online();
+  return net->head->forward(net->features(critic_input(o, a)), heads::Pass::Act).mean;
+}
+
+void SacAgent::save_policy(torch::serialize::OutputArchive& ar) const {
+  torch::serialize::OutputArchive actor, critic;
+  actor_->save(actor);
+  ar.write("actor", actor);
+  critics_[0]->save_online(critic);
+  ar.write("critic", critic);
+}
+
+void SacAgent::load_policy(torch::serialize::InputArchive& ar) {
+  torch::serialize::InputArchive actor, critic;
+  ar.read("actor", actor);
+  actor_->load(actor);
+  ar.read("critic", critic);
+  critics_[0]->load_online(critic);
+}
+
+void SacAgent::save(torch::serialize::OutputArchive& ar) const {
+  torch::serialize::OutputArchive actor, actor_opt, alpha_opt, rep;
+  actor_->save(actor);
+  ar.write("actor", actor);
+  actor_optimizer_->save(actor_opt);
+  ar.write("actor_optimizer", actor_opt);
+  for (int i = 0; i < 2; ++i) {
+    torch::serialize::OutputArchive c;
+    critics_[i]->save(c);
+    ar.write("critic" + std::to_string(i + 1), c);
+  }
+  if (paper_) {
+    torch::serialize::OutputArchive v, tv, vo;
+    value_->save(v);
+    ar.write("value", v);
+    target_value_->save(tv);
+    ar.write("target_value", tv);
+    value_optimizer_->save(vo);
+    ar.write("value_optimizer", vo);
+  }
+  ar.write("log_alpha", log_alpha_.detach().clone());
+  alpha_optimizer_->save(alpha_opt);
+  ar.write("alpha_optimizer", alpha_opt);
+  replay_.save(rep);
+  ar.write("replay", rep);
+  std::ostringstream rng;
+  rng << explore_rng_;
+  ar.write("explore_rng", c10::IValue(rng.str()));
+  ar.write("counters", torch::tensor({updates_, steps_}, torch::kLong));
+}
+
+void SacAgent::load(torch::serialize::InputArchive& ar) {
+  torch::serialize::InputArchive actor, actor_opt, alpha_opt, rep;
+  ar.read("actor", actor);
+  actor_->load(actor);
+  ar.read("actor_optimizer", actor_opt);
+  actor_optimizer_->load(actor_opt);
+  for (int i = 0; i < 2; ++i) {
+    torch::serialize::InputArchive c;
+    ar.read("critic" + std::to_string(i + 1), c);
+    critics_[i]->load(c);
+  }
+  if (paper_) {
+    torch::serialize::InputArchive v, tv, vo;
+    ar.read("value", v);
+    value_->load(v);
+    ar.read("target_value", tv);
+    target_value_->load(tv);
+    ar.read("value_optimizer", vo);
+    value_optimizer_->load(vo);
+  }
+  Tensor la;
+  ar.read("log_alpha", la);
+  {
+    torch::NoGradGuard ng;
+    log_alpha_.copy_(la);
+  }
+  ar.read("alpha_optimizer", alpha_opt);
+  alpha_optimizer_->load(alpha_opt);
+  ar.read("replay", rep);
+  replay_.load(rep);
+  c10::IValue rng;
+  ar.read("explore_rng", rng);
+  std::istringstream in(rng.toStringRef());
+  in >> explore_rng_;
+  if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
+  Tensor c;
+  ar.read("counters", c);
+  updates_ = c[0].item<int64_t>();
+  steps_ = c[1].item<int64_t>();
+}
+
+}  // namespace splinerl::agents

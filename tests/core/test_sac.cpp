@@ -1,0 +1,141 @@
+// SAC with distributional critics (Algorithms 4-6): the critics' target in both variants
+// on a hand-built batch, the value network's soft target update, and learning on the
+// PointReach toy task.
+#include <gtest/gtest.h>
+
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "splinerl/agents/sac.h"
+#include "splinerl/config/config.h"
+#include "splinerl/train/trainer.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using torch::Tensor;
+namespace sa = splinerl::agents;
+namespace sh = splinerl::heads;
+
+splinerl::envs::ActionSpace box(int n) {
+  splinerl::envs::ActionSpace s;
+  s.kind = splinerl::envs::ActionSpace::Kind::Box;
+  s.n = n;
+  s.low.assign(n, -1.0);
+  s.high.assign(n, 1.0);
+  return s;
+}
+
+sa::SacConfig small(const std::string& variant) {
+  sa::SacConfig c;
+  c.batch_size = 4;
+  c.learning_starts = 4;
+  c.random_steps = 0;
+  c.actor_hidden = {8};
+  c.critic_hidden = {8};
+  c.tau = 0.2;
+  c.variant = variant;
+  return c;
+}
+
+sh::HeadConfig head(const std::string& kind) {
+  sh::HeadConfig h;
+  h.kind = kind;
+  h.num_quantiles = 4;
+  h.num_bins = 4;
+  return h;
+}
+
+splinerl::replay::Batch hand_batch() {
+  splinerl::replay::Batch b;
+  b.obs = torch::tensor({0.1f, 0.2f, 0.3f, -0.4f, 0.5f, 0.6f, 0.7f, -0.8f, 0.9f, 0.0f, 0.1f, -0.2f}).view({4, 3});
+  b.actions = torch::tensor({0.5f, -0.5f, 0.1f, 0.9f, -1.0f, 0.0f, 0.3f, 0.3f}).view({4, 2});
+  b.rewards = torch::tensor({1.0f, -1.0f, 2.0f, 0.5f});
+  b.next_obs = torch::tensor({0.2f, 0.1f, 0.0f, 0.4f, -0.5f, 0.6f, -0.7f, 0.8f, 0.1f, 0.3f, 0.2f, 0.1f}).view({4, 3});
+  b.terminated = torch::tensor({0.0f, 0.0f, 1.0f, 0.0f});
+  return b;
+}
+
+}  // namespace
+
+// Paper variant (Algorithm 4): the critics' target is r + gamma (1 - terminated) V_bar(s'),
+// from the value network's target copy; the value target moves by exactly tau per update.
+TEST(Sac, PaperVariantBootstrapsFromTheTargetValueNetwork) {
+  sa::SacAgent agent(small("paper"), head("spl"), 3, box(2), 3);
+  const auto b = hand_batch();
+  for (int i = 0; i < 3; ++i) agent.update(b);
+  const Tensor got = agent.critic_target(b);
+  std::vector<Tensor> before;
+  {
+    torch::NoGradGuard ng;
+    const Tensor want = b.rewards.unsqueeze(1) + 0.99 * (1.0 - b.terminated).unsqueeze(1) *
+                                                     agent.target_value()->forward(b.next_obs).unsqueeze(1);
+    EXPECT_TRUE(torch::allclose(got, want, 1e-6, 1e-6)) << got << want;
+    EXPECT_FLOAT_EQ(got[2][0].item<float>(), 2.0f);
+    const Tensor online = agent.value()->forward(b.next_obs), target = agent.target_value()->forward(b.next_obs);
+    EXPECT_GT((online - target).abs().max().item<double>(), 1e-6) << "the target must be the copy, not V";
+    for (const auto& p : agent.target_value()->parameters()) before.push_back(p.clone());
+  }
+  agent.update(b);
+  auto tp = agent.target_value()->parameters(), vp = agent.value()->parameters();
+  for (size_t i = 0; i < tp.size(); ++i) EXPECT_TRUE(torch::allclose(tp[i], 0.8 * before[i] + 0.2 * vp[i], 1e-6, 1e-7));
+}
+
+// Twin variant: per row, the samples of the target critic whose mean is the smaller, minus
+// alpha log pi(a'|s') of a policy sample a' (the same draw, replayed from the generator).
+TEST(Sac, TwinVariantTakesTheSmallerTargetCriticMinusTheEntropyTerm) {
+  sa::SacAgent agent(small("twin"), head("qr"), 3, box(2), 5);
+  const auto b = hand_batch();
+  for (int i = 0; i < 3; ++i) agent.update(b);
+  torch::manual_seed(21);
+  const Tensor got = agent.critic_target(b);
+  torch::manual_seed(21);
+  torch::NoGradGuard ng;
+  const auto s = agent.actor()->sample(b.next_obs);
+  const Tensor in = torch::cat({b.next_obs, s.action}, 1);
+  sh::ReturnSamples z[2];
+  for (int i = 0; i < 2; ++i) {
+    auto& t = agent.critic(i).target();
+    z[i] = t->head->forward(t->features(in), sh::Pass::Target);
+  }
+  for (int64_t r = 0; r < 4; ++r) {
+    const int j = z[1].mean[r][0].item<double>() < z[0].mean[r][0].item<double>() ? 1 : 0;
+    const Tensor want = b.rewards[r] + 0.99 * (1.0 - b.terminated[r]) * (z[j].values[r][0] - agent.alpha() * s.log_prob[r]);
+    EXPECT_TRUE(torch::allclose(got[r], want, 1e-5, 1e-6)) << "row " << r << got[r] << want;
+  }
+  EXPECT_FALSE(got.requires_grad());
+}
+
+// SAC learns PointReach in 3,000 steps, in the paper variant with SPL critics and in the
+// twin variant with expected critics: the final 20-episode evaluation is above -4 (uniformly
+// random actions: below -10, see Ddpg.LearnsPointReachWithEachCritic). Measured on seeds
+// 0-3 (small networks, tau 0.01, 500 warm-up steps): paper/spl -1.32 to -2.53, twin/expected
+// -1.26 to -2.63; the test runs seed 1, the worst of both.
+TEST(Sac, LearnsPointReach) {
+  const fs::path root = fs::temp_directory_path() / ("splinerl_test_sac_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  for (const auto& [variant, kind] : std::vector<std::pair<std::string, std::string>>{{"paper", "spl"}, {"twin", "expected"}}) {
+    auto cfg = splinerl::config::load_config(
+        std::string(SPLINERL_SOURCE_DIR) + "/configs/sac/" + kind + ".toml",
+        {"run.env=PointReach", "run.steps=3000", "agent.learning_starts=500", "agent.random_steps=500",
+         "agent.actor_hidden=[64,64]", "agent.critic_hidden=[64,64]", "agent.tau=0.01", "agent.variant=" + variant,
+         "run.eval_interval=150", "run.eval_episodes=20", "head.num_bins=8", "head.num_quantiles=8", "run.seed=1"});
+    splinerl::train::TrainOptions o;
+    o.out_dir = (root / (variant + kind)).string();
+    o.quiet = true;
+    splinerl::train::train(cfg, o);
+    std::ifstream in(root / (variant + kind) / "eval.csv");
+    std::string line, last;
+    while (std::getline(in, line)) {
+      if (!line.empty()) last = line;
+    }
+    const double final_eval = std::stod(last.substr(last.find(',', last.find(',') + 1) + 1));
+    EXPECT_GT(final_eval, -4.0) << variant << " " << kind << ": " << last;
+  }
+  fs::remove_all(root);
+}

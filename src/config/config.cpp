@@ -405,6 +405,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("mean_fractions", h.mean_fractions, 1, 1 << 16);
     s.number("fraction_lr", h.fraction_lr, 0, 1, true);
     s.number("initial_spread", h.initial_spread, 0, 1e6);
+    s.number("min_fraction_width", h.min_fraction_width, 0, 1, false, true);
     s.number("min_bin_width", h.spline.min_bin_width, 0, 1, true, true);
     s.number("min_bin_height", h.spline.min_bin_height, 0, 1, true, true);
     s.number("min_derivative", h.spline.min_derivative, 0, 1e6);
@@ -431,6 +432,10 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
       if (h.spline.min_bin_height * h.num_bins >= 1) fail("head.min_bin_height * head.num_bins must be < 1");
     }
     if (h.kind == "fqf" && h.num_quantiles < 2) fail("head.num_quantiles must be >= 2 for fqf");
+    if (h.min_fraction_width > 0 && h.kind != "fqf") {
+      fail("head.min_fraction_width is available for fqf only (head.kind = \"" + h.kind + "\")");
+    }
+    if (h.min_fraction_width * h.num_quantiles >= 1) fail("head.min_fraction_width * head.num_quantiles must be < 1");
     if (h.initial_spread > 0 && h.kind != "ndqfn") {
       fail("head.initial_spread is available for ndqfn only (head.kind = \"" + h.kind + "\")");
     }
@@ -484,6 +489,7 @@ std::string to_toml(const RunConfig& c) {
                                    {"fractions", h.fractions}, {"mean", h.mean}, {"huber_kappa", h.huber_kappa},
                                    {"embedding_dim", h.embedding_dim}, {"mean_fractions", h.mean_fractions},
                                    {"fraction_lr", h.fraction_lr}, {"initial_spread", h.initial_spread},
+                                   {"min_fraction_width", h.min_fraction_width},
                                    {"min_bin_width", h.spline.min_bin_width},
                                    {"min_bin_height", h.spline.min_bin_height},
                                    {"min_derivative", h.spline.min_derivative},

@@ -21,6 +21,8 @@ class FqfHead : public HeadImpl {
   // [B, N+1] fractions with tau_0 = 0 and tau_N = 1 exactly.
   torch::Tensor propose(const torch::Tensor& x) {
     torch::Tensor p = torch::softmax(proposal_->forward(x.detach()), -1);
+    const double m = config_.min_fraction_width;
+    if (m > 0) p = m + (1.0 - m * static_cast<double>(config_.num_quantiles)) * p;
     torch::Tensor inner = p.cumsum(-1).narrow(-1, 0, config_.num_quantiles - 1);
     return torch::cat({torch::zeros({x.size(0), 1}, x.options()), inner, torch::ones({x.size(0), 1}, x.options())}, -1);
   }

@@ -38,6 +38,11 @@ struct HeadConfig {
   int embedding_dim = 64;           // cosine embedding size (iqn, fqf)
   int mean_fractions = 32;          // iqn: midpoint fractions used to estimate the mean
   double fraction_lr = 2.5e-9;      // fqf: RMSProp learning rate of the fraction network (A.2)
+  // fqf: the smallest width tau_{i+1} - tau_i a proposed fraction can have; the widths are
+  // m + (1 - N m) softmax(.). 0 (the default) is FQF as published; a positive floor keeps a
+  // fraction from collapsing to width 0, where its quantile value is trained at tau ~ 0 or
+  // ~ 1 and can run away (docs/results/cartpole-spl-divergence/).
+  double min_fraction_width = 0.0;
   // ndqfn: when > 0, the K increments' biases start at softplus^-1(initial_spread / K), so
   // that for zero features the untrained quantile function rises by initial_spread over
   // [0, 1]. 0 keeps the default initialization, under which each increment starts near

@@ -352,6 +352,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.number("running_score_decay", c.run.running_score_decay, 0, 1, false, true);
     s.integer("eval_interval", c.run.eval_interval, 0, kMax);
     s.integer("eval_episodes", c.run.eval_episodes, 1, kMax);
+    s.str("interval_unit", c.run.interval_unit, {"episodes", "steps"});
     s.finish();
     if (c.run.episodes == 0 && c.run.steps == 0) fail("run.episodes and run.steps are both 0: set one of them");
   }
@@ -471,7 +472,8 @@ std::string to_toml(const RunConfig& c) {
                                   {"log_interval", c.run.log_interval},
                                   {"running_score_decay", c.run.running_score_decay},
                                   {"eval_interval", c.run.eval_interval},
-                                  {"eval_episodes", c.run.eval_episodes}});
+                                  {"eval_episodes", c.run.eval_episodes},
+                                  {"interval_unit", c.run.interval_unit}});
   toml::table env;
   for (const auto& [k, v] : c.env) env.insert(k, v);
   root.insert("env", env);

@@ -346,6 +346,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     int64_t steps = 0;
     EpisodeStats ep_stats(specs.size());
     const double eps_start = agent->exploration();
+    const int64_t steps_before = s.total_steps;
     while (true) {
       const envs::Action a = agent->act(obs, agents::ActMode::Explore);
       envs::StepResult r = env->step(a);
@@ -391,7 +392,12 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     log.flush();
     if (updated) last_stats = ep_stats;
     progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
-    if (cfg.run.eval_interval > 0 && (s.episode % cfg.run.eval_interval == 0 || done())) {
+    // Whether an interval of run.interval_unit ended with this episode.
+    auto due = [&](int64_t interval) {
+      if (cfg.run.interval_unit == "steps") return s.total_steps / interval > steps_before / interval;
+      return s.episode % interval == 0;
+    };
+    if (cfg.run.eval_interval > 0 && (due(cfg.run.eval_interval) || done())) {
       const auto eval_start = std::chrono::steady_clock::now();
       const EvalResult e = evaluate_during_training(cfg, *agent, s.episode);
       eval_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - eval_start).count();
@@ -407,7 +413,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
       progress.evaluation(s.episode, e.mean_return, e.std_return, s.best_eval, s.best_eval_episode);
     }
     const int stop = opt.stop ? opt.stop->load() : 0;
-    if (s.episode % cfg.run.checkpoint_interval == 0 || done() || stop != 0) {
+    if (due(cfg.run.checkpoint_interval) || done() || stop != 0) {
       LoopState snap = s;
       snap.wall_seconds = wall;
       save_checkpoint(ckpt_dir, *agent, *env, snap);

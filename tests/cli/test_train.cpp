@@ -380,7 +380,8 @@ TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {
 
 // DDPG (SPL and FQF critics) and SAC (QR critics, both variants) on the PointReach toy
 // task: one seed gives the same run twice, and a run cut after its checkpoint and resumed
-// equals the one never interrupted (the replay buffer, OU noise, warm-up RNG, actors,
+// equals the one never interrupted (the presets count checkpoint and evaluation intervals
+// in steps, run.interval_unit; the replay buffer, OU noise, warm-up RNG, actors,
 // critics, value network, temperature, targets and optimizers all restored).
 TEST(Train, ContinuousAgentsAreDeterministicAndResumeExactly) {
   for (auto [agent, head, extra] : std::vector<std::array<std::string, 3>>{
@@ -388,8 +389,8 @@ TEST(Train, ContinuousAgentsAreDeterministicAndResumeExactly) {
            {"sac", "qr", " --set agent.variant=twin"}}) {
     const std::string args = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR + "/configs/" + agent + "/" + head +
                              ".toml --set run.env=PointReach --set agent.learning_starts=100 --set agent.random_steps=60"
-                             " --set agent.actor_hidden=[16] --set agent.critic_hidden=[16] --set run.checkpoint_interval=4"
-                             " --set run.eval_interval=5 --set run.eval_episodes=2 --set head.num_bins=4 --set head.num_quantiles=4" +
+                             " --set agent.actor_hidden=[16] --set agent.critic_hidden=[16] --set run.checkpoint_interval=60"
+                             " --set run.eval_interval=70 --set run.eval_episodes=2 --set head.num_bins=4 --set head.num_quantiles=4" +
                              extra;
     const std::string name = agent + "_" + head + (extra.empty() ? "" : extra.substr(extra.find('=') + 1));
     fs::path whole = fresh_dir("cont_whole_" + name), again = fresh_dir("cont_again_" + name),

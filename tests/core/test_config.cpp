@@ -85,6 +85,8 @@ TEST(Config, EvaluationDuringTrainingIsOffByDefaultAndSurvivesToToml) {
   EXPECT_EQ(again.run.eval_episodes, 7);
   // A run directory's config.toml from before these keys still parses (defaults).
   EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.eval_episodes, 10);
+  EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.interval_unit, "episodes");
+  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config("[run]\ninterval_unit = \"steps\"\n"))).run.interval_unit, "steps");
 }
 
 TEST(Config, SplineScaleMapIsExpByDefaultAndSurvivesToToml) {
@@ -125,6 +127,7 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},
       {"[run]\nepisodes = 0\nsteps = 0\n", "run.episodes"},
       {"[run]\nseed = -3\n", "run.seed"},
+      {"[run]\ninterval_unit = \"frames\"\n", "run.interval_unit"},
       {"[env]\nneighbour_prob = \"high\"\n", "env.neighbour_prob"},
       {"[optimizer]\nlr = 1\n", "[optimizer]"},
       {"[agent\n", "config:"},

@@ -124,7 +124,7 @@ TEST(Sac, LearnsPointReach) {
         std::string(SPLINERL_SOURCE_DIR) + "/configs/sac/" + kind + ".toml",
         {"run.env=PointReach", "run.steps=3000", "agent.learning_starts=500", "agent.random_steps=500",
          "agent.actor_hidden=[64,64]", "agent.critic_hidden=[64,64]", "agent.tau=0.01", "agent.variant=" + variant,
-         "run.eval_interval=150", "run.eval_episodes=20", "head.num_bins=8", "head.num_quantiles=8", "run.seed=1"});
+         "run.interval_unit=episodes", "run.eval_interval=150", "run.eval_episodes=20", "head.num_bins=8", "head.num_quantiles=8", "run.seed=1"});
     splinerl::train::TrainOptions o;
     o.out_dir = (root / (variant + kind)).string();
     o.quiet = true;

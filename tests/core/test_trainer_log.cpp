@@ -206,3 +206,37 @@ TEST(TrainerLog, ValueWatchColumnsAndSummaryForEveryHead) {
     fs::remove_all(d);
   }
 }
+
+// run.interval_unit = "steps": an evaluation follows exactly the episodes in which the step
+// count reached a multiple of run.eval_interval (and the last one), and the checkpoint holds
+// the last episode. With "episodes", every eval_interval-th episode.
+TEST(TrainerLog, StepCountedIntervals) {
+  const fs::path d = fresh("step_intervals");
+  train(cartpole("qr", 30,
+                 {"run.interval_unit=steps", "run.eval_interval=100", "run.eval_episodes=1",
+                  "run.checkpoint_interval=250", "agent.learning_starts=100000"}),
+        d);
+  const Csv log = read_csv(d / "episodes.csv");
+  const Csv evals = read_csv(d / "eval.csv");
+  std::vector<int64_t> expected;
+  int64_t before = 0;
+  for (size_t i = 0; i < log.rows.size(); ++i) {
+    const auto after = static_cast<int64_t>(log.num(i, "total_steps"));
+    if (after / 100 > before / 100 || i + 1 == log.rows.size()) expected.push_back(static_cast<int64_t>(log.num(i, "episode")));
+    before = after;
+  }
+  ASSERT_GE(expected.size(), 3u) << "the run must cross several multiples of 100 steps";
+  ASSERT_EQ(evals.rows.size(), expected.size());
+  for (size_t i = 0; i < expected.size(); ++i) {
+    EXPECT_EQ(static_cast<int64_t>(evals.num(i, "episode")), expected[i]) << "evaluation " << i;
+    EXPECT_GE(static_cast<int64_t>(evals.num(i, "total_steps")), 100 * static_cast<int64_t>(i + 1) - (i + 1 == expected.size() ? 100 : 0));
+  }
+  const fs::path e = fresh("episode_intervals");
+  train(cartpole("qr", 30, {"run.eval_interval=7", "run.eval_episodes=1", "agent.learning_starts=100000"}), e);
+  const Csv by_episode = read_csv(e / "eval.csv");
+  ASSERT_EQ(by_episode.rows.size(), 5u);  // 7, 14, 21, 28 and the last, 30
+  EXPECT_EQ(by_episode.num(0, "episode"), 7);
+  EXPECT_EQ(by_episode.num(4, "episode"), 30);
+  fs::remove_all(d);
+  fs::remove_all(e);
+}

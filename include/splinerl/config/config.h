@@ -24,11 +24,15 @@ struct RunSection {
   uint64_t seed = 0;                   // derives every RNG of the run
   int64_t episodes = 800;              // stop after this many episodes (Table 2) ...
   int64_t steps = 0;                   // ... or after this many env steps when > 0
-  int64_t checkpoint_interval = 50;    // episodes between checkpoints (and one at the end)
+  int64_t checkpoint_interval = 50;    // episodes (or steps) between checkpoints (and one at the end)
   int64_t log_interval = 10;           // episodes between progress lines when not a terminal
   double running_score_decay = 0.99;   // Eq. 19
-  int64_t eval_interval = 0;           // episodes between evaluations of the greedy policy
+  int64_t eval_interval = 0;           // episodes (or steps) between evaluations of the greedy policy
                                        // during training (eval.csv, checkpoints/best.pt); 0: none
+  // "episodes" or "steps": what checkpoint_interval and eval_interval count. With "steps",
+  // an evaluation or checkpoint follows the episode in which the run's step count reached a
+  // multiple of the interval (MuJoCo runs, whose episodes vary in length).
+  std::string interval_unit = "episodes";
   int64_t eval_episodes = 10;          // episodes per such evaluation
 };
 

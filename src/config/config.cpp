@@ -420,10 +420,12 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     h.spline.derivative_scale =
         dscale == "absolute" ? distributions::DerivativeScale::Absolute : distributions::DerivativeScale::Range;
     s.boolean("float64", h.float64);
+    s.str("shift", h.shift, {"start", "mean"});
     s.finish();
     if (h.spline.derivative_scale != distributions::DerivativeScale::Range && h.kind != "spl") {
       fail("head.derivative_scale is available for spl only (head.kind = \"" + h.kind + "\")");
     }
+    if (h.shift != "start" && h.kind != "spl") fail("head.shift is available for spl only (head.kind = \"" + h.kind + "\")");
     if (h.float64 && h.kind != "spl") fail("head.float64 is available for spl only (head.kind = \"" + h.kind + "\")");
     if (h.spline.scale_map != distributions::ScaleMap::Exp && h.kind != "spl") {
       fail("head.scale_map is available for spl only (head.kind = \"" + h.kind + "\")");
@@ -501,7 +503,7 @@ std::string to_toml(const RunConfig& c) {
                                    {"derivative_scale", h.spline.derivative_scale == distributions::DerivativeScale::Absolute
                                                             ? "absolute"
                                                             : "range"},
-                                   {"float64", h.float64}});
+                                   {"float64", h.float64}, {"shift", h.shift}});
   std::ostringstream out;
   out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
   return out.str();

@@ -52,20 +52,35 @@ class SplHead : public HeadImpl {
     query_.knots = false;
   }
   // With `diagnostics`, also writes alpha_mean, alpha_max and beta_mean of the batch into it.
-  sd::SplineQuantiles evaluate(const torch::Tensor& x, const torch::Tensor& tau, bool mean,
+  sd::SplineQuantiles evaluate(const torch::Tensor& x, torch::Tensor tau, bool mean,
                                std::vector<double>* diagnostics = nullptr) {
     const int64_t B = x.size(0), A = num_actions_, K = config_.num_bins;
     torch::Tensor v = out_->forward(x).view({B, A, 3 * K + 1});
     if (diagnostics) *diagnostics = scale_and_shift(v);
     sd::SplineQuery q = query_;
     q.mean = mean;
-    if (config_.float64) return sd::spline_quantiles_packed(v.to(torch::kDouble), tau.to(torch::kDouble), config_.spline, q);
-    return sd::spline_quantiles_packed(v, tau, config_.spline, q);
+    if (config_.float64) {
+      v = v.to(torch::kDouble);
+      tau = tau.to(torch::kDouble);
+    }
+    if (config_.shift != "mean") return sd::spline_quantiles_packed(v, tau, config_.spline, q);
+    // head.shift = "mean": the spline with shift 0, then moved so that its mean is beta.
+    const int64_t P = 3 * K + 1;
+    torch::Tensor beta = v.narrow(-1, P - 1, 1);                                   // [B, A, 1]
+    torch::Tensor v0 = torch::cat({v.narrow(-1, 0, P - 1), torch::zeros_like(beta)}, -1);
+    q.mean = true;
+    sd::SplineQuantiles s = sd::spline_quantiles_packed(v0, tau, config_.spline, q);
+    torch::Tensor offset = beta - s.mean.unsqueeze(-1);                             // [B, A, 1]
+    s.quantiles = s.quantiles + offset;
+    s.mean = beta.squeeze(-1);
+    if (s.cvar.defined()) s.cvar = s.cvar + offset.squeeze(-1);
+    if (s.y.defined()) s.y = s.y + offset;
+    return s;
   }
   std::vector<StatSpec> diagnostic_specs() const override {
     return {{"alpha_mean", Reduce::Mean, "mean log-range alpha (Eq. 13: the range is exp(alpha))"},
             {"alpha_max", Reduce::Max, "largest alpha of the batch"},
-            {"beta_mean", Reduce::Mean, "mean shift beta = q(0) (Eq. 13)"}};
+            {"beta_mean", Reduce::Mean, "mean shift beta: q(0) (Eq. 13), or the mean with head.shift = mean"}};
   }
   // alpha_mean, alpha_max, beta_mean over the rows of packed parameters v [B, A, 3K + 1].
   static std::vector<double> scale_and_shift(const torch::Tensor& v) {

@@ -26,6 +26,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <random>
 #include <string>
@@ -104,5 +105,25 @@ TEST(ValueGrowth, SplValuesClimbNoFasterThanTheBackupsAllow) {
         << name << ": " << copies << " target copies allow " << allowed << " (largest mean alpha " << g.alpha_max
         << ")";
     EXPECT_GE(g.final_q_mean, 0.5 * allowed) << name << ": the values must climb for the test to mean anything";
+  }
+}
+
+// head.shift = "mean" (beta is the mean, so dq/dalpha = q - beta is centred) removes the
+// runaway even where the target moves fast: at a copy every 100 updates, the setting under
+// which Eq. 13's parameterization fails the test above, the values stay within what the
+// backups allow.
+TEST(ValueGrowth, CentredShiftClimbsNoFasterThanTheBackupsAllowAtFastTargets) {
+  const int updates = 20000;
+  auto cfg = preset("spl");
+  cfg.agent.target_update_interval = 100;
+  cfg.head.shift = "mean";
+  for (const uint64_t seed : {1, 2}) {
+    const Growth g = run_toy(cfg.agent, cfg.head, updates, seed);
+    const int64_t copies = updates / cfg.agent.target_update_interval;
+    const double allowed = backups(cfg.agent.gamma, copies);
+    std::printf("shift=mean seed %d: largest %.2f final mean %.2f alpha_max %.2f (allowed %.1f)\n", static_cast<int>(seed),
+                g.q_absmax, g.final_q_mean, g.alpha_max, allowed);
+    EXPECT_LE(g.q_absmax, 1.25 * allowed + g.q_absmax_first) << "seed " << seed << " (largest mean alpha " << g.alpha_max << ")";
+    EXPECT_GE(g.final_q_mean, 0.5 * allowed) << "seed " << seed << ": the values must climb for the test to mean anything";
   }
 }

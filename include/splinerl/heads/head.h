@@ -53,6 +53,12 @@ struct HeadConfig {
   // network's float32 (the kernel computes in double either way; this keeps the results'
   // precision through the loss and its gradient).
   bool float64 = false;
+  // spl: what the Bin Scale Network's beta is. "start" (the default, Eq. 13 as published):
+  // q(tau) = exp(alpha) f(tau) + beta, so beta = q(0), the bottom of the distribution.
+  // "mean": q(tau) = exp(alpha) (f(tau) - integral of f) + beta, so beta is the mean. The
+  // same functions, parameterized so that dq/dalpha = q - beta is centred: a uniform shift
+  // of the targets is met by beta instead of by the range (docs/results/cartpole-spl-divergence/).
+  std::string shift = "start";
 };
 
 // A batch of return distributions for every action, as quantile values (or samples).

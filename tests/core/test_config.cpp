@@ -86,6 +86,8 @@ TEST(Config, EvaluationDuringTrainingIsOffByDefaultAndSurvivesToToml) {
   // A run directory's config.toml from before these keys still parses (defaults).
   EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.eval_episodes, 10);
   EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.interval_unit, "episodes");
+  EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").head.shift, "start");
+  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config("[head]\nshift = \"mean\"\n"))).head.shift, "mean");
   EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config("[run]\ninterval_unit = \"steps\"\n"))).run.interval_unit, "steps");
 }
 
@@ -128,6 +130,8 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[run]\nepisodes = 0\nsteps = 0\n", "run.episodes"},
       {"[run]\nseed = -3\n", "run.seed"},
       {"[run]\ninterval_unit = \"frames\"\n", "run.interval_unit"},
+      {"[head]\nkind = \"qr\"\nshift = \"mean\"\n", "head.shift"},
+      {"[head]\nshift = \"median\"\n", "head.shift"},
       {"[env]\nneighbour_prob = \"high\"\n", "env.neighbour_prob"},
       {"[optimizer]\nlr = 1\n", "[optimizer]"},
       {"[agent\n", "config:"},

@@ -242,3 +242,48 @@ TEST(Nets, GradNormIsTheNormOfAllGradients) {
   EXPECT_NEAR(n, torch::nn::utils::clip_grad_norm_(mlp->parameters(), 1e9), 1e-5 * n);
   EXPECT_EQ(splinerl::nets::grad_norm(unused->parameters()), 0.0);
 }
+
+// head.shift = "mean" (spl): the same network gives the same quantile function up to a
+// shift, its acting mean is beta (the last packed output) and equals the integral of its
+// quantile function, and gradients reach every parameter. Under "start", q(0) is beta.
+TEST(Heads, SplCentredShiftMakesBetaTheMean) {
+  const int64_t B = 4, F = 16, A = 3;
+  torch::manual_seed(5);
+  Tensor x = torch::randn({B, F});
+  auto c = config_for("spl");
+  torch::manual_seed(7);
+  auto start = sh::make_head(c, F, A);
+  c.shift = "mean";
+  torch::manual_seed(7);
+  auto centred = sh::make_head(c, F, A);
+  // The packed layout's last output is beta: read it through the module's parameters.
+  Tensor out;
+  for (const auto& p : centred->named_parameters()) {
+    if (p.key().find("out.weight") != std::string::npos) out = p.value();
+  }
+  ASSERT_TRUE(out.defined());
+  Tensor bias;
+  for (const auto& p : centred->named_parameters()) {
+    if (p.key().find("out.bias") != std::string::npos) bias = p.value();
+  }
+  const int64_t P = 3 * c.num_bins + 1;
+  Tensor beta = torch::matmul(x, out.t()).add(bias).view({B, A, P}).select(-1, P - 1).detach();
+  // The integral of the quantile function by a fine midpoint rule.
+  const int64_t M = 20000;
+  Tensor mid = (torch::arange(M, torch::kDouble) + 0.5).div(M).to(torch::kFloat);
+  Tensor qc = centred->quantile_function(x, mid);
+  Tensor qs = start->quantile_function(x, mid);
+  EXPECT_TRUE(torch::allclose(qc.mean(-1), beta, 1e-4, 1e-4));
+  EXPECT_TRUE(torch::allclose(centred->forward(x, sh::Pass::Act).mean, beta, 1e-5, 1e-5));
+  EXPECT_TRUE(torch::allclose(centred->forward(x, sh::Pass::Target).mean, beta, 1e-5, 1e-5));
+  // The same function up to a constant shift per (state, action).
+  Tensor diff = qc - qs;
+  EXPECT_LT((diff - diff.select(-1, 0).unsqueeze(-1)).abs().max().item<double>(), 1e-3);
+  EXPECT_TRUE(torch::allclose(start->quantile_function(x, torch::zeros({1})).squeeze(-1), beta, 1e-5, 1e-5));
+  // Gradients reach every parameter through the loss's path (training quantiles).
+  centred->forward(x, sh::Pass::Train).values.sum().backward();
+  for (const auto& p : centred->parameters()) {
+    ASSERT_TRUE(p.grad().defined());
+    EXPECT_GT(p.grad().abs().sum().item<double>(), 0.0);
+  }
+}

@@ -108,10 +108,12 @@ TEST(ValueGrowth, SplValuesClimbNoFasterThanTheBackupsAllow) {
   }
 }
 
-// head.shift = "mean" (beta is the mean, so dq/dalpha = q - beta is centred) removes the
-// runaway even where the target moves fast: at a copy every 100 updates, the setting under
-// which Eq. 13's parameterization fails the test above, the values stay within what the
-// backups allow.
+// head.shift = "mean" (beta is the mean, so dq/dalpha = q - beta is centred) removes this
+// toy's runaway even where the target moves fast: at a copy every 100 updates, the setting
+// under which Eq. 13's parameterization fails the test above, the values stay within what
+// the backups allow (seeds 1, 2: largest 98.6 and 92.7, alpha at most 2.5). On CartPole it
+// does not keep the values bounded (docs/results/cartpole-spl-divergence/): the toy holds
+// one part of the mechanism, the lagging shift, and not the growth of the spread.
 TEST(ValueGrowth, CentredShiftClimbsNoFasterThanTheBackupsAllowAtFastTargets) {
   const int updates = 20000;
   auto cfg = preset("spl");

@@ -57,7 +57,9 @@ struct HeadConfig {
   // q(tau) = exp(alpha) f(tau) + beta, so beta = q(0), the bottom of the distribution.
   // "mean": q(tau) = exp(alpha) (f(tau) - integral of f) + beta, so beta is the mean. The
   // same functions, parameterized so that dq/dalpha = q - beta is centred: a uniform shift
-  // of the targets is met by beta instead of by the range (docs/results/cartpole-spl-divergence/).
+  // of the targets is met by beta instead of by the range. It keeps the toy task of
+  // tests/core/test_value_growth.cpp bounded, but not CartPole's values
+  // (docs/results/cartpole-spl-divergence/); no preset uses it.
   std::string shift = "start";
 };
 

@@ -11,15 +11,22 @@ splinerl::cli::RegisterCommand reg({"eval", "Evaluate the policy of a run direct
   auto episodes = std::make_shared<int64_t>(10);
   auto checkpoint = std::make_shared<std::string>("latest");
   sub.add_option("--run", *run, "Run directory")->required();
-  sub.add_option("--episodes", *episodes, "Episodes to run")->check(splinerl::cli::at_least(1))->capture_default_str();
+  auto steps = std::make_shared<int64_t>(0);
+  CLI::Option* by_episodes =
+      sub.add_option("--episodes", *episodes, "Episodes to run")->check(splinerl::cli::at_least(1))->capture_default_str();
+  sub.add_option("--steps", *steps,
+                 "Instead of --episodes: whole episodes until their env steps reach this many "
+                 "(the paper tests DDPG's best policy for 125,000 frames)")
+      ->check(splinerl::cli::at_least(1))
+      ->excludes(by_episodes);
   sub.add_option("--checkpoint", *checkpoint,
                  "latest: the policy at the end of training; best: the best evaluation during training "
                  "(runs with run.eval_interval > 0)")
       ->check(CLI::IsMember({"latest", "best"}))
       ->capture_default_str();
-  return [run, episodes, checkpoint]() -> int {
-    auto r = splinerl::train::evaluate(*run, *episodes, *checkpoint);
-    std::cout << "episodes " << r.episodes << "  mean_return " << r.mean_return << "  std_return " << r.std_return
+  return [run, episodes, checkpoint, steps]() -> int {
+    auto r = splinerl::train::evaluate(*run, *episodes, *checkpoint, *steps);
+    std::cout << "episodes " << r.episodes << "  steps " << r.steps << "  mean_return " << r.mean_return << "  std_return " << r.std_return
               << "  min_return " << r.min_return << "  max_return " << r.max_return << "  (" << *checkpoint
               << " checkpoint, episode " << r.checkpoint_episode << ")\n";
     return 0;

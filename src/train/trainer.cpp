@@ -207,20 +207,26 @@ std::string format_double(double v) {
   return s.str();
 }
 
-// The returns of `episodes` episodes of the agent's evaluation policy in env.
-std::vector<double> play_episodes(envs::Env& env, int64_t episodes, agents::Agent& agent) {
+// The returns of `episodes` episodes of the agent's evaluation policy in env, or, with
+// `steps` > 0, of whole episodes until their steps reach `steps`; `*steps_taken` (when
+// given) receives the steps played.
+std::vector<double> play_episodes(envs::Env& env, int64_t episodes, agents::Agent& agent, int64_t steps = 0,
+                                  int64_t* steps_taken = nullptr) {
   std::vector<double> returns;
-  for (int64_t ep = 0; ep < episodes; ++ep) {
+  int64_t taken = 0;
+  for (int64_t ep = 0; steps > 0 ? taken < steps : ep < episodes; ++ep) {
     envs::Observation obs = env.reset();
     double ret = 0.0;
     while (true) {
       envs::StepResult r = env.step(agent.act(obs, agents::ActMode::Evaluate));
       ret += r.reward;
+      ++taken;
       obs = std::move(r.observation);
       if (r.done()) break;
     }
     returns.push_back(ret);
   }
+  if (steps_taken) *steps_taken = taken;
   return returns;
 }
 
@@ -536,15 +542,18 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
   return run;
 }
 
-EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint) {
-  if (episodes < 1) throw std::runtime_error("--episodes must be >= 1");
+EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint, int64_t steps) {
+  if (steps < 0) throw std::runtime_error("--steps must be >= 1");
+  if (steps == 0 && episodes < 1) throw std::runtime_error("--episodes must be >= 1");
   LoadedRun run = load_run(run_dir, checkpoint);
   const config::RunConfig& cfg = run.config;
   auto env = make_run_env(cfg, 99);
   // The evaluation RNG starts where the agent's exploration RNG does (the stream `eval` has
   // always used).
   run.agent->seed_evaluation(derive_seed(cfg.run.seed, 2));
-  EvalResult res = stats_of(play_episodes(*env, episodes, *run.agent));
+  int64_t taken = 0;
+  EvalResult res = stats_of(play_episodes(*env, episodes, *run.agent, steps, &taken));
+  res.steps = taken;
   res.checkpoint_episode = run.episode;
   return res;
 }

@@ -309,6 +309,22 @@ TEST(Eval, RunsTheSavedPolicy) {
   Result r = run("eval --run " + d.string() + " --episodes 3");
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("mean_return"), std::string::npos) << r.output;
+  // --steps: whole episodes until their steps reach the count; the one that reaches it
+  // counts, so the steps are at least the count and each earlier episode left it short.
+  r = run("eval --run " + d.string() + " --steps 2000");
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::istringstream in(r.output);
+  std::string word;
+  int64_t episodes = -1, steps = -1;
+  while (in >> word) {
+    if (word == "episodes") in >> episodes;
+    if (word == "steps") in >> steps;
+  }
+  EXPECT_GE(steps, 2000) << r.output;
+  EXPECT_GE(episodes, 1) << r.output;
+  EXPECT_LT(steps, 2000 + 500) << r.output;  // the last episode is at most CartPole's 500 steps
+  EXPECT_NE(run("eval --run " + d.string() + " --steps 0").code, 0);
+  EXPECT_NE(run("eval --run " + d.string() + " --steps 10 --episodes 3").code, 0);
   fs::remove_all(d);
 }
 

@@ -59,6 +59,7 @@ TrainSummary train(const config::RunConfig& config, const TrainOptions& options)
 
 struct EvalResult {
   int64_t episodes = 0;
+  int64_t steps = 0;               // env steps of those episodes
   double mean_return = 0.0;
   double std_return = 0.0;
   double min_return = 0.0;
@@ -78,7 +79,10 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "
 
 // Runs the policy saved in a run directory for `episodes` episodes (epsilon from
 // exploration.eval_epsilon, 0 = greedy) on env seeds independent of training and of the
-// evaluations during training.
-EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint = "latest");
+// evaluations during training. With `steps` > 0, `episodes` is ignored and whole episodes
+// are run until their steps reach `steps` (the one that reaches it is finished and
+// counted): the paper's test of DDPG's best policy is 125,000 frames (Appendix A.3).
+EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint = "latest",
+                    int64_t steps = 0);
 
 }  // namespace splinerl::train

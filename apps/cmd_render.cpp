@@ -1,13 +1,16 @@
 // `splinerl render`: renders one episode of a MuJoCo task offscreen (OSMesa, loaded at
 // run time, with MuJoCo's mjr_* renderer) and encodes it with ffmpeg. The policy is
-// uniform random; --run (a trained policy) waits for the continuous agents.
+// uniform random, or with --run a trained run's evaluation policy (DDPG without noise, SAC's
+// mean action) on the run's own task and options.
 #include <dlfcn.h>
 #include <mujoco/mujoco.h>
 
 #include <algorithm>
 #include <csignal>
 #include <cstdio>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -17,6 +20,7 @@
 #include "splinerl/envs/env.h"
 #include "splinerl/envs/mujoco/mujoco_env.h"
 #include "splinerl/envs/mujoco/noise.h"
+#include "splinerl/train/trainer.h"
 
 namespace splinerl::cli {
 namespace {
@@ -78,8 +82,11 @@ struct RenderSettings {
 
 // Renders one episode of `env` under a uniform random policy to `out` (via ffmpeg).
 // Returns the number of frames written.
+// `policy` maps an observation to an action; empty: uniformly random actions.
+using Policy = std::function<envs::Action(const envs::Observation&)>;
+
 int render_episode(envs::Env& env, envs::mujoco::MujocoEnv& sim,
-                   const std::string& out, const RenderSettings& s) {
+                   const std::string& out, const RenderSettings& s, const Policy& policy = {}) {
   OffscreenGL gl(s.width, s.height);
   // A private copy of the model whose offscreen buffer fits the requested size.
   mjModel* m = mj_copyModel(nullptr, sim.model());
@@ -129,15 +136,20 @@ int render_episode(envs::Env& env, envs::mujoco::MujocoEnv& sim,
   };
   std::mt19937_64 g(envs::mujoco::derive_seed(s.seed, 7));
   env.seed(s.seed);
-  env.reset();
+  envs::Observation obs = env.reset();
   frame();
   const auto space = env.action_space();
   for (int k = 0; k < s.max_steps; ++k) {
     envs::Action a(space.n);
-    for (int i = 0; i < space.n; ++i) {
-      a[i] = space.low[i] + (space.high[i] - space.low[i]) * (static_cast<double>(g() >> 11) * 0x1.0p-53);
+    if (policy) {
+      a = policy(obs);
+    } else {
+      for (int i = 0; i < space.n; ++i) {
+        a[i] = space.low[i] + (space.high[i] - space.low[i]) * (static_cast<double>(g() >> 11) * 0x1.0p-53);
+      }
     }
-    const auto r = env.step(a);
+    auto r = env.step(a);
+    obs = std::move(r.observation);
     frame();
     if (r.done()) break;
   }
@@ -150,22 +162,37 @@ int render_episode(envs::Env& env, envs::mujoco::MujocoEnv& sim,
 struct RenderArgs {
   std::string env;
   std::string run;
+  std::string checkpoint = "latest";
   std::string out;
   RenderSettings settings;
 };
 
 int run_render(const RenderArgs& args) {
+  std::unique_ptr<envs::Env> env;
+  Policy policy;
+  std::optional<train::LoadedRun> run;
   if (!args.run.empty()) {
-    throw std::runtime_error("render: --run is not supported yet: no continuous-control agent "
-                             "exists to load a policy from '" + args.run + "'; omit --run to "
-                             "render a random policy");
+    run.emplace(train::load_run(args.run, args.checkpoint));
+    if (!args.env.empty() && args.env != run->config.run.env) {
+      throw std::runtime_error("render: --env " + args.env + " differs from the run's task " + run->config.run.env +
+                               "; omit --env to render the run's own");
+    }
+    env = envs::make_env(run->config.run.env, run->config.env);
+    run->agent->seed_evaluation(args.settings.seed);
+    agents::Agent* agent = run->agent.get();
+    policy = [agent](const envs::Observation& o) { return agent->act(o, agents::ActMode::Evaluate); };
+    std::fprintf(stderr, "render: the evaluation policy of %s (%s checkpoint, episode %lld)\n", args.run.c_str(),
+                 args.checkpoint.c_str(), static_cast<long long>(run->episode));
+  } else {
+    if (args.env.empty()) throw std::runtime_error("render: give --env (a MuJoCo task) or --run (a trained run)");
+    env = envs::make_env(args.env);
   }
-  auto env = envs::make_env(args.env);
+  const std::string task = run ? run->config.run.env : args.env;
   envs::mujoco::MujocoEnv* sim = nullptr;
   if (auto* noisy = dynamic_cast<envs::mujoco::NoisyEnv*>(env.get())) sim = &noisy->inner();
   if (!sim) sim = dynamic_cast<envs::mujoco::MujocoEnv*>(env.get());
-  if (!sim) throw std::runtime_error("render: '" + args.env + "' is not a MuJoCo task");
-  const int frames = render_episode(*env, *sim, args.out, args.settings);
+  if (!sim) throw std::runtime_error("render: '" + task + "' is not a MuJoCo task");
+  const int frames = render_episode(*env, *sim, args.out, args.settings, policy);
   std::fprintf(stderr, "render: wrote %d frames to %s\n", frames, args.out.c_str());
   return 0;
 }
@@ -174,12 +201,15 @@ const RegisterCommand kRender{Command{
     "render", "Render an episode of a MuJoCo task to a video (OSMesa + ffmpeg)",
     [](CLI::App& sub) -> std::function<int()> {
       auto args = std::make_shared<RenderArgs>();
-      sub.add_option("--env", args->env, "MuJoCo task name")->required();
-      sub.add_option("--run", args->run, "Run directory with a trained policy (not supported yet)");
+      sub.add_option("--env", args->env, "MuJoCo task name (with --run: the run's own, the default)");
+      sub.add_option("--run", args->run, "Run directory: render its evaluation policy on its task");
+      sub.add_option("--checkpoint", args->checkpoint, "With --run: latest, or best")
+          ->check(CLI::IsMember({"latest", "best"}))
+          ->capture_default_str();
       sub.add_option("--out", args->out, "Output video, e.g. episode.mp4")->required();
       sub.add_option("--steps", args->settings.max_steps, "Most env steps to render")
           ->check(CLI::Range(1, 100000))->capture_default_str();
-      sub.add_option("--seed", args->settings.seed, "Seed of the env and the random policy")
+      sub.add_option("--seed", args->settings.seed, "Seed of the env and of the policy's randomness")
           ->capture_default_str();
       sub.add_option("--width", args->settings.width, "Frame width")->check(CLI::Range(16, 4096))
           ->capture_default_str();

@@ -91,7 +91,7 @@ TEST(Learning, SplDqnCartPoleMedianRunningScore) {
 // start-state values 52-67 (SPL); final running scores SPL 101/170/152, SPL1 203/205/220,
 // QR 257/193/346. kFinalThreshold is two thirds of SPL's median, five times random play's
 // 21. With the presets as they were (a target copy every 100 updates) SPL's and SPL1's
-// values reached 1e3-8e9 on every seed and QR's start-state values 111-167. About 10
+// values reached 1e3-8e9 on every seed and QR's start-state values 109-174. About 10
 // minutes on the 2-core machine.
 constexpr int kFullEpisodes = 800;
 constexpr double kValueBound = 1.5 * 100.0;

@@ -204,9 +204,7 @@ void DdpgAgent::save(torch::serialize::OutputArchive& ar) const {
   replay_.save(rep);
   ar.write("replay", rep);
   ar.write("noise", c10::IValue(noise_.save()));
-  std::ostringstream rng;
-  rng << explore_rng_;
-  ar.write("explore_rng", c10::IValue(rng.str()));
+  save_rng(ar, "explore_rng", explore_rng_);
   ar.write("counters", torch::tensor({updates_, steps_}, torch::kLong));
 }
 
@@ -222,13 +220,10 @@ void DdpgAgent::load(torch::serialize::InputArchive& ar) {
   critic_->load(critic);
   ar.read("replay", rep);
   replay_.load(rep);
-  c10::IValue noise, rng;
+  c10::IValue noise;
   ar.read("noise", noise);
   noise_.load(noise.toStringRef());
-  ar.read("explore_rng", rng);
-  std::istringstream in(rng.toStringRef());
-  in >> explore_rng_;
-  if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
+  load_rng(ar, "explore_rng", explore_rng_);
   Tensor c;
   ar.read("counters", c);
   updates_ = c[0].item<int64_t>();

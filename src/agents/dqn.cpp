@@ -195,9 +195,7 @@ void DqnAgent::save(torch::serialize::OutputArchive& ar) const {
   torch::serialize::OutputArchive rep;
   replay_.save(rep);
   ar.write("replay", rep);
-  std::ostringstream rng;
-  rng << explore_rng_;
-  ar.write("explore_rng", c10::IValue(rng.str()));
+  save_rng(ar, "explore_rng", explore_rng_);
   ar.write("updates", torch::tensor({updates_}, torch::kLong));
 }
 
@@ -206,11 +204,7 @@ void DqnAgent::load(torch::serialize::InputArchive& ar) {
   torch::serialize::InputArchive rep;
   ar.read("replay", rep);
   replay_.load(rep);
-  c10::IValue rng;
-  ar.read("explore_rng", rng);
-  std::istringstream in(rng.toStringRef());
-  in >> explore_rng_;
-  if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
+  load_rng(ar, "explore_rng", explore_rng_);
   Tensor u;
   ar.read("updates", u);
   updates_ = u.item<int64_t>();

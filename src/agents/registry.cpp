@@ -1,5 +1,6 @@
 // run.agent -> the agent that implements it (the trainer and the CLI build agents here
 // and never by name).
+#include <sstream>
 #include <stdexcept>
 
 #include "splinerl/agents/agent.h"
@@ -20,6 +21,20 @@ uint64_t derive_seed(uint64_t seed, uint64_t stream) {
 const std::vector<std::string>& agent_names() {
   static const std::vector<std::string> names = {"dqn", "ddpg", "sac"};
   return names;
+}
+
+void save_rng(torch::serialize::OutputArchive& ar, const std::string& key, const std::mt19937_64& rng) {
+  std::ostringstream out;
+  out << rng;
+  ar.write(key, c10::IValue(out.str()));
+}
+
+void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::mt19937_64& rng) {
+  c10::IValue state;
+  ar.read(key, state);
+  std::istringstream in(state.toStringRef());
+  in >> rng;
+  if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
 }
 
 std::unique_ptr<Agent> make_agent(const config::RunConfig& c, int64_t obs_dim, const envs::ActionSpace& space) {

@@ -261,9 +261,7 @@ void SacAgent::save(torch::serialize::OutputArchive& ar) const {
   ar.write("alpha_optimizer", alpha_opt);
   replay_.save(rep);
   ar.write("replay", rep);
-  std::ostringstream rng;
-  rng << explore_rng_;
-  ar.write("explore_rng", c10::IValue(rng.str()));
+  save_rng(ar, "explore_rng", explore_rng_);
   ar.write("counters", torch::tensor({updates_, steps_}, torch::kLong));
 }
 
@@ -297,11 +295,7 @@ void SacAgent::load(torch::serialize::InputArchive& ar) {
   alpha_optimizer_->load(alpha_opt);
   ar.read("replay", rep);
   replay_.load(rep);
-  c10::IValue rng;
-  ar.read("explore_rng", rng);
-  std::istringstream in(rng.toStringRef());
-  in >> explore_rng_;
-  if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
+  load_rng(ar, "explore_rng", explore_rng_);
   Tensor c;
   ar.read("counters", c);
   updates_ = c[0].item<int64_t>();

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -87,6 +88,11 @@ class Agent {
 
 // Derives independent seeds for a run's random streams from its one seed (SplitMix64).
 uint64_t derive_seed(uint64_t seed, uint64_t stream);
+
+// A checkpoint's copy of an agent's RNG, as its text state under `key`; reading raises
+// std::runtime_error when the state is malformed.
+void save_rng(torch::serialize::OutputArchive& ar, const std::string& key, const std::mt19937_64& rng);
+void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::mt19937_64& rng);
 
 // Builds the agent that run.agent names for a task with these spaces; raises
 // std::invalid_argument naming the mismatch (a DQN on continuous actions, say) or the

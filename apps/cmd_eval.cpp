@@ -1,7 +1,9 @@
 // splinerl eval: runs a trained policy and prints the mean and std of its returns.
 #include <iostream>
+#include <sstream>
 
 #include "command.h"
+#include "splinerl/common/files.h"
 #include "splinerl/train/trainer.h"
 
 namespace {
@@ -24,8 +26,17 @@ splinerl::cli::RegisterCommand reg({"eval", "Evaluate the policy of a run direct
                  "(runs with run.eval_interval > 0)")
       ->check(CLI::IsMember({"latest", "best"}))
       ->capture_default_str();
-  return [run, episodes, checkpoint, steps]() -> int {
+  auto returns_csv = std::make_shared<std::string>();
+  sub.add_option("--returns", *returns_csv, "Also write every episode's return to this CSV file (episode,return)");
+  return [run, episodes, checkpoint, steps, returns_csv]() -> int {
     auto r = splinerl::train::evaluate(*run, *episodes, *checkpoint, *steps);
+    if (!returns_csv->empty()) {
+      std::ostringstream csv;
+      csv.precision(17);
+      csv << "episode,return\n";
+      for (size_t i = 0; i < r.returns.size(); ++i) csv << i << ',' << r.returns[i] << '\n';
+      splinerl::write_file_atomic(*returns_csv, csv.str());
+    }
     std::cout << "episodes " << r.episodes << "  steps " << r.steps << "  mean_return " << r.mean_return << "  std_return " << r.std_return
               << "  min_return " << r.min_return << "  max_return " << r.max_return << "  (" << *checkpoint
               << " checkpoint, episode " << r.checkpoint_episode << ")\n";

@@ -32,7 +32,8 @@ DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, in
       space_(space),
       replay_(config.replay_capacity, obs_dim, space.n, derive_seed(seed, 1)),
       noise_(space.n, 0.0, config.ou_theta, config.ou_sigma, derive_seed(seed, 4)),
-      explore_rng_(derive_seed(seed, 2)) {
+      explore_rng_(derive_seed(seed, 2)),
+      risk_(heads::parse_risk(config_.risk)) {
   torch::manual_seed(derive_seed(seed, 3));
   actor_ = nets::DeterministicActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
   target_actor_ = nets::DeterministicActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
@@ -53,7 +54,7 @@ DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, in
   stat_specs_ = {{"loss", Reduce::Mean, "the critic's loss, mean over the batch"},
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of the critic's gradient before any clip"}};
   if (critic_->has_auxiliary()) stat_specs_.push_back({"aux_loss", Reduce::Mean, "loss of the head's auxiliary network"});
-  stat_specs_.push_back({"actor_loss", Reduce::Mean, "minus the critic's mean at (s, mu(s)), over the batch"});
+  stat_specs_.push_back({"actor_loss", Reduce::Mean, "minus the critic's mean (or agent.risk measure) at (s, mu(s)), over the batch"});
   stat_specs_.push_back({"q_mean", Reduce::Mean, "mean predicted value (all states and quantiles of the batch)"});
   stat_specs_.push_back({"q_min", Reduce::Min, "smallest predicted value"});
   stat_specs_.push_back({"q_max", Reduce::Max, "largest predicted value"});
@@ -148,10 +149,12 @@ UpdateStats DdpgAgent::critic_step(const replay::Batch& b) {
 }
 
 double DdpgAgent::actor_step(const replay::Batch& b) {
-  // Maximize the critic's mean at (s, mu(s)) (Algorithm 1 lines 16-18). Only the actor
-  // steps; the gradients this pass leaves on the critic are cleared by its next step.
+  // Maximize the critic's mean at (s, mu(s)) (Algorithm 1 lines 16-18), or its agent.risk
+  // measure. Only the actor steps; the gradients this pass leaves on the critic are
+  // cleared by its next step.
   QNetwork& net = critic_->online();
-  const Tensor q = net->head->forward(net->features(critic_input(b.obs, actor_->forward(b.obs))), heads::Pass::Act).mean;
+  const Tensor f = net->features(critic_input(b.obs, actor_->forward(b.obs)));
+  const Tensor q = risk_.is_mean() ? net->head->forward(f, heads::Pass::Act).mean : net->head->risk_value(f, risk_);
   const Tensor actor_loss = -q.mean();
   actor_optimizer_->zero_grad();
   actor_loss.backward();

@@ -33,7 +33,8 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
       num_actions_(num_actions),
       replay_(config.replay_capacity, obs_dim, 1, derive_seed(seed, 1)),
       explore_rng_(derive_seed(seed, 2)),
-      eval_rng_(derive_seed(seed, 2)) {
+      eval_rng_(derive_seed(seed, 2)),
+      risk_(heads::parse_risk(config.risk)) {
   space_.kind = envs::ActionSpace::Kind::Discrete;
   space_.n = static_cast<int>(num_actions);
   torch::manual_seed(derive_seed(seed, 3));
@@ -68,6 +69,7 @@ Tensor DqnAgent::obs_tensor(const std::vector<double>& obs) const {
 int64_t DqnAgent::greedy(const std::vector<double>& obs) {
   torch::NoGradGuard ng;
   Tensor f = online()->features(obs_tensor(obs));
+  if (!risk_.is_mean()) return online()->head->risk_value(f, risk_).argmax(1).item<int64_t>();
   return online()->head->forward(f, heads::Pass::Act).mean.argmax(1).item<int64_t>();
 }
 
@@ -122,13 +124,20 @@ Tensor bellman_target(const Tensor& rewards, const Tensor& terminated, double ga
 
 Tensor DqnAgent::td_target(const replay::Batch& b) {
   // a* = argmax of the target head's mean (of the online head's with agent.double_q, van
-  // Hasselt et al. 2016); no bootstrap from terminal states (truncated transitions do
-  // bootstrap).
+  // Hasselt et al. 2016), or of its agent.risk measure, so that the target is the return
+  // distribution of the risk-sensitive greedy policy (as IQN's risk-sensitive agents do);
+  // no bootstrap from terminal states (truncated transitions do bootstrap).
   torch::NoGradGuard ng;
-  heads::ReturnSamples next = target()->head->forward(target()->features(b.next_obs), heads::Pass::Target);
-  Tensor chooser = config_.double_q
-                       ? online()->head->forward(online()->features(b.next_obs), heads::Pass::Act).mean
-                       : next.mean;
+  const Tensor next_features = target()->features(b.next_obs);
+  heads::ReturnSamples next = target()->head->forward(next_features, heads::Pass::Target);
+  Tensor chooser;
+  if (risk_.is_mean()) {
+    chooser = config_.double_q ? online()->head->forward(online()->features(b.next_obs), heads::Pass::Act).mean
+                               : next.mean;
+  } else {
+    chooser = config_.double_q ? online()->head->risk_value(online()->features(b.next_obs), risk_)
+                               : target()->head->risk_value(next_features, risk_);
+  }
   return bellman_target(b.rewards, b.terminated, config_.gamma, next.values, chooser);
 }
 

@@ -37,7 +37,8 @@ SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64
       space_(space),
       target_entropy_(-config.target_entropy_scale * static_cast<double>(space.n)),
       replay_(config.replay_capacity, obs_dim, space.n, derive_seed(seed, 1)),
-      explore_rng_(derive_seed(seed, 2)) {
+      explore_rng_(derive_seed(seed, 2)),
+      risk_(heads::parse_risk(config_.risk)) {
   torch::manual_seed(derive_seed(seed, 3));
   actor_ = nets::GaussianActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
   actor_optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(),
@@ -66,7 +67,7 @@ SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of critic 1's gradient before any clip"}};
   if (critics_[0]->has_auxiliary()) stat_specs_.push_back({"aux_loss", Reduce::Mean, "critic 1's auxiliary network loss"});
   if (paper_) stat_specs_.push_back({"value_loss", Reduce::Mean, "the value network's loss"});
-  stat_specs_.push_back({"actor_loss", Reduce::Mean, "alpha log pi - min_i E[Z_i], over the batch"});
+  stat_specs_.push_back({"actor_loss", Reduce::Mean, "alpha log pi - min_i E[Z_i] (or min_i of agent.risk), over the batch"});
   stat_specs_.push_back({"alpha", Reduce::Mean, "the temperature"});
   stat_specs_.push_back({"entropy", Reduce::Mean, "-log pi(a|s) of the batch's policy samples"});
   stat_specs_.push_back({"q_mean", Reduce::Mean, "mean predicted value (critic 1, all states and quantiles)"});
@@ -102,12 +103,13 @@ bool SacAgent::ready() const {
   return replay_.size() >= std::max(config_.learning_starts, config_.batch_size) && steps_ % config_.train_every == 0;
 }
 
-Tensor SacAgent::min_mean(const Tensor& obs, const Tensor& a) {
+Tensor SacAgent::min_value(const Tensor& obs, const Tensor& a, const heads::RiskMeasure& risk) {
   const Tensor in = critic_input(obs, a);
   Tensor m[2];
   for (int i = 0; i < 2; ++i) {
     QNetwork& net = critics_[i]->online();
-    m[i] = net->head->forward(net->features(in), heads::Pass::Act).mean.select(1, 0);
+    const Tensor f = net->features(in);
+    m[i] = (risk.is_mean() ? net->head->forward(f, heads::Pass::Act).mean : net->head->risk_value(f, risk)).select(1, 0);
   }
   return torch::min(m[0], m[1]);
 }
@@ -142,7 +144,7 @@ UpdateStats SacAgent::update(const replay::Batch& b) {
     {
       torch::NoGradGuard ng;
       const auto s = actor_->sample(b.obs);
-      v_target = min_mean(b.obs, s.action) - alpha * s.log_prob;
+      v_target = min_value(b.obs, s.action, heads::RiskMeasure{}) - alpha * s.log_prob;
     }
     const Tensor loss = 0.5 * (value_->forward(b.obs) - v_target).pow(2).mean();
     value_optimizer_->zero_grad();
@@ -171,9 +173,11 @@ UpdateStats SacAgent::update(const replay::Batch& b) {
     }
   }
   stats.loss = 0.5 * loss_sum;
-  // Line 12: the policy, reparameterized through the (just updated) critics.
+  // Line 12: the policy, reparameterized through the (just updated) critics; with
+  // agent.risk it maximizes the critics' risk measure instead of their mean (the value
+  // network's target and the twin variant's choice of target critic keep the mean).
   const auto s = actor_->sample(b.obs);
-  const Tensor actor_loss = (alpha * s.log_prob - min_mean(b.obs, s.action)).mean();
+  const Tensor actor_loss = (alpha * s.log_prob - min_value(b.obs, s.action, risk_)).mean();
   actor_optimizer_->zero_grad();
   actor_loss.backward();
   actor_optimizer_->step();

@@ -1,5 +1,6 @@
 #include "splinerl/config/config.h"
 #include "splinerl/common/strings.h"
+#include "splinerl/heads/risk.h"
 
 #include "splinerl/nets/activation.h"
 
@@ -133,7 +134,21 @@ struct Key {
   double lo = 0.0, hi = 0.0;   // numbers and integers; list entries
   bool lo_open = false, hi_open = false;
   std::vector<std::string> choices = {};  // strings; empty: any
+  // strings: a check of the value beyond its choices; raises ConfigError naming the key
+  void (*validate)(const std::string& key, const std::string& value) = nullptr;
 };
+
+// agent.risk's text (heads/risk.h).
+void validate_risk(const std::string& key, const std::string& value) {
+  try {
+    heads::parse_risk(value);
+  } catch (const std::invalid_argument& e) {
+    fail(key + ": " + e.what());
+  }
+}
+constexpr const char* kRiskDoc =
+    "what the policy maximizes: mean, cvar:A (the mean of the worst A of returns, A in (0, 1]) or wang:ETA "
+    "(Wang's distorted mean, ETA < 0 risk-averse)";
 
 constexpr double kIntMax = 9.2e18;
 
@@ -149,6 +164,7 @@ void read_keys(Section& sec, S& out, const std::vector<Key<S>>& keys) {
       sec.boolean(k.name, out.*(*m));
     } else if (auto m = std::get_if<std::string S::*>(&k.member)) {
       sec.str(k.name, out.*(*m), k.choices);
+      if (k.validate) k.validate(std::string("agent.") + k.name, out.*(*m));
     } else if (auto m = std::get_if<std::vector<int64_t> S::*>(&k.member)) {
       sec.int_list(k.name, out.*(*m), static_cast<int64_t>(k.lo), static_cast<int64_t>(k.hi));
     }
@@ -237,6 +253,7 @@ const std::vector<Key<DqnConfig>>& dqn_keys() {
        &C::target_update_tau, 0, 1},
       {"max_grad_norm", "gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
       {"double_q", "Double DQN target: the online net picks a*, the target net evaluates it", &C::double_q},
+      {"risk", kRiskDoc, &C::risk, 0, 0, false, false, {}, &validate_risk},
       {"activation", "feature extractor activation", &C::activation, 0, 0, false, false, nets::activation_names()},
       {"hidden", "feature extractor layer sizes (Table 2)", &C::hidden, 1, 1 << 16},
   };
@@ -262,6 +279,7 @@ const std::vector<Key<DdpgConfig>>& ddpg_keys() {
       {"activation", "activation of both networks", &C::activation, 0, 0, false, false, nets::activation_names()},
       {"ou_theta", "Ornstein-Uhlenbeck mean reversion", &C::ou_theta, 0, 1},
       {"ou_sigma", "Ornstein-Uhlenbeck scale, in the actor's [-1, 1] units (A.3)", &C::ou_sigma, 0, 10},
+      {"risk", kRiskDoc, &C::risk, 0, 0, false, false, {}, &validate_risk},
       {"max_grad_norm", "critic gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
   };
   return keys;
@@ -288,6 +306,7 @@ const std::vector<Key<SacConfig>>& sac_keys() {
       {"activation", "activation of every network", &C::activation, 0, 0, false, false, nets::activation_names()},
       {"variant", "paper: Algorithms 4-6 with a value network; twin: target critics, no value network",
        &C::variant, 0, 0, false, false, {"paper", "twin"}},
+      {"risk", kRiskDoc, &C::risk, 0, 0, false, false, {}, &validate_risk},
       {"max_grad_norm", "critics' gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
   };
   return keys;
@@ -448,6 +467,10 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     if (h.mean == "quantiles" && h.kind != "spl" && h.kind != "ndqfn" && h.kind != "qr" && h.kind != "ncqr") {
       fail("head.mean = \"quantiles\" is available for spl, ndqfn, qr and ncqr only (head.kind = \"" + h.kind +
            "\")");
+    }
+    const std::string& risk = c.run.agent == "ddpg" ? c.ddpg.risk : c.run.agent == "sac" ? c.sac.risk : c.agent.risk;
+    if (risk != "mean" && h.kind == "expected") {
+      fail("agent.risk = \"" + risk + "\" needs a return distribution; head.kind = \"expected\" has only a mean");
     }
     try {
       heads::resolve_fractions(h);

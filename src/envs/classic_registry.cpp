@@ -1,7 +1,9 @@
-// Registry entries of the classic tasks: stochastic CartPole and Windy Gridworld.
+// Registry entries of the classic tasks: stochastic CartPole, Windy Gridworld, Cliff
+// Walking and the PointReach toy.
 #include <memory>
 
 #include "splinerl/envs/cartpole.h"
+#include "splinerl/envs/cliff_walking.h"
 #include "splinerl/envs/point_reach.h"
 #include "splinerl/envs/registry_entries.h"
 #include "splinerl/envs/windy_gridworld.h"
@@ -35,6 +37,18 @@ void append_classic_envs(std::vector<RegistryEntry>& out) {
     e.make = [](const EnvOptions& o) -> std::unique_ptr<Env> {
       return std::make_unique<WindyGridworld>(windy_gridworld_options(o));
     };
+    out.push_back(std::move(e));
+  }
+  {
+    RegistryEntry e;
+    e.info.name = "CliffWalking";
+    e.info.observation_size = 2;
+    e.info.action_space = CliffWalking().action_space();
+    e.info.summary =
+        "Cliff walking with slips (not in the paper; Sutton & Barto's Example 6.6): with probability slip_prob a "
+        "move goes in a random direction; the cliff gives cliff_reward and ends the episode. For agent.risk";
+    e.info.default_options = cliff_walking_default_options();
+    e.make = [](const EnvOptions& o) -> std::unique_ptr<Env> { return std::make_unique<CliffWalking>(cliff_walking_options(o)); };
     out.push_back(std::move(e));
   }
   {

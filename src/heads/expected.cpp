@@ -2,6 +2,8 @@
 #include "splinerl/heads/head.h"
 #include "splinerl/losses/losses.h"
 
+#include <stdexcept>
+
 namespace splinerl::heads {
 namespace {
 
@@ -16,6 +18,12 @@ class ExpectedHead : public HeadImpl {
   }
   torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {
     return losses::huber(pred, target, config_.huber_kappa);
+  }
+  torch::Tensor risk_value(const torch::Tensor& x, const RiskMeasure& risk) override {
+    if (!risk.is_mean()) {
+      throw std::invalid_argument("risk \"" + risk.str() + "\" needs a return distribution; head.kind = \"expected\" has only a mean");
+    }
+    return forward(x, Pass::Act).mean;
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return out_->forward(x).unsqueeze(-1).expand({-1, -1, taus.size(0)});

@@ -26,6 +26,27 @@ std::vector<Tensor> HeadImpl::main_parameters() {
   return out;
 }
 
+const Tensor& HeadImpl::risk_tensor(const RiskMeasure& risk, bool step, int n, torch::TensorOptions options) {
+  const std::string key = risk.str() + (step ? "/step/" : "/mid/") + std::to_string(n) + "/" +
+                          std::string(c10::toString(options.dtype().toScalarType()));
+  if (key != risk_cache_key_) {
+    const std::vector<double> v = step ? step_risk_weights(risk, n) : risk_fractions(risk, n);
+    risk_cache_ = torch::tensor(v, torch::TensorOptions().dtype(torch::kDouble)).to(options.dtype());
+    risk_cache_key_ = key;
+  }
+  return risk_cache_;
+}
+
+Tensor HeadImpl::risk_value(const Tensor& features, const RiskMeasure& risk) {
+  if (risk.is_mean()) return forward(features, Pass::Act).mean;
+  return quantile_function(features, risk_tensor(risk, false, kRiskFractions, features.options())).mean(-1);
+}
+
+Tensor HeadImpl::step_risk_value(const Tensor& values, const RiskMeasure& risk) {
+  const Tensor& w = risk_tensor(risk, true, static_cast<int>(values.size(-1)), values.options());
+  return (values * w).sum(-1);
+}
+
 Tensor uniform_taus(int64_t n, torch::TensorOptions options) {
   return (torch::arange(n, options) + 0.5) / static_cast<double>(n);
 }

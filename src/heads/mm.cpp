@@ -20,6 +20,10 @@ class MmHead : public HeadImpl {
   torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {
     return losses::mmd_unrectified(pred, target);
   }
+  torch::Tensor risk_value(const torch::Tensor& x, const RiskMeasure& risk) override {
+    if (risk.is_mean()) return forward(x, Pass::Act).mean;
+    return step_risk_value(std::get<0>(forward(x, Pass::Target).values.sort(-1)), risk);  // exact on the step function
+  }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     // Particles are unordered: their empirical quantile function is the sorted set.
     return step_quantile_function(std::get<0>(forward(x, Pass::Train).values.sort(-1)), taus);

@@ -45,6 +45,10 @@ class NcqrHead : public HeadImpl {
     }
     return {s_sum / rows, s_max, zero / rows, b_sum / rows};
   }
+  torch::Tensor risk_value(const torch::Tensor& x, const RiskMeasure& risk) override {
+    if (risk.is_mean()) return forward(x, Pass::Act).mean;
+    return step_risk_value(forward(x, Pass::Target).values, risk);  // exact on the step function
+  }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return step_quantile_function(forward(x, Pass::Train).values, taus);
   }

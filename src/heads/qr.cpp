@@ -15,6 +15,10 @@ class QrHead : public HeadImpl {
     if (pass != Pass::Train) r.mean = v.mean(-1);  // Eq. 5: a uniform mixture of Diracs
     return r;
   }
+  torch::Tensor risk_value(const torch::Tensor& x, const RiskMeasure& risk) override {
+    if (risk.is_mean()) return forward(x, Pass::Act).mean;
+    return step_risk_value(forward(x, Pass::Target).values, risk);  // exact on the step function
+  }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return step_quantile_function(forward(x, Pass::Train).values, taus);
   }

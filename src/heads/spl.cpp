@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <mutex>
+#include <optional>
 
 #include "splinerl/heads/head.h"
 
@@ -52,13 +53,15 @@ class SplHead : public HeadImpl {
     query_.knots = false;
   }
   // With `diagnostics`, also writes alpha_mean, alpha_max and beta_mean of the batch into it.
+  // With `cvar`, also the lower-tail CVaR at that level (closed form, spline.h).
   sd::SplineQuantiles evaluate(const torch::Tensor& x, torch::Tensor tau, bool mean,
-                               std::vector<double>* diagnostics = nullptr) {
+                               std::vector<double>* diagnostics = nullptr, std::optional<double> cvar = {}) {
     const int64_t B = x.size(0), A = num_actions_, K = config_.num_bins;
     torch::Tensor v = out_->forward(x).view({B, A, 3 * K + 1});
     if (diagnostics) *diagnostics = scale_and_shift(v);
     sd::SplineQuery q = query_;
     q.mean = mean;
+    q.cvar_alpha = cvar;
     if (config_.float64) {
       v = v.to(torch::kDouble);
       tau = tau.to(torch::kDouble);
@@ -137,6 +140,12 @@ class SplHead : public HeadImpl {
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return evaluate(x, taus, false).quantiles;
+  }
+  // CVaR exactly from the spline (every whole bin in closed form, the cut bin by
+  // Gauss-Legendre); Wang's measure by the default midpoint rule.
+  torch::Tensor risk_value(const torch::Tensor& x, const RiskMeasure& risk) override {
+    if (risk.kind != RiskMeasure::Kind::Cvar) return HeadImpl::risk_value(x, risk);
+    return evaluate(x, torch::empty({0}, x.options()), false, nullptr, risk.level).cvar;
   }
 
  private:

@@ -62,18 +62,27 @@ struct EpisodeStats {
 };
 
 
-std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t stream) {
-  auto env = envs::make_env(c.run.env, c.env);
+// The run's task, from TrainOptions::make_env or the registry, seeded from the run's seed
+// and `stream`.
+std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, const TrainOptions& opt, uint64_t stream) {
+  auto env = opt.make_env ? opt.make_env(c) : envs::make_env(c.run.env, c.env);
   env->seed(derive_seed(c.run.seed, stream));
   return env;
 }
+std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t stream) {
+  return make_run_env(c, TrainOptions{}, stream);
+}
 
-std::unique_ptr<agents::Agent> make_agent(const config::RunConfig& c, const envs::Env& env) {
+std::unique_ptr<agents::Agent> build_agent(const config::RunConfig& c, const TrainOptions& opt, const envs::Env& env) {
+  if (opt.make_agent) return opt.make_agent(c, env);
   try {
     return agents::make_agent(c, env.observation_size(), env.action_space());
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(e.what());
   }
+}
+std::unique_ptr<agents::Agent> make_agent(const config::RunConfig& c, const envs::Env& env) {
+  return build_agent(c, TrainOptions{}, env);
 }
 
 // Counters and statistics a checkpoint restores besides the agent and the env.
@@ -252,11 +261,12 @@ EvalResult stats_of(const std::vector<double>& returns) {
 // exactly. The default torch generator (which heads such as IQN draw their acting
 // fractions from) is restored afterwards: a run trains the same with evaluations as
 // without.
-EvalResult evaluate_during_training(const config::RunConfig& cfg, agents::Agent& agent, int64_t episode) {
+EvalResult evaluate_during_training(const config::RunConfig& cfg, const TrainOptions& opt, agents::Agent& agent,
+                                    int64_t episode) {
   at::Generator gen = at::detail::getDefaultCPUGenerator();
   const torch::Tensor saved = gen.get_state();
   const uint64_t seed = derive_seed(derive_seed(cfg.run.seed, 30), static_cast<uint64_t>(episode));
-  auto env = envs::make_env(cfg.run.env, cfg.env);
+  auto env = opt.make_env ? opt.make_env(cfg) : envs::make_env(cfg.run.env, cfg.env);
   env->seed(derive_seed(seed, 0));
   agent.seed_evaluation(derive_seed(seed, 1));
   const std::vector<double> returns = play_episodes(*env, cfg.run.eval_episodes, agent);
@@ -277,192 +287,237 @@ void save_best(const fs::path& dir, const agents::Agent& agent, int64_t episode,
   save_atomic(ar, dir, "best.pt");
 }
 
-}  // namespace
+// ---- train() in its parts --------------------------------------------------------------
 
-TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) {
+// The files of a run directory.
+struct RunFiles {
+  fs::path dir, ckpt_dir, csv, eval_csv, summary;
+  explicit RunFiles(const std::string& out)
+      : dir(out), ckpt_dir(dir / "checkpoints"), csv(dir / "episodes.csv"), eval_csv(dir / "eval.csv"),
+        summary(dir / "summary.json") {}
+};
+
+// Part 1, the run directory: created (not on resume), locked for as long as this trainer
+// runs, refused when it holds another run; the configuration the run trains under (on
+// resume its own config.toml, with the requested budget), written on a fresh start.
+config::RunConfig open_run_directory(const config::RunConfig& requested, const TrainOptions& opt, const RunFiles& f,
+                                     std::optional<FileLock>& lock) {
   if (opt.out_dir.empty()) throw std::runtime_error("no run directory given (--out)");
-  const fs::path dir(opt.out_dir), ckpt_dir = dir / "checkpoints", csv = dir / "episodes.csv",
-                 eval_csv = dir / "eval.csv";
-  // One trainer per run directory, for as long as this one runs (a resume of a directory
-  // that does not exist fails below, without creating it).
-  if (!opt.resume) fs::create_directories(dir);
-  std::optional<FileLock> lock;
-  if (fs::is_directory(dir)) {
-    lock.emplace(dir / ".lock", "run directory " + dir.string() + " is being trained by another process (it holds " +
-                                    (dir / ".lock").string() + "); stop that one first");
+  // A resume of a directory that does not exist fails below, without creating it.
+  if (!opt.resume) fs::create_directories(f.dir);
+  if (fs::is_directory(f.dir)) {
+    lock.emplace(f.dir / ".lock", "run directory " + f.dir.string() + " is being trained by another process (it holds " +
+                                      (f.dir / ".lock").string() + "); stop that one first");
   }
   config::RunConfig cfg = requested;
   if (opt.resume) {
-    if (!fs::exists(dir / "config.toml")) {
-      throw std::runtime_error("cannot resume: " + (dir / "config.toml").string() + " does not exist");
+    if (!fs::exists(f.dir / "config.toml")) {
+      throw std::runtime_error("cannot resume: " + (f.dir / "config.toml").string() + " does not exist");
     }
-    cfg = config::parse_config(read_text_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+    cfg = config::parse_config(read_text_file(f.dir / "config.toml"), {}, (f.dir / "config.toml").string());
     cfg.run.episodes = requested.run.episodes;
     cfg.run.steps = requested.run.steps;
-  } else if (fs::exists(csv) || fs::exists(ckpt_dir / "latest.pt")) {
-    throw std::runtime_error("run directory " + dir.string() +
+  } else if (fs::exists(f.csv) || fs::exists(f.ckpt_dir / "latest.pt")) {
+    throw std::runtime_error("run directory " + f.dir.string() +
                              " already holds a run; use --resume to continue it or choose another --out");
   }
-  fs::create_directories(ckpt_dir);
-  if (!opt.resume) write_file_atomic(dir / "config.toml", config::to_toml(cfg));
+  fs::create_directories(f.ckpt_dir);
+  if (!opt.resume) write_file_atomic(f.dir / "config.toml", config::to_toml(cfg));
+  return cfg;
+}
 
-  auto env = make_run_env(cfg, 10);
-  auto agent = make_agent(cfg, *env);
-  const std::string header = csv_header(*agent);
-  const std::vector<StatSpec>& specs = agent->stat_specs();
-  LoopState s;
+// Part 2, the logs: on resume, the latest checkpoint restores the agent, the env and the
+// counters, and both logs are cut to what it covers (both are checked before either is
+// rewritten, so a refused resume changes nothing); on a fresh start, their headers.
+void prepare_logs(const config::RunConfig& cfg, const TrainOptions& opt, const RunFiles& f, agents::Agent& agent,
+                  envs::Env& env, LoopState& s) {
+  const std::string header = csv_header(agent);
   if (opt.resume) {
-    const fs::path latest = ckpt_dir / "latest.pt";
+    const fs::path latest = f.ckpt_dir / "latest.pt";
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
-    load_checkpoint(latest, *agent, *env, s);
-    agent->set_progress(s.total_steps, s.episode);
-    // Both logs are checked before either is rewritten: a refused resume changes nothing.
-    const std::string episodes_text = kept_episodes(csv, s.episode, header);
-    const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(eval_csv);
-    const std::string eval_text = evaluations ? kept_evaluations(eval_csv, s.episode) : std::string();
-    write_file_atomic(csv, episodes_text);
-    if (evaluations) write_file_atomic(eval_csv, eval_text);
+    load_checkpoint(latest, agent, env, s);
+    agent.set_progress(s.total_steps, s.episode);
+    const std::string episodes_text = kept_episodes(f.csv, s.episode, header);
+    const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(f.eval_csv);
+    const std::string eval_text = evaluations ? kept_evaluations(f.eval_csv, s.episode) : std::string();
+    write_file_atomic(f.csv, episodes_text);
+    if (evaluations) write_file_atomic(f.eval_csv, eval_text);
   } else {
-    write_file_atomic(csv, header + "\n");
-    if (cfg.run.eval_interval > 0) write_file_atomic(eval_csv, std::string(kEvalCsvHeader) + "\n");
+    write_file_atomic(f.csv, header + "\n");
+    if (cfg.run.eval_interval > 0) write_file_atomic(f.eval_csv, std::string(kEvalCsvHeader) + "\n");
   }
-  std::ofstream log(csv, std::ios::app);
-  if (!log) throw std::runtime_error("cannot append to " + csv.string());
-  std::ofstream eval_log;
-  if (cfg.run.eval_interval > 0) {
-    eval_log.open(eval_csv, std::ios::app);
-    if (!eval_log) throw std::runtime_error("cannot append to " + eval_csv.string());
+}
+
+// Part 3, the loop: episodes of the agent's behaviour policy, each logged as a row of
+// episodes.csv, with the evaluations and checkpoints their intervals ask for.
+class TrainingLoop {
+ public:
+  TrainingLoop(const config::RunConfig& cfg, const TrainOptions& opt, const RunFiles& f, agents::Agent& agent,
+               envs::Env& env, LoopState& s)
+      : cfg_(cfg), opt_(opt), f_(f), agent_(agent), env_(env), s_(s), specs_(agent.stat_specs()),
+        progress_(cfg.run.episodes, cfg.run.steps,
+                  opt.progress == 1 || (opt.progress == -1 && isatty(STDOUT_FILENO)), opt.quiet, cfg.run.log_interval),
+        start_updates_(agent.updates()), start_steps_(s.total_steps), t0_(std::chrono::steady_clock::now()) {
+    log_.open(f.csv, std::ios::app);
+    if (!log_) throw std::runtime_error("cannot append to " + f.csv.string());
+    if (cfg.run.eval_interval > 0) {
+      eval_log_.open(f.eval_csv, std::ios::app);
+      if (!eval_log_) throw std::runtime_error("cannot append to " + f.eval_csv.string());
+    }
   }
 
-  const bool tty = opt.progress == 1 || (opt.progress == -1 && isatty(STDOUT_FILENO));
-  Progress progress(cfg.run.episodes, cfg.run.steps, tty, opt.quiet, cfg.run.log_interval);
-  const int64_t start_updates = agent->updates(), start_steps = s.total_steps;
-  const auto t0 = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  double eval_seconds = 0.0;  // this invocation's time in evaluations (run.eval_interval)
-  std::optional<EpisodeStats> last_stats;  // the last episode of this invocation with updates
-  auto done = [&] {
-    if (cfg.run.steps > 0) return s.total_steps >= cfg.run.steps;
-    return s.episode >= cfg.run.episodes;
-  };
+  bool done() const {
+    if (cfg_.run.steps > 0) return s_.total_steps >= cfg_.run.steps;
+    return s_.episode >= cfg_.run.episodes;
+  }
+  double elapsed() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
 
-  while (!done()) {
-    envs::Observation obs = env->reset();
+  // Runs to the budget, or to a stop request; returns the stop signal (0: ran to the end).
+  int run() {
+    while (!done()) {
+      const int64_t steps_before = s_.total_steps;
+      play_episode();
+      if (cfg_.run.eval_interval > 0 && (due(cfg_.run.eval_interval, steps_before) || done())) evaluate();
+      const int stop = opt_.stop ? opt_.stop->load() : 0;
+      if (due(cfg_.run.checkpoint_interval, steps_before) || done() || stop != 0) {
+        LoopState snap = s_;
+        snap.wall_seconds = s_.wall_seconds + elapsed();
+        save_checkpoint(f_.ckpt_dir, agent_, env_, snap);
+      }
+      // Asked to stop: the checkpoint above holds this episode's end.
+      if (stop != 0 && !done()) {
+        progress_.finish();
+        return stop;
+      }
+    }
+    progress_.finish();
+    return 0;
+  }
+
+  double eval_seconds() const { return eval_seconds_; }
+  int64_t start_updates() const { return start_updates_; }
+  int64_t start_steps() const { return start_steps_; }
+  const std::optional<EpisodeStats>& last_stats() const { return last_stats_; }
+
+ private:
+  // Whether an interval of run.interval_unit ended with the episode just played.
+  bool due(int64_t interval, int64_t steps_before) const {
+    if (cfg_.run.interval_unit == "steps") return s_.total_steps / interval > steps_before / interval;
+    return s_.episode % interval == 0;
+  }
+
+  void play_episode() {
+    envs::Observation obs = env_.reset();
     double ret = 0.0;
     int64_t steps = 0;
-    EpisodeStats ep_stats(specs.size());
-    const double eps_start = agent->exploration();
-    const int64_t steps_before = s.total_steps;
+    EpisodeStats ep_stats(specs_.size());
+    const double eps_start = agent_.exploration();
     while (true) {
-      const envs::Action a = agent->act(obs, agents::ActMode::Explore);
-      envs::StepResult r = env->step(a);
-      agent->observe(obs, a, r.reward, r.observation, r.terminated);
+      const envs::Action a = agent_.act(obs, agents::ActMode::Explore);
+      envs::StepResult r = env_.step(a);
+      agent_.observe(obs, a, r.reward, r.observation, r.terminated);
       ret += r.reward;
       ++steps;
-      ++s.total_steps;
-      if (agent->ready()) ep_stats.add(agent->update().values);
+      ++s_.total_steps;
+      if (agent_.ready()) ep_stats.add(agent_.update().values);
       obs = std::move(r.observation);
       if (r.done()) break;
     }
-    agent->end_episode();
-    ++s.episode;
+    agent_.end_episode();
+    ++s_.episode;
     // Eq. 19 (the running score starts at 0).
-    s.running_score = cfg.run.running_score_decay * s.running_score + (1.0 - cfg.run.running_score_decay) * ret;
-    s.best_running_score = std::max(s.best_running_score, s.running_score);
+    s_.running_score = cfg_.run.running_score_decay * s_.running_score + (1.0 - cfg_.run.running_score_decay) * ret;
+    s_.best_running_score = std::max(s_.best_running_score, s_.running_score);
     const bool updated = ep_stats.updates > 0;
     if (updated) {
-      s.last_loss = ep_stats.value(0, Reduce::Mean);
-      for (size_t i = 0; i < specs.size(); ++i) {
-        if (specs[i].name == "q_absmax") s.q_absmax = std::max(s.q_absmax, ep_stats.value(i, Reduce::Max));
+      s_.last_loss = ep_stats.value(0, Reduce::Mean);
+      for (size_t i = 0; i < specs_.size(); ++i) {
+        if (specs_[i].name == "q_absmax") s_.q_absmax = std::max(s_.q_absmax, ep_stats.value(i, Reduce::Max));
       }
     }
-    const double wall = s.wall_seconds + elapsed();
-    log << s.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s.running_score) << ','
-        << format_double(eps_start) << ',' << s.total_steps << ',' << agent->updates();
-    // An episode without updates: the loss of the last one that had some, gradient norms of
-    // 0, and nan for the other statistics.
-    for (size_t i = 0; i < specs.size(); ++i) {
-      const std::string& name = specs[i].name;
+    log_episode(steps, ret, eps_start, ep_stats);
+    if (updated) last_stats_ = ep_stats;
+    progress_.episode(s_.episode, s_.total_steps, s_.running_score, ret, elapsed(), s_.total_steps - start_steps_);
+  }
+
+  // One row of episodes.csv. An episode without updates: the loss of the last one that had
+  // some, gradient norms of 0, and nan for the other statistics.
+  void log_episode(int64_t steps, double ret, double eps_start, const EpisodeStats& ep_stats) {
+    const bool updated = ep_stats.updates > 0;
+    log_ << s_.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s_.running_score) << ','
+         << format_double(eps_start) << ',' << s_.total_steps << ',' << agent_.updates();
+    for (size_t i = 0; i < specs_.size(); ++i) {
+      const std::string& name = specs_[i].name;
       if (name == "loss") {
-        log << ',' << format_double(s.last_loss);
+        log_ << ',' << format_double(s_.last_loss);
       } else if (!updated) {
         const char* none = name == "grad_norm" ? "0" : "nan";
-        log << ',' << none;
-        if (specs[i].reduce == Reduce::MeanAndMax) log << ',' << none;
+        log_ << ',' << none;
+        if (specs_[i].reduce == Reduce::MeanAndMax) log_ << ',' << none;
       } else {
-        log << ',' << format_double(ep_stats.value(i, specs[i].reduce));
-        if (specs[i].reduce == Reduce::MeanAndMax) log << ',' << format_double(ep_stats.value(i, Reduce::Max));
+        log_ << ',' << format_double(ep_stats.value(i, specs_[i].reduce));
+        if (specs_[i].reduce == Reduce::MeanAndMax) log_ << ',' << format_double(ep_stats.value(i, Reduce::Max));
       }
     }
-    log << '\n';
-    log.flush();
-    if (updated) last_stats = ep_stats;
-    progress.episode(s.episode, s.total_steps, s.running_score, ret, elapsed(), s.total_steps - start_steps);
-    // Whether an interval of run.interval_unit ended with this episode.
-    auto due = [&](int64_t interval) {
-      if (cfg.run.interval_unit == "steps") return s.total_steps / interval > steps_before / interval;
-      return s.episode % interval == 0;
-    };
-    if (cfg.run.eval_interval > 0 && (due(cfg.run.eval_interval) || done())) {
-      const auto eval_start = std::chrono::steady_clock::now();
-      const EvalResult e = evaluate_during_training(cfg, *agent, s.episode);
-      eval_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - eval_start).count();
-      eval_log << s.episode << ',' << s.total_steps << ',' << format_double(e.mean_return) << ','
-               << format_double(e.std_return) << ',' << format_double(e.min_return) << ','
-               << format_double(e.max_return) << '\n';
-      eval_log.flush();
-      if (e.mean_return > s.best_eval) {
-        s.best_eval = e.mean_return;
-        s.best_eval_episode = s.episode;
-        save_best(ckpt_dir, *agent, s.episode, e.mean_return);
-      }
-      progress.evaluation(s.episode, e.mean_return, e.std_return, s.best_eval, s.best_eval_episode);
-    }
-    const int stop = opt.stop ? opt.stop->load() : 0;
-    if (due(cfg.run.checkpoint_interval) || done() || stop != 0) {
-      LoopState snap = s;
-      snap.wall_seconds = wall;
-      save_checkpoint(ckpt_dir, *agent, *env, snap);
-    }
-    if (stop != 0 && !done()) {
-      // Asked to stop: the checkpoint above holds this episode's end; the run is not
-      // finished, so no summary (an earlier one, of a shorter run, stays as it was).
-      progress.finish();
-      TrainSummary cut;
-      cut.episodes = s.episode;
-      cut.total_steps = s.total_steps;
-      cut.updates = agent->updates();
-      cut.final_running_score = s.running_score;
-      cut.best_running_score = s.best_running_score;
-      cut.best_eval_return = s.best_eval;
-      cut.best_eval_episode = s.best_eval_episode;
-      cut.wall_seconds = wall;
-      cut.interrupted = stop;
-      return cut;
-    }
+    log_ << '\n';
+    log_.flush();
   }
-  progress.finish();
 
+  // An evaluation of the current policy: a row of eval.csv, and best.pt when it is the best.
+  void evaluate() {
+    const auto eval_start = std::chrono::steady_clock::now();
+    const EvalResult e = evaluate_during_training(cfg_, opt_, agent_, s_.episode);
+    eval_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - eval_start).count();
+    eval_log_ << s_.episode << ',' << s_.total_steps << ',' << format_double(e.mean_return) << ','
+              << format_double(e.std_return) << ',' << format_double(e.min_return) << ','
+              << format_double(e.max_return) << '\n';
+    eval_log_.flush();
+    if (e.mean_return > s_.best_eval) {
+      s_.best_eval = e.mean_return;
+      s_.best_eval_episode = s_.episode;
+      save_best(f_.ckpt_dir, agent_, s_.episode, e.mean_return);
+    }
+    progress_.evaluation(s_.episode, e.mean_return, e.std_return, s_.best_eval, s_.best_eval_episode);
+  }
+
+  const config::RunConfig& cfg_;
+  const TrainOptions& opt_;
+  const RunFiles& f_;
+  agents::Agent& agent_;
+  envs::Env& env_;
+  LoopState& s_;
+  const std::vector<StatSpec>& specs_;
+  Progress progress_;
+  const int64_t start_updates_, start_steps_;
+  const std::chrono::steady_clock::time_point t0_;
+  std::ofstream log_, eval_log_;
+  double eval_seconds_ = 0.0;              // this invocation's time in evaluations
+  std::optional<EpisodeStats> last_stats_;  // the last episode of this invocation with updates
+};
+
+// Part 4, the summary: summary.json of a run that reached its budget.
+TrainSummary write_summary(const config::RunConfig& cfg, const RunFiles& f, const LoopState& s, const agents::Agent& agent,
+                           const envs::Env& env, const TrainingLoop& loop) {
   TrainSummary sum;
-  const double run_wall = elapsed();
+  const double run_wall = loop.elapsed();
   // The rates are of training alone: this invocation's time less its evaluations'.
-  const double train_wall = run_wall - eval_seconds;
+  const double train_wall = run_wall - loop.eval_seconds();
   sum.episodes = s.episode;
   sum.total_steps = s.total_steps;
-  sum.updates = agent->updates();
+  sum.updates = agent.updates();
   sum.final_running_score = s.running_score;
   sum.best_running_score = s.best_running_score;
   sum.best_eval_return = s.best_eval;
   sum.best_eval_episode = s.best_eval_episode;
   sum.wall_seconds = s.wall_seconds + run_wall;
-  sum.updates_per_second = train_wall > 0 ? (agent->updates() - start_updates) / train_wall : 0.0;
-  sum.steps_per_second = train_wall > 0 ? (s.total_steps - start_steps) / train_wall : 0.0;
-  const fs::path summary_file = dir / "summary.json";
-  if (s.total_steps == start_steps && fs::exists(summary_file)) {
+  sum.updates_per_second = train_wall > 0 ? (agent.updates() - loop.start_updates()) / train_wall : 0.0;
+  sum.steps_per_second = train_wall > 0 ? (s.total_steps - loop.start_steps()) / train_wall : 0.0;
+  const bool nothing_done = s.total_steps == loop.start_steps() && fs::exists(f.summary);
+  if (nothing_done) {
     // Resumed with nothing left to do: keep the rates of the invocation that trained, and
     // its wall time (the checkpoint's is taken before the final save and summary).
     try {
-      const nlohmann::json old = nlohmann::json::parse(read_text_file(summary_file));
+      const nlohmann::json old = nlohmann::json::parse(read_text_file(f.summary));
       sum.wall_seconds = std::max(sum.wall_seconds, old.value("wall_seconds", 0.0));
       sum.updates_per_second = old.value("updates_per_second", sum.updates_per_second);
       sum.steps_per_second = old.value("steps_per_second", sum.steps_per_second);
@@ -471,6 +526,7 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
     }
   }
   nlohmann::json j = {{"env", cfg.run.env},
+                      {"agent", cfg.run.agent},
                       {"head", cfg.head.kind},
                       {"seed", cfg.run.seed},
                       {"episodes", sum.episodes},
@@ -488,25 +544,55 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   }
   // The value watch: the last episode's statistics, the largest |value| of the run, and
   // the interval the task's rewards and gamma allow values in.
-  if (last_stats) {
+  const std::vector<StatSpec>& specs = agent.stat_specs();
+  if (loop.last_stats()) {
     nlohmann::json fin = nlohmann::json::object();
-    for (size_t i = 0; i < specs.size(); ++i) fin[specs[i].name] = last_stats->value(i, specs[i].reduce);
+    for (size_t i = 0; i < specs.size(); ++i) fin[specs[i].name] = loop.last_stats()->value(i, specs[i].reduce);
     j["final_stats"] = fin;
-  } else if (s.total_steps == start_steps && fs::exists(summary_file)) {
+  } else if (nothing_done) {
     try {  // resumed with nothing to do: keep the statistics of the invocation that trained
-      const nlohmann::json old = nlohmann::json::parse(read_text_file(summary_file));
+      const nlohmann::json old = nlohmann::json::parse(read_text_file(f.summary));
       if (old.contains("final_stats")) j["final_stats"] = old["final_stats"];
     } catch (const std::exception&) {
     }
   }
   if (std::isfinite(s.q_absmax)) j["max_q_absmax"] = s.q_absmax;
-  if (const auto range = env->reward_range()) {
+  if (const auto range = env.reward_range()) {
     const auto b = envs::value_bounds(*range, config::discount(cfg));
     auto side = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     j["value_bounds"] = {side(b.first), side(b.second)};
   }
-  write_file_atomic(summary_file, j.dump(2) + "\n");
+  write_file_atomic(f.summary, j.dump(2) + "\n");
   return sum;
+}
+
+}  // namespace
+
+TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) {
+  const RunFiles f(opt.out_dir);
+  std::optional<FileLock> lock;
+  const config::RunConfig cfg = open_run_directory(requested, opt, f, lock);
+  auto env = make_run_env(cfg, opt, 10);
+  auto agent = build_agent(cfg, opt, *env);
+  LoopState s;
+  prepare_logs(cfg, opt, f, *agent, *env, s);
+  TrainingLoop loop(cfg, opt, f, *agent, *env, s);
+  if (const int stop = loop.run()) {
+    // Stopped early: the run is not finished, so no summary (an earlier one, of a shorter
+    // run, stays as it was).
+    TrainSummary cut;
+    cut.episodes = s.episode;
+    cut.total_steps = s.total_steps;
+    cut.updates = agent->updates();
+    cut.final_running_score = s.running_score;
+    cut.best_running_score = s.best_running_score;
+    cut.best_eval_return = s.best_eval;
+    cut.best_eval_episode = s.best_eval_episode;
+    cut.wall_seconds = s.wall_seconds + loop.elapsed();
+    cut.interrupted = stop;
+    return cut;
+  }
+  return write_summary(cfg, f, s, *agent, *env, loop);
 }
 
 LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
@@ -552,7 +638,9 @@ EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::str
   // always used).
   run.agent->seed_evaluation(derive_seed(cfg.run.seed, 2));
   int64_t taken = 0;
-  EvalResult res = stats_of(play_episodes(*env, episodes, *run.agent, steps, &taken));
+  std::vector<double> returns = play_episodes(*env, episodes, *run.agent, steps, &taken);
+  EvalResult res = stats_of(returns);
+  res.returns = std::move(returns);
   res.steps = taken;
   res.checkpoint_episode = run.episode;
   return res;

@@ -309,6 +309,28 @@ TEST(Eval, RunsTheSavedPolicy) {
   Result r = run("eval --run " + d.string() + " --episodes 3");
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("mean_return"), std::string::npos) << r.output;
+  // --returns: every episode's return, whose mean is the printed one.
+  const fs::path returns = d / "returns.csv";
+  r = run("eval --run " + d.string() + " --episodes 4 --returns " + returns.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  {
+    std::istringstream csv(slurp(returns)), out(r.output);
+    std::string line, word;
+    std::getline(csv, line);
+    EXPECT_EQ(line, "episode,return");
+    double sum = 0.0, printed = -1.0;
+    int rows = 0;
+    while (std::getline(csv, line)) {
+      EXPECT_EQ(line.substr(0, line.find(',')), std::to_string(rows));
+      sum += std::stod(line.substr(line.find(',') + 1));
+      ++rows;
+    }
+    while (out >> word) {
+      if (word == "mean_return") out >> printed;
+    }
+    EXPECT_EQ(rows, 4);
+    EXPECT_NEAR(sum / 4, printed, 1e-3 * std::max(1.0, std::abs(printed))) << r.output;
+  }
   // --steps: whole episodes until their steps reach the count; the one that reaches it
   // counts, so the steps are at least the count and each earlier episode left it short.
   r = run("eval --run " + d.string() + " --steps 2000");

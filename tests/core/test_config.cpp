@@ -135,6 +135,11 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[env]\nneighbour_prob = \"high\"\n", "env.neighbour_prob"},
       {"[optimizer]\nlr = 1\n", "[optimizer]"},
       {"[agent\n", "config:"},
+      {"[agent]\nrisk = \"cvar:0\"\n", "agent.risk"},
+      {"[agent]\nrisk = \"var:0.1\"\n", "agent.risk"},
+      {"[run]\nagent = \"ddpg\"\n[agent]\nrisk = \"wang:x\"\n", "agent.risk"},
+      {"[run]\nagent = \"sac\"\n[agent]\nrisk = \"cvar:2\"\n", "agent.risk"},
+      {"[agent]\nrisk = \"cvar:0.1\"\n[head]\nkind = \"expected\"\n", "agent.risk"},
   };
   for (const auto& [text, key] : cases) {
     try {

@@ -271,3 +271,62 @@ TEST(Ddpg, LearnsPointReachWithEachCritic) {
   EXPECT_LT(total / 20, -10.0) << "random play scores too well for the threshold to mean anything";
   fs::remove_all(root);
 }
+
+// agent.risk: the actor step minimizes minus the critic's measure at (s, mu(s)), so the
+// loss it reports is that measure of the critic it steps against (not its mean).
+TEST(Ddpg, ActorStepMaximizesTheRiskMeasure) {
+  for (const std::string kind : {"spl", "qr", "iqn"}) {
+    for (const std::string risk : {"mean", "cvar:0.2", "wang:-1"}) {
+      sa::DdpgConfig c = small();
+      c.risk = risk;
+      sa::DdpgAgent agent(c, head(kind), 3, box(2, -1.0, 1.0), 9);
+      const auto b = hand_batch();
+      for (int i = 0; i < 5; ++i) agent.critic_step(b);
+      double want = 0.0, mean = 0.0;
+      {
+        torch::NoGradGuard ng;
+        auto& net = agent.critic().online();
+        const Tensor f = net->features(torch::cat({b.obs, agent.actor()->forward(b.obs)}, 1));
+        want = -net->head->risk_value(f, sh::parse_risk(risk)).mean().item<double>();
+        mean = -net->head->forward(f, sh::Pass::Act).mean.mean().item<double>();
+      }
+      const double got = agent.actor_step(b);
+      EXPECT_NEAR(got, want, 1e-5 * std::max(1.0, std::abs(want))) << kind << " " << risk;
+      if (risk != "mean") {
+        EXPECT_GT(std::abs(got - mean), 1e-4) << kind << " " << risk << ": the measure is the mean";
+      }
+    }
+  }
+}
+
+// The SPL critic's CVaR and Wang measures have gradients with respect to the action that
+// agree with finite differences (what the actor follows under agent.risk).
+TEST(Ddpg, SplCriticRiskGradientWithRespectToTheActionMatchesFiniteDifferences) {
+  sh::HeadConfig h = head("spl");
+  h.num_bins = 6;
+  sa::DdpgAgent agent(small(), h, 3, box(2, -1.0, 1.0), 9);
+  auto& net = agent.critic().online();
+  for (int i = 0; i < 20; ++i) agent.update(hand_batch());
+  const Tensor obs = hand_batch().obs.to(torch::kFloat64);
+  net->to(torch::kFloat64);
+  for (const std::string text : {"cvar:0.3", "wang:-0.7"}) {
+    const sh::RiskMeasure r = sh::parse_risk(text);
+    auto value = [&](const Tensor& a) { return net->head->risk_value(net->features(torch::cat({obs, a}, 1)), r).sum(); };
+    Tensor a = hand_batch().actions.to(torch::kFloat64).requires_grad_(true);
+    const Tensor g = torch::autograd::grad({value(a)}, {a})[0];
+    torch::NoGradGuard ng;
+    const double eps = 1e-6, scale = g.abs().max().item<double>();
+    ASSERT_GT(scale, 1e-8) << text;
+    double worst = 0.0;
+    for (int64_t i = 0; i < a.size(0); ++i) {
+      for (int64_t j = 0; j < a.size(1); ++j) {
+        Tensor ap = a.detach().clone(), am = a.detach().clone();
+        ap[i][j] += eps;
+        am[i][j] -= eps;
+        const double fd = (value(ap).item<double>() - value(am).item<double>()) / (2 * eps);
+        worst = std::max(worst, std::abs(fd - g[i][j].item<double>()));
+      }
+    }
+    EXPECT_LT(worst, 1e-6 * scale + 1e-9) << text << ": largest gradient " << scale;
+  }
+}

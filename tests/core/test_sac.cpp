@@ -139,3 +139,28 @@ TEST(Sac, LearnsPointReach) {
   }
   fs::remove_all(root);
 }
+
+// agent.risk: the policy's objective uses the critics' risk measure; the critics' and the
+// value network's training do not. On the same seed and batch the critic loss is the same
+// under "mean" and "cvar:0.2", and the actor's loss, alpha log pi - min_i measure_i, is
+// larger under the CVaR, which lies below the mean of SPL's monotone quantile function.
+TEST(Sac, PolicyObjectiveUsesTheRiskMeasure) {
+  for (const std::string variant : {"paper", "twin"}) {
+    std::vector<double> loss, actor_loss;
+    for (const std::string risk : {"mean", "cvar:0.2"}) {
+      sa::SacConfig c = small(variant);
+      c.risk = risk;
+      sa::SacAgent agent(c, head("spl"), 3, box(2), 11);
+      const auto s = agent.update(hand_batch());
+      const auto& specs = agent.stat_specs();
+      for (size_t i = 0; i < specs.size(); ++i) {
+        if (specs[i].name == "loss") loss.push_back(s.values[i]);
+        if (specs[i].name == "actor_loss") actor_loss.push_back(s.values[i]);
+      }
+    }
+    ASSERT_EQ(loss.size(), 2u);
+    ASSERT_EQ(actor_loss.size(), 2u);
+    EXPECT_DOUBLE_EQ(loss[0], loss[1]) << variant;
+    EXPECT_GT(actor_loss[1], actor_loss[0] + 1e-6) << variant;
+  }
+}

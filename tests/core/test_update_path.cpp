@@ -121,6 +121,33 @@ TEST(UpdatePath, AgentTargetUsesTargetNetworkAndTerminalMask) {
   }
 }
 
+// agent.risk: the greedy action and the target's a* maximize the measure, not the mean.
+// Action 0's quantiles are -10, 10, 10, 10 (mean 5, CVaR at 0.25 of -10), action 1's all 1:
+// the mean picks 0, a CVaR at 0.25 and a risk-averse Wang measure pick 1. Catches a risk
+// setting that reaches acting but not the target (or the reverse).
+TEST(UpdatePath, RiskSensitiveGreedyActionAndTargetAction) {
+  for (const std::string risk : {"mean", "cvar:0.25", "wang:-2"}) {
+    for (bool double_q : {false, true}) {
+      sa::DqnConfig c = small_config();
+      c.risk = risk;
+      c.double_q = double_q;
+      sa::DqnAgent agent(c, head("qr"), 2, 2, 3);
+      const Tensor bias = torch::tensor({-10.f, 10.f, 10.f, 10.f, 1.f, 1.f, 1.f, 1.f});
+      for (sa::QNetwork* net : {&agent.online(), &agent.target()}) {
+        torch::NoGradGuard ng;
+        auto p = (*net)->head->named_parameters();
+        p["out.weight"].zero_();
+        p["out.bias"].copy_(bias);
+      }
+      const int64_t want = risk == "mean" ? 0 : 1;
+      EXPECT_EQ(agent.act(std::vector<double>{0.3, -0.2}, sa::ActMode::Evaluate)[0], static_cast<double>(want)) << risk;
+      const Tensor t = agent.td_target(hand_batch());
+      const Tensor z = bias.narrow(0, 4 * want, 4);
+      EXPECT_TRUE(torch::allclose(t[0], 1.0 + c.gamma * z)) << risk << " double_q " << double_q << ": " << t[0];
+    }
+  }
+}
+
 // The target network is copied exactly every target_update_interval updates: after
 // update k it equals the online net iff k is a multiple of the interval (the online net
 // moves at every update, so between copies the two differ). Catches a copy never made,

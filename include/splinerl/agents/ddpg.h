@@ -84,6 +84,7 @@ class DdpgAgent : public Agent {
   replay::ReplayBuffer replay_;
   OrnsteinUhlenbeck noise_;
   std::mt19937_64 explore_rng_;  // the random warm-up's actions
+  heads::RiskMeasure risk_;      // agent.risk
   int64_t updates_ = 0, steps_ = 0;
   std::vector<StatSpec> stat_specs_;
 };

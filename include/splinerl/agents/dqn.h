@@ -93,6 +93,7 @@ class DqnAgent : public Agent {
   std::unique_ptr<Critic> critic_;
   replay::ReplayBuffer replay_;
   std::mt19937_64 explore_rng_, eval_rng_;
+  heads::RiskMeasure risk_;  // agent.risk
   int64_t updates_ = 0, steps_ = 0, episodes_ = 0;
   std::vector<StatSpec> stat_specs_;
 };

@@ -93,7 +93,9 @@ class SacAgent : public Agent {
     return torch::cat({obs, unit_actions}, 1);
   }
   // min over the two critics of their means at (s, a) [B].
-  torch::Tensor min_mean(const torch::Tensor& obs, const torch::Tensor& unit_actions);
+  // The smaller of the two critics' measure `risk` (the mean, or agent.risk) at (obs, a).
+  torch::Tensor min_value(const torch::Tensor& obs, const torch::Tensor& unit_actions,
+                          const heads::RiskMeasure& risk);
 
   SacConfig config_;
   bool paper_;
@@ -109,6 +111,7 @@ class SacAgent : public Agent {
   std::unique_ptr<torch::optim::Adam> actor_optimizer_, value_optimizer_, alpha_optimizer_;
   replay::ReplayBuffer replay_;
   std::mt19937_64 explore_rng_;
+  heads::RiskMeasure risk_;  // agent.risk: the policy objective's measure
   int64_t updates_ = 0, steps_ = 0;
   std::vector<StatSpec> stat_specs_;
 };

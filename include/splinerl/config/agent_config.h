@@ -24,6 +24,8 @@ struct DqnConfig {
   bool double_q = false;                   // Double DQN: the online net picks the target
                                            // action a*, the target net evaluates it (not in
                                            // the paper; off by default)
+  std::string risk = "mean";               // what the greedy choice (acting and a*) maximizes:
+                                           // mean | cvar:A | wang:ETA (heads/risk.h)
   std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
   std::string activation = "relu";         // its activation (nets::Mlp; not in the paper)
 };
@@ -50,6 +52,7 @@ struct DdpgConfig {
   double ou_theta = 0.15;                     // OU mean reversion (Lillicrap et al.)
   double ou_sigma = 0.1;                      // OU scale, in the actor's [-1, 1] units (A.3)
   double max_grad_norm = 0.0;                 // critic gradient-norm clip; 0 = off
+  std::string risk = "mean";                  // what the actor maximizes: mean | cvar:A | wang:ETA
 };
 
 // SAC (Haarnoja et al. 2018) with distributional critics (the paper's Algorithms 4-6,
@@ -77,6 +80,8 @@ struct SacConfig {
   // r + gamma (Z'(s', a') - alpha log pi(a'|s')) of the target critic with the smaller mean.
   std::string variant = "paper";
   double max_grad_norm = 0.0;                  // critics' gradient-norm clip; 0 = off
+  std::string risk = "mean";                   // what the policy maximizes (its objective's
+                                               // value term): mean | cvar:A | wang:ETA
 };
 
 struct ExplorationSection {

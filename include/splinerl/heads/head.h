@@ -13,6 +13,7 @@
 
 #include "splinerl/common/stats.h"
 #include "splinerl/distributions/spline.h"
+#include "splinerl/heads/risk.h"
 
 namespace splinerl::heads {
 
@@ -95,6 +96,13 @@ class HeadImpl : public torch::nn::Module {
   // Quantile function of every action at fractions `taus` [T] -> [B, A, T], for studies
   // and plots. Heads with a discrete set of quantiles return their step function.
   virtual torch::Tensor quantile_function(const torch::Tensor& features, const torch::Tensor& taus) = 0;
+  // The risk measure (agent.risk) of every action's return distribution, [B, A], with
+  // gradient to the features: for "mean" the Act pass's mean; otherwise, by default, the
+  // midpoint rule with kRiskFractions points on quantile_function (risk_fractions). Heads
+  // with a step quantile function (qr, ncqr, mm) compute it exactly from their N values,
+  // spl its CVaR exactly from the spline; expected has no distribution and raises.
+  virtual torch::Tensor risk_value(const torch::Tensor& features, const RiskMeasure& risk);
+  static constexpr int kRiskFractions = 64;
 
   // What this head reports of its own parameterization in every Train pass
   // (ReturnSamples::diagnostics), such as SPL's alpha and beta; none by default. The agent
@@ -116,9 +124,20 @@ class HeadImpl : public torch::nn::Module {
   int64_t feature_dim() const { return feature_dim_; }
 
  protected:
+  // The measure of N equally weighted values [B, A, N] taken as a step quantile function
+  // in their given order (step_risk_weights) -> [B, A].
+  torch::Tensor step_risk_value(const torch::Tensor& values, const RiskMeasure& risk);
+
   HeadConfig config_;
   int64_t feature_dim_;
   int64_t num_actions_;
+
+ private:
+  // The last measure's fractions or weights as a tensor, kept between calls (acting asks
+  // for the same measure every step).
+  torch::Tensor risk_cache_;
+  std::string risk_cache_key_;
+  const torch::Tensor& risk_tensor(const RiskMeasure& risk, bool step, int n, torch::TensorOptions options);
 };
 
 using Head = std::shared_ptr<HeadImpl>;

@@ -18,6 +18,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -35,6 +36,12 @@ struct TrainOptions {
   // at the end of the current episode: it writes a checkpoint there and returns with
   // `interrupted` set, without summary.json. --resume continues exactly from it.
   const std::atomic<int>* stop = nullptr;
+  // The task and the agent, built from the run's configuration: by the registries when
+  // unset (the CLI); a test passes its own (a fake task and a fake agent). make_env
+  // returns an env the trainer then seeds; it is called for training and for every
+  // evaluation during training.
+  std::function<std::unique_ptr<envs::Env>(const config::RunConfig&)> make_env;
+  std::function<std::unique_ptr<agents::Agent>(const config::RunConfig&, const envs::Env&)> make_agent;
 };
 
 struct TrainSummary {
@@ -65,6 +72,7 @@ struct EvalResult {
   double min_return = 0.0;
   double max_return = 0.0;
   int64_t checkpoint_episode = 0;  // the episode the evaluated policy was saved at
+  std::vector<double> returns;     // every episode's return, in order (evaluate() only)
 };
 // A run directory's resolved config and its saved policy (the online network of
 // checkpoints/<checkpoint>.pt: "latest" or "best"), ready to act or to be queried for

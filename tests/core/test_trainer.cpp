@@ -1,0 +1,274 @@
+// The trainer on its own, with a fake task and a fake agent (TrainOptions::make_env,
+// make_agent): what it passes to the agent, when it updates, evaluates and checkpoints,
+// what it logs of the statistics the agent names, and how it resumes. No network, no
+// registry: every number in the logs follows from the fakes' rules below.
+#include <gtest/gtest.h>
+#include <unistd.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "splinerl/agents/agent.h"
+#include "splinerl/common/stats.h"
+#include "splinerl/config/config.h"
+#include "splinerl/envs/env.h"
+#include "splinerl/train/trainer.h"
+
+namespace fs = std::filesystem;
+namespace se = splinerl::envs;
+namespace sa = splinerl::agents;
+
+namespace {
+
+// Episodes alternate: even ones (0, 2, ...) terminate after 3 steps, odd ones are truncated
+// by a time limit after 4. The observation is the step within the episode; the reward is
+// the action plus 1.
+class FakeEnv : public se::Env {
+ public:
+  std::string name() const override { return "Fake"; }
+  int observation_size() const override { return 1; }
+  se::ActionSpace action_space() const override {
+    se::ActionSpace a;
+    a.n = 2;
+    return a;
+  }
+  void seed(std::uint64_t) override {}
+  se::Observation reset() override {
+    ++episode_;
+    t_ = 0;
+    return {0.0};
+  }
+  se::StepResult step(const se::Action& a) override {
+    ++t_;
+    se::StepResult r;
+    r.observation = {double(t_)};
+    r.reward = a.at(0) + 1.0;
+    const bool even = episode_ % 2 == 1;  // the first episode (reset -> 1) counts as episode 0
+    r.terminated = even && t_ == 3;
+    r.truncated = !even && t_ == 4;
+    return r;
+  }
+  std::string save_state() const override { return std::to_string(episode_) + " " + std::to_string(t_); }
+  void load_state(const std::string& s) override {
+    std::istringstream in(s);
+    in >> episode_ >> t_;
+  }
+
+ private:
+  int episode_ = 0, t_ = 0;
+};
+
+struct Transition {
+  double obs, action, reward, next_obs;
+  bool terminated;
+};
+
+// What a fake agent saw; the trainer owns (and destroys) the agent, the test keeps this.
+struct Record {
+  std::vector<Transition> seen;
+  bool loaded = false, progress_set = false;
+};
+
+// Explores with action (steps stored) % 2, evaluates with action 1; an update is due after
+// every second step stored; update k (counted from 1) reports loss k, grad_norm 2k and
+// widgets 10k.
+class FakeAgent : public sa::Agent {
+ public:
+  explicit FakeAgent(std::shared_ptr<Record> record) : record_(std::move(record)) {
+    space_.n = 2;
+    specs_ = {{"loss", splinerl::Reduce::Mean, "k"},
+              {"grad_norm", splinerl::Reduce::MeanAndMax, "2k"},
+              {"widgets", splinerl::Reduce::Max, "10k"}};
+  }
+  std::string name() const override { return "fake"; }
+  int64_t obs_dim() const override { return 1; }
+  const se::ActionSpace& action_space() const override { return space_; }
+  se::Action act(const se::Observation&, sa::ActMode mode) override {
+    return {mode == sa::ActMode::Evaluate ? 1.0 : double(steps_ % 2)};
+  }
+  void observe(const se::Observation& o, const se::Action& a, double r, const se::Observation& n, bool term) override {
+    record_->seen.push_back({o[0], a[0], r, n[0], term});
+    ++steps_;
+  }
+  void end_episode() override { ++episodes_; }
+  void set_progress(int64_t steps, int64_t episodes) override {
+    steps_ = steps;
+    episodes_ = episodes;
+    record_->progress_set = true;
+  }
+  double exploration() const override { return 1.0 / (1.0 + episodes_); }
+  void seed_evaluation(uint64_t) override {}
+  bool ready() const override { return steps_ % 2 == 0; }
+  sa::UpdateStats update() override {
+    ++updates_;
+    sa::UpdateStats s;
+    s.loss = double(updates_);
+    s.values = {double(updates_), 2.0 * updates_, 10.0 * updates_};
+    return s;
+  }
+  const std::vector<splinerl::StatSpec>& stat_specs() const override { return specs_; }
+  int64_t updates() const override { return updates_; }
+  torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor&, const torch::Tensor& taus) override {
+    return torch::zeros({obs.size(0), 2, taus.size(0)});
+  }
+  torch::Tensor values(const torch::Tensor& obs, const torch::Tensor&) override { return torch::zeros({obs.size(0), 2}); }
+  void save(torch::serialize::OutputArchive& ar) const override {
+    ar.write("updates", torch::tensor({updates_}, torch::kLong));
+  }
+  void load(torch::serialize::InputArchive& ar) override {
+    torch::Tensor u;
+    ar.read("updates", u);
+    updates_ = u.item<int64_t>();
+    record_->loaded = true;
+  }
+  void save_policy(torch::serialize::OutputArchive& ar) const override {
+    ar.write("policy", torch::tensor({updates_}, torch::kLong));
+  }
+  void load_policy(torch::serialize::InputArchive&) override {}
+
+ private:
+  std::shared_ptr<Record> record_;
+  se::ActionSpace space_;
+  std::vector<splinerl::StatSpec> specs_;
+  int64_t steps_ = 0, episodes_ = 0, updates_ = 0;
+};
+
+std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::vector<std::string>> rows;
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+splinerl::config::RunConfig fake_config(int64_t episodes) {
+  splinerl::config::RunConfig c;
+  c.run.env = "Fake";
+  c.run.episodes = episodes;
+  c.run.checkpoint_interval = 4;
+  c.run.eval_interval = 3;
+  c.run.eval_episodes = 2;
+  c.run.log_interval = 1000;
+  return c;
+}
+
+splinerl::train::TrainOptions fake_options(const fs::path& dir, const std::shared_ptr<Record>& record) {
+  splinerl::train::TrainOptions o;
+  o.out_dir = dir.string();
+  o.quiet = true;
+  o.make_env = [](const splinerl::config::RunConfig&) { return std::make_unique<FakeEnv>(); };
+  o.make_agent = [record](const splinerl::config::RunConfig&, const se::Env&) { return std::make_unique<FakeAgent>(record); };
+  return o;
+}
+
+TEST(TrainerWithFakes, LogsWhatTheAgentReportsAndPassesTerminatedOnly) {
+  const fs::path dir = fs::temp_directory_path() / ("splinerl_trainer_fakes_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  auto agent = std::make_shared<Record>();
+  const auto sum = splinerl::train::train(fake_config(6), fake_options(dir, agent));
+  EXPECT_EQ(sum.episodes, 6);
+  EXPECT_EQ(sum.total_steps, 21);  // 3 + 4 + 3 + 4 + 3 + 4
+  EXPECT_EQ(sum.updates, 10);      // every second of 21 steps
+
+  // The transitions: terminated on the last step of the even episodes only; a truncated
+  // episode's last step is passed as not terminated.
+  ASSERT_EQ(agent->seen.size(), 21u);
+  size_t i = 0;
+  for (int ep = 0; ep < 6; ++ep) {
+    const int len = ep % 2 == 0 ? 3 : 4;
+    for (int t = 0; t < len; ++t, ++i) {
+      const Transition& tr = agent->seen[i];
+      EXPECT_EQ(tr.obs, t) << i;
+      EXPECT_EQ(tr.next_obs, t + 1) << i;
+      EXPECT_EQ(tr.action, double(i % 2)) << i;
+      EXPECT_EQ(tr.reward, tr.action + 1.0) << i;
+      EXPECT_EQ(tr.terminated, ep % 2 == 0 && t == len - 1) << "episode " << ep << " step " << t;
+    }
+  }
+
+  // episodes.csv: the lead columns, then the agent's statistics by the names it gave.
+  const auto csv = read_csv(dir / "episodes.csv");
+  ASSERT_EQ(csv.size(), 7u);
+  EXPECT_EQ(csv[0], (std::vector<std::string>{"episode", "steps", "return", "running_score", "epsilon", "total_steps",
+                                              "updates", "loss", "grad_norm", "max_grad_norm", "widgets"}));
+  double running = 0.0;
+  int64_t total = 0, updates = 0;
+  i = 0;
+  for (int ep = 0; ep < 6; ++ep) {
+    const auto& row = csv[ep + 1];
+    const int len = ep % 2 == 0 ? 3 : 4;
+    double ret = 0.0, loss = 0.0, grad_max = 0.0, widgets = 0.0;
+    int n = 0;
+    for (int t = 0; t < len; ++t, ++i) {
+      ret += agent->seen[i].reward;
+      if ((i + 1) % 2 == 0) {  // the update after step i + 1
+        ++updates;
+        ++n;
+        loss += double(updates);
+        grad_max = 2.0 * updates;
+        widgets = 10.0 * updates;
+      }
+    }
+    total += len;
+    running = 0.99 * running + 0.01 * ret;  // Eq. 19
+    EXPECT_EQ(std::stoll(row[0]), ep + 1);
+    EXPECT_EQ(std::stoll(row[1]), len);
+    EXPECT_DOUBLE_EQ(std::stod(row[2]), ret);
+    EXPECT_NEAR(std::stod(row[3]), running, 1e-9);
+    EXPECT_NEAR(std::stod(row[4]), 1.0 / (1.0 + ep), 1e-9) << "exploration at the episode's start";
+    EXPECT_EQ(std::stoll(row[5]), total);
+    EXPECT_EQ(std::stoll(row[6]), updates);
+    ASSERT_GT(n, 0);
+    EXPECT_NEAR(std::stod(row[7]), loss / n, 1e-9) << "episode " << ep + 1;
+    EXPECT_NEAR(std::stod(row[8]), 2.0 * loss / n, 1e-9);
+    EXPECT_NEAR(std::stod(row[9]), grad_max, 1e-9);
+    EXPECT_NEAR(std::stod(row[10]), widgets, 1e-9);
+  }
+
+  // Evaluations at episodes 3 and 6: two episodes of action 1 (reward 2) on a fresh task,
+  // 3 and 4 steps long: returns 6 and 8.
+  const auto ev = read_csv(dir / "eval.csv");
+  ASSERT_EQ(ev.size(), 3u);
+  EXPECT_EQ(ev[1][0], "3");
+  EXPECT_EQ(ev[2][0], "6");
+  for (int k = 1; k <= 2; ++k) {
+    EXPECT_DOUBLE_EQ(std::stod(ev[k][2]), 7.0);
+    EXPECT_DOUBLE_EQ(std::stod(ev[k][3]), 1.0);
+  }
+  EXPECT_TRUE(fs::exists(dir / "checkpoints" / "best.pt"));
+  EXPECT_TRUE(fs::exists(dir / "checkpoints" / "latest.pt"));
+  const nlohmann::json s = nlohmann::json::parse(std::ifstream(dir / "summary.json"));
+  EXPECT_EQ(s.at("episodes").get<int64_t>(), 6);
+  EXPECT_EQ(s.at("final_stats").at("widgets").get<double>(), 100.0);
+  EXPECT_NEAR(s.at("final_running_score").get<double>(), running, 1e-12);
+
+  // Resume to 8 episodes: the agent and the task continue from the checkpoint (episode 6);
+  // the six rows stay, two follow.
+  auto resumed = std::make_shared<Record>();
+  auto opt = fake_options(dir, resumed);
+  opt.resume = true;
+  const auto sum2 = splinerl::train::train(fake_config(8), opt);
+  EXPECT_TRUE(resumed->loaded);
+  EXPECT_TRUE(resumed->progress_set);
+  EXPECT_EQ(sum2.episodes, 8);
+  EXPECT_EQ(sum2.total_steps, 28);
+  const auto csv2 = read_csv(dir / "episodes.csv");
+  ASSERT_EQ(csv2.size(), 9u);
+  for (int r = 0; r < 7; ++r) EXPECT_EQ(csv2[r], csv[r]) << "row " << r;
+  EXPECT_EQ(std::stoll(csv2[7][1]), 3);  // episode 7 is even-numbered (6): it terminates after 3
+  EXPECT_EQ(std::stoll(csv2[8][5]), 28);
+  fs::remove_all(dir);
+}
+
+}  // namespace

@@ -28,8 +28,13 @@ splinerl::cli::RegisterCommand reg({"eval", "Evaluate the policy of a run direct
       ->capture_default_str();
   auto returns_csv = std::make_shared<std::string>();
   sub.add_option("--returns", *returns_csv, "Also write every episode's return to this CSV file (episode,return)");
-  return [run, episodes, checkpoint, steps, returns_csv]() -> int {
-    auto r = splinerl::train::evaluate(*run, *episodes, *checkpoint, *steps);
+  auto risk = std::make_shared<std::string>();
+  sub.add_option("--risk", *risk,
+                 "Act on this measure of the critic's return distribution instead of the run's agent.risk: "
+                 "mean, cvar:A or wang:ETA (DQN runs: the same critic, another greedy choice; a DDPG or SAC "
+                 "actor follows the measure it was trained with)");
+  return [run, episodes, checkpoint, steps, returns_csv, risk]() -> int {
+    auto r = splinerl::train::evaluate(*run, *episodes, *checkpoint, *steps, *risk);
     if (!returns_csv->empty()) {
       std::ostringstream csv;
       csv.precision(17);

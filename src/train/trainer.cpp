@@ -595,14 +595,16 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   return write_summary(cfg, f, s, *agent, *env, loop);
 }
 
-LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
+LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, const std::string& risk) {
   if (checkpoint != "latest" && checkpoint != "best") {
     throw std::runtime_error("unknown checkpoint \"" + checkpoint + "\" (known: latest, best)");
   }
   const fs::path dir(run_dir);
   if (!fs::exists(dir / "config.toml")) throw std::runtime_error("no run at " + dir.string() + " (config.toml missing)");
   LoadedRun run;
-  run.config = config::parse_config(read_text_file(dir / "config.toml"), {}, (dir / "config.toml").string());
+  std::vector<std::string> overrides;
+  if (!risk.empty()) overrides.push_back("agent.risk=" + risk);
+  run.config = config::parse_config(read_text_file(dir / "config.toml"), overrides, (dir / "config.toml").string());
   auto env = make_run_env(run.config, 99);
   run.agent = make_agent(run.config, *env);
   const fs::path latest = dir / "checkpoints" / (checkpoint + ".pt");
@@ -628,11 +630,16 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint) {
   return run;
 }
 
-EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint, int64_t steps) {
+EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint, int64_t steps,
+                    const std::string& risk) {
   if (steps < 0) throw std::runtime_error("--steps must be >= 1");
   if (steps == 0 && episodes < 1) throw std::runtime_error("--episodes must be >= 1");
-  LoadedRun run = load_run(run_dir, checkpoint);
+  LoadedRun run = load_run(run_dir, checkpoint, risk);
   const config::RunConfig& cfg = run.config;
+  if (!risk.empty() && cfg.run.agent != "dqn") {
+    throw std::runtime_error("--risk changes the greedy choice of a DQN run only; a " + cfg.run.agent +
+                             " actor follows the measure it was trained with (agent.risk)");
+  }
   auto env = make_run_env(cfg, 99);
   // The evaluation RNG starts where the agent's exploration RNG does (the stream `eval` has
   // always used).

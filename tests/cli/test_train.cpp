@@ -331,6 +331,12 @@ TEST(Eval, RunsTheSavedPolicy) {
     EXPECT_EQ(rows, 4);
     EXPECT_NEAR(sum / 4, printed, 1e-3 * std::max(1.0, std::abs(printed))) << r.output;
   }
+  // --risk: the same critic, acting on another measure; a bad measure names agent.risk.
+  r = run("eval --run " + d.string() + " --episodes 2 --risk cvar:0.5");
+  EXPECT_EQ(r.code, 0) << r.output;
+  r = run("eval --run " + d.string() + " --episodes 2 --risk cvar:7");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("agent.risk"), std::string::npos) << r.output;
   // --steps: whole episodes until their steps reach the count; the one that reaches it
   // counts, so the steps are at least the count and each earlier episode left it short.
   r = run("eval --run " + d.string() + " --steps 2000");

@@ -83,7 +83,9 @@ struct LoadedRun {
   std::unique_ptr<agents::Agent> agent;
   int64_t episode = 0;  // the episode the checkpoint was written at
 };
-LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "latest");
+// `risk`, when not empty, replaces the run's agent.risk (the policy then acts on that
+// measure of the same critic; a bad measure raises config::ConfigError naming agent.risk).
+LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "latest", const std::string& risk = "");
 
 // Runs the policy saved in a run directory for `episodes` episodes (epsilon from
 // exploration.eval_epsilon, 0 = greedy) on env seeds independent of training and of the
@@ -91,6 +93,6 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "
 // are run until their steps reach `steps` (the one that reaches it is finished and
 // counted): the paper's test of DDPG's best policy is 125,000 frames (Appendix A.3).
 EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint = "latest",
-                    int64_t steps = 0);
+                    int64_t steps = 0, const std::string& risk = "");
 
 }  // namespace splinerl::train

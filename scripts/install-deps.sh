@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Installs every dependency of splinerl from Debian packages. Idempotent: when all
 # packages are already present it runs no apt command and returns in about a second.
+#   bash scripts/install-deps.sh           what the build and the tests need
+#   bash scripts/install-deps.sh --bench   also PyTorch-Python (python3-torch, the same
+#                                          LibTorch 1.13), for bench/python/ only
 set -euo pipefail
 
 PACKAGES=(
@@ -12,6 +15,12 @@ PACKAGES=(
   python3-matplotlib python3-numpy
   libosmesa6-dev ffmpeg
 )
+for arg in "$@"; do
+  case "$arg" in
+    --bench) PACKAGES+=(python3-torch) ;;
+    *) echo "install-deps: unknown option '$arg' (known: --bench)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -236,7 +236,9 @@ void SacAgent::load_policy(torch::serialize::InputArchive& ar) {
   torch::serialize::InputArchive actor, critic;
   ar.read("actor", actor);
   actor_->load(actor);
-  ar.read("critic", critic);
+  // best.pt (save_policy) names critic 1 "critic"; a full checkpoint (save, latest.pt)
+  // "critic1". Both hold its online network under "online".
+  if (!ar.try_read("critic", critic)) ar.read("critic1", critic);
   critics_[0]->load_online(critic);
 }
 

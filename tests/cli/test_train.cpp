@@ -356,6 +356,70 @@ TEST(Eval, RunsTheSavedPolicy) {
   fs::remove_all(d);
 }
 
+// The inspection commands on DDPG and SAC runs: eval plays the saved policy; values
+// prints the critic beside the task's bounds; quantiles answers for the evaluation
+// policy's action by default and for --action otherwise, and the default equals --action
+// at the printed policy action; bad actions are refused naming --action.
+TEST(Eval, ContinuousRunsAnswerEvalValuesAndQuantiles) {
+  for (auto [agent, head] : std::vector<std::array<std::string, 2>>{{"ddpg", "spl"}, {"sac", "qr"}}) {
+    fs::path d = fresh_dir("cont_inspect_" + agent);
+    const std::string train = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR + "/configs/" + agent + "/" +
+                              head + ".toml --set run.env=PointReach --set agent.learning_starts=100" +
+                              " --set agent.random_steps=60 --set agent.actor_hidden=[16] --set agent.critic_hidden=[16]" +
+                              " --set head.num_bins=4 --set head.num_quantiles=4 --episodes 3 --out " + d.string();
+    ASSERT_EQ(run(train).code, 0) << agent;
+    Result r = run("eval --run " + d.string() + " --episodes 2");
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("mean_return"), std::string::npos) << r.output;
+    r = run("eval --run " + d.string() + " --episodes 2 --risk cvar:0.5");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.output.find("DQN run only"), std::string::npos) << r.output;
+    r = run("values --run " + d.string() + " --json");
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_TRUE(nlohmann::json::accept(r.output)) << r.output;
+
+    r = run("quantiles --run " + d.string() + " --obs 0.5,-0.25 --taus 5");
+    ASSERT_EQ(r.code, 0) << r.output;
+    const auto j = nlohmann::json::parse(r.output);
+    ASSERT_EQ(j["actions"].size(), 1u) << r.output;
+    const auto& policy = j["actions"][0];
+    ASSERT_TRUE(policy["action"].is_array()) << r.output;
+    ASSERT_EQ(policy["action"].size(), 1u);
+    const double a = policy["action"][0].get<double>();
+    EXPECT_GE(a, -1.0);
+    EXPECT_LE(a, 1.0);
+    const auto& q = policy["quantiles"];
+    ASSERT_EQ(q.size(), 5u);
+    if (head == "spl") {  // QR's quantiles may cross; a spline's never do
+      for (size_t i = 1; i < q.size(); ++i) EXPECT_LE(q[i - 1].get<double>(), q[i].get<double>()) << agent;
+    }
+    EXPECT_EQ(j["greedy"], 0);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.17g", a);
+    r = run("quantiles --run " + d.string() + " --obs 0.5,-0.25 --taus 5 --action " + buf);
+    ASSERT_EQ(r.code, 0) << r.output;
+    const auto same = nlohmann::json::parse(r.output);
+    for (size_t i = 0; i < q.size(); ++i) {
+      EXPECT_NEAR(same["actions"][0]["quantiles"][i].get<double>(), q[i].get<double>(), 1e-5) << agent << " tau " << i;
+    }
+    EXPECT_NEAR(same["actions"][0]["mean"].get<double>(), policy["mean"].get<double>(), 1e-5);
+    // Another action gets another distribution (an untrained critic is not constant in it).
+    r = run("quantiles --run " + d.string() + " --obs 0.5,-0.25 --taus 5 --action " + (a > 0 ? "-0.9" : "0.9"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(nlohmann::json::parse(r.output)["actions"][0]["mean"].get<double>(), policy["mean"].get<double>());
+    r = run("quantiles --run " + d.string() + " --obs 0.5,-0.25 --action 1.5");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.output.find("--action: value 0 (1.5"), std::string::npos) << r.output;
+    r = run("quantiles --run " + d.string() + " --obs 0.5,-0.25 --action 0.1,0.2");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.output.find("--action has 2 values"), std::string::npos) << r.output;
+    r = run("quantiles --run " + d.string() + " --obs 0.5,-0.25 --action x");
+    EXPECT_NE(r.code, 0);
+    EXPECT_NE(r.output.find("--action: 'x' is not a number"), std::string::npos) << r.output;
+    fs::remove_all(d);
+  }
+}
+
 TEST(Eval, BestCheckpointIsThePolicyOfTheBestEvaluation) {
   fs::path d = fresh_dir("eval_best"), none = fresh_dir("eval_nobest");
   ASSERT_EQ(run(quick("qr") + " --set run.eval_interval=3 --set run.eval_episodes=2 --episodes 9 --out " + d.string())
@@ -416,6 +480,10 @@ TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {
   Result not_number = run("quantiles --run " + d.string() + " --obs 0.5,x");
   EXPECT_NE(not_number.code, 0);
   EXPECT_NE(not_number.output.find("'x' is not a number"), std::string::npos) << not_number.output;
+  Result discrete_action = run("quantiles --run " + d.string() + " --obs 0.5,0 --action 1");
+  EXPECT_NE(discrete_action.code, 0);
+  EXPECT_NE(discrete_action.output.find("--action is for runs with continuous actions"), std::string::npos)
+      << discrete_action.output;
   Result no_run = run("quantiles --run " + (d / "missing").string() + " --obs 0.5,0");
   EXPECT_NE(no_run.code, 0);
   EXPECT_NE(no_run.output.find("config.toml missing"), std::string::npos) << no_run.output;

@@ -150,14 +150,15 @@ UpdateStats DdpgAgent::critic_step(const replay::Batch& b) {
 
 double DdpgAgent::actor_step(const replay::Batch& b) {
   // Maximize the critic's mean at (s, mu(s)) (Algorithm 1 lines 16-18), or its agent.risk
-  // measure. Only the actor steps; the gradients this pass leaves on the critic are
-  // cleared by its next step.
+  // measure. Only the actor steps, and only its gradients are computed: the backward pass
+  // goes through the critic to the action but skips the critic's own weight gradients
+  // (three of the update's 31 matrix products, bench/bench_agents.cpp).
   QNetwork& net = critic_->online();
   const Tensor f = net->features(critic_input(b.obs, actor_->forward(b.obs)));
   const Tensor q = risk_.is_mean() ? net->head->forward(f, heads::Pass::Act).mean : net->head->risk_value(f, risk_);
   const Tensor actor_loss = -q.mean();
   actor_optimizer_->zero_grad();
-  actor_loss.backward();
+  torch::autograd::backward({actor_loss}, {}, c10::nullopt, false, actor_->parameters());
   actor_optimizer_->step();
   return actor_loss.item<double>();
 }

@@ -179,7 +179,8 @@ UpdateStats SacAgent::update(const replay::Batch& b) {
   const auto s = actor_->sample(b.obs);
   const Tensor actor_loss = (alpha * s.log_prob - min_value(b.obs, s.action, risk_)).mean();
   actor_optimizer_->zero_grad();
-  actor_loss.backward();
+  // The policy's gradients only: through the critics to the action, not into their weights.
+  torch::autograd::backward({actor_loss}, {}, c10::nullopt, false, actor_->parameters());
   actor_optimizer_->step();
   // The temperature (Haarnoja et al. 2018b, Eq. 18), towards the target entropy.
   const Tensor log_prob = s.log_prob.detach();

@@ -66,11 +66,19 @@ Tensor DqnAgent::obs_tensor(const std::vector<double>& obs) const {
   return t;
 }
 
-int64_t DqnAgent::greedy(const std::vector<double>& obs) {
+int64_t DqnAgent::greedy(const std::vector<double>& obs) { return greedy(obs, risk_); }
+
+int64_t DqnAgent::greedy(const std::vector<double>& obs, const heads::RiskMeasure& risk) {
   torch::NoGradGuard ng;
   Tensor f = online()->features(obs_tensor(obs));
-  if (!risk_.is_mean()) return online()->head->risk_value(f, risk_).argmax(1).item<int64_t>();
+  if (!risk.is_mean()) return online()->head->risk_value(f, risk).argmax(1).item<int64_t>();
   return online()->head->forward(f, heads::Pass::Act).mean.argmax(1).item<int64_t>();
+}
+
+// agent.risk_after: the mean until that many env steps, then agent.risk (training only).
+const heads::RiskMeasure& DqnAgent::training_risk() const {
+  static const heads::RiskMeasure mean{};
+  return steps_ < config_.risk_after ? mean : risk_;
 }
 
 int64_t DqnAgent::act(const std::vector<double>& obs, double epsilon) {
@@ -79,7 +87,7 @@ int64_t DqnAgent::act(const std::vector<double>& obs, double epsilon) {
     std::uniform_int_distribution<int64_t> pick(0, num_actions_ - 1);
     return pick(explore_rng_);
   }
-  return greedy(obs);
+  return greedy(obs, training_risk());
 }
 
 envs::Action DqnAgent::act(const envs::Observation& obs, ActMode mode) {
@@ -131,12 +139,13 @@ Tensor DqnAgent::td_target(const replay::Batch& b) {
   const Tensor next_features = target()->features(b.next_obs);
   heads::ReturnSamples next = target()->head->forward(next_features, heads::Pass::Target);
   Tensor chooser;
-  if (risk_.is_mean()) {
+  const heads::RiskMeasure& risk = training_risk();
+  if (risk.is_mean()) {
     chooser = config_.double_q ? online()->head->forward(online()->features(b.next_obs), heads::Pass::Act).mean
                                : next.mean;
   } else {
-    chooser = config_.double_q ? online()->head->risk_value(online()->features(b.next_obs), risk_)
-                               : target()->head->risk_value(next_features, risk_);
+    chooser = config_.double_q ? online()->head->risk_value(online()->features(b.next_obs), risk)
+                               : target()->head->risk_value(next_features, risk);
   }
   return bellman_target(b.rewards, b.terminated, config_.gamma, next.values, chooser);
 }

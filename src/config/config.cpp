@@ -254,6 +254,10 @@ const std::vector<Key<DqnConfig>>& dqn_keys() {
       {"max_grad_norm", "gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
       {"double_q", "Double DQN target: the online net picks a*, the target net evaluates it", &C::double_q},
       {"risk", kRiskDoc, &C::risk, 0, 0, false, false, {}, &validate_risk},
+      {"risk_after",
+       "env steps of training during which the mean stands in for agent.risk (the exploring greedy choice and a*; "
+       "evaluation always uses agent.risk); 0: agent.risk from the start",
+       &C::risk_after, 0, kIntMax},
       {"activation", "feature extractor activation", &C::activation, 0, 0, false, false, nets::activation_names()},
       {"hidden", "feature extractor layer sizes (Table 2)", &C::hidden, 1, 1 << 16},
   };

@@ -148,6 +148,32 @@ TEST(UpdatePath, RiskSensitiveGreedyActionAndTargetAction) {
   }
 }
 
+// agent.risk_after: before that many env steps the exploring greedy choice and a* are the
+// mean's (action 0 here), from then on agent.risk's (action 1); evaluation uses agent.risk
+// throughout.
+TEST(UpdatePath, RiskAfterUsesTheMeanUntilItsStep) {
+  sa::DqnConfig c = small_config();
+  c.risk = "cvar:0.25";
+  c.risk_after = 5;
+  sa::DqnAgent agent(c, head("qr"), 2, 2, 3);
+  const Tensor bias = torch::tensor({-10.f, 10.f, 10.f, 10.f, 1.f, 1.f, 1.f, 1.f});
+  for (sa::QNetwork* net : {&agent.online(), &agent.target()}) {
+    torch::NoGradGuard ng;
+    auto p = (*net)->head->named_parameters();
+    p["out.weight"].zero_();
+    p["out.bias"].copy_(bias);
+  }
+  const std::vector<double> obs{0.3, -0.2};
+  for (int64_t steps : {0, 4, 5, 9}) {
+    agent.set_progress(steps, 0);
+    const int64_t want = steps < 5 ? 0 : 1;
+    EXPECT_EQ(agent.act(obs, 0.0), want) << "exploring at step " << steps;
+    EXPECT_EQ(agent.act(obs, sa::ActMode::Evaluate)[0], 1.0) << "evaluating at step " << steps;
+    const Tensor t = agent.td_target(hand_batch());
+    EXPECT_TRUE(torch::allclose(t[0], 1.0 + c.gamma * bias.narrow(0, 4 * want, 4))) << "a* at step " << steps;
+  }
+}
+
 // The target network is copied exactly every target_update_interval updates: after
 // update k it equals the online net iff k is a multiple of the interval (the online net
 // moves at every update, so between copies the two differ). Catches a copy never made,

@@ -1,10 +1,15 @@
-#!/usr/bin/env python3
-"""Tables and figure of docs/results/risk-cliff: for every run directory under RUNS
-(named HEAD-RISK-seedS, each with eval-returns.csv from `splinerl eval --returns`), the
-returns of its final greedy policy: mean, sd, CVaR at 0.1 of the returns, the share of
-episodes that ended in the cliff (cliff reward -50: a return at or below -50, other than
--100), the share stuck until the time limit (-100: 100 steps of -1), and the
-share that went the 13-step way along the cliff's edge (return -13).
+#!/usr/bin/python3
+"""Tables and figure of docs/results/risk-cliff.
+
+For every run directory under RUNS named LABEL-seedS (LABEL: HEAD-TRAINRISK, e.g.
+qr-mean, qr-cvar0.1, qr-cvar0.1-after100k) and every evaluation file in it named
+eval-returns.csv (the policy acting on the run's own agent.risk) or
+eval-returns-ACTRISK.csv (`splinerl eval --risk`, the same critic acting on another
+measure), the returns of the final greedy policy: episodes, mean, sd, CVaR at 0.1 and 0.25
+of the returns, the share that fell into the cliff (a return at or below the cliff's -50,
+other than exactly -100: 100 steps without falling, the time limit) and the share stopped by
+the time limit. One line per run and evaluation, then one per (label, evaluation) over all
+seeds' episodes together.
 
     /usr/bin/python3 docs/results/risk-cliff/summarize.py RUNS [--png OUT.png]
 """
@@ -12,6 +17,7 @@ import argparse
 import csv
 import os
 import re
+from collections import defaultdict
 
 import numpy as np
 
@@ -21,42 +27,62 @@ def returns(path):
         return np.array([float(r["return"]) for r in csv.DictReader(f)])
 
 
+def cvar(g, level):
+    s = np.sort(g)
+    return s[: max(1, int(round(level * len(s))))].mean()
+
+
+def line(name, g):
+    fell = np.mean((g <= -50) & (g != -100))
+    return (f"| {name} | {len(g)} | {g.mean():.2f} | {g.std():.2f} | {cvar(g, 0.1):.2f} | {cvar(g, 0.25):.2f} | "
+            f"{fell:.3f} | {np.mean(g == -100):.3f} |")
+
+
+HEADER = ("| run | episodes | mean | sd | CVaR 0.1 | CVaR 0.25 | fell | time limit |\n"
+          "|---|---|---|---|---|---|---|---|")
+
+
 def main():
-    p = argparse.ArgumentParser()
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs")
     p.add_argument("--png")
     a = p.parse_args()
-    rows = []
+    pooled = defaultdict(list)
+    print(HEADER)
     for name in sorted(os.listdir(a.runs)):
-        m = re.fullmatch(r"(\w+)-(mean|cvar[0-9.]+|wang[-0-9.]+)-seed(\d+)", name)
-        f = os.path.join(a.runs, name, "eval-returns.csv")
-        if not m or not os.path.exists(f):
+        m = re.fullmatch(r"(.+)-seed(\d+)", name)
+        if not m or not os.path.isdir(os.path.join(a.runs, name)):
             continue
-        g = returns(f)
-        s = np.sort(g)
-        rows.append((m.group(1), m.group(2), int(m.group(3)), g))
-        print(f"{m.group(1):4s} {m.group(2):8s} seed {m.group(3)}: episodes {len(g)}  mean {g.mean():7.2f}  sd {g.std():5.2f}"
-              f"  cvar0.1 {s[: len(s) // 10].mean():7.2f}  cliff {np.mean((g <= -50) & (g != -100)):.3f}  stuck {np.mean(g == -100):.3f}  edge(-13) {np.mean(g == -13):.3f}"
-              f"  median {np.median(g):6.1f}")
-    if a.png and rows:
+        for f in sorted(os.listdir(os.path.join(a.runs, name))):
+            e = re.fullmatch(r"eval-returns(?:-(.+))?\.csv", f)
+            if not e:
+                continue
+            acting = e.group(1) or "own"
+            g = returns(os.path.join(a.runs, name, f))
+            label = m.group(1) if acting == "own" else f"{m.group(1)}, acting on {acting}"
+            print(line(f"{label}, seed {m.group(2)}", g))
+            pooled[label].append(g)
+    print()
+    print(HEADER.replace("| run |", "| runs (all seeds) |"))
+    for label, gs in pooled.items():
+        print(line(f"{label} ({len(gs)} seeds)", np.concatenate(gs)))
+    if a.png and pooled:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        heads = sorted({r[0] for r in rows})
-        fig, axes = plt.subplots(len(heads), 1, figsize=(8, 3.2 * len(heads)), squeeze=False)
-        bins = np.arange(-101.5, -11.5, 1.0)
-        for ax, h in zip(axes[:, 0], heads):
-            for risk, color in (("mean", "tab:blue"), ("cvar0.1", "tab:red")):
-                g = np.concatenate([r[3] for r in rows if r[0] == h and r[1] == risk] or [np.array([])])
-                if len(g):
-                    ax.hist(g, bins=bins, alpha=0.55, color=color, label=f"agent.risk = {risk.replace('cvar', 'cvar:')} ({len(g)} episodes)")
+        labels = list(pooled)
+        fig, axes = plt.subplots(len(labels), 1, figsize=(8, 1.9 * len(labels)), sharex=True, squeeze=False)
+        lo = min(float(np.concatenate(gs).min()) for gs in pooled.values())
+        bins = np.arange(np.floor(lo) - 0.5, 0.5, 1.0)
+        for ax, label in zip(axes[:, 0], labels):
+            g = np.concatenate(pooled[label])
+            ax.hist(g, bins=bins, color="tab:red" if "cvar" in label else "tab:blue", alpha=0.8)
             ax.set_yscale("log")
-            ax.set_title(f"{h.upper()}-DQN on CliffWalking: returns of the final greedy policies, all seeds")
-            ax.set_xlabel("return")
             ax.set_ylabel("episodes")
-            ax.legend(loc="upper left")
+            ax.set_title(f"{label}: mean {g.mean():.1f}, sd {g.std():.1f}, CVaR0.1 {cvar(g, 0.1):.1f}", fontsize=9)
+        axes[-1, 0].set_xlabel("return of an episode (final greedy policy, all seeds)")
         fig.tight_layout()
         fig.savefig(a.png, dpi=110)
 

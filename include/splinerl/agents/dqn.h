@@ -66,7 +66,8 @@ class DqnAgent : public Agent {
   // RNG); the target of an update on a batch, r + gamma (1 - terminated) Z'(s', a*) with
   // Z' the target network's samples at its training fractions and a* the argmax of the
   // target head's mean (the online head's with double_q), without gradient.
-  int64_t greedy(const std::vector<double>& obs);
+  int64_t greedy(const std::vector<double>& obs);  // on agent.risk
+  int64_t greedy(const std::vector<double>& obs, const heads::RiskMeasure& risk);
   int64_t act(const std::vector<double>& obs, double epsilon);
   void observe(const envs::Observation& obs, int64_t action, double reward, const envs::Observation& next_obs,
                bool terminated) {
@@ -94,6 +95,7 @@ class DqnAgent : public Agent {
   replay::ReplayBuffer replay_;
   std::mt19937_64 explore_rng_, eval_rng_;
   heads::RiskMeasure risk_;  // agent.risk
+  const heads::RiskMeasure& training_risk() const;  // the mean before agent.risk_after steps
   int64_t updates_ = 0, steps_ = 0, episodes_ = 0;
   std::vector<StatSpec> stat_specs_;
 };

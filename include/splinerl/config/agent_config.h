@@ -26,6 +26,9 @@ struct DqnConfig {
                                            // the paper; off by default)
   std::string risk = "mean";               // what the greedy choice (acting and a*) maximizes:
                                            // mean | cvar:A | wang:ETA (heads/risk.h)
+  int64_t risk_after = 0;                  // env steps of training during which the mean
+                                           // stands in for agent.risk (exploration's greedy
+                                           // choice and a*); evaluation always uses risk
   std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
   std::string activation = "relu";         // its activation (nets::Mlp; not in the paper)
 };

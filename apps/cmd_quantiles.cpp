@@ -4,7 +4,8 @@
 //    "actions": [{"action": a, "mean": m, "quantiles": [...]}, ...], "greedy": a*}
 // The fractions are the N midpoints (2i + 1) / 2N (--taus N, default the head's
 // num_quantiles), plus 0 and 1 with --ends (the ends of a spline's range: beta and
-// beta + exp(alpha) for SPL). `mean` is what the agent acts on (head.mean). --obs is the
+// beta + exp(alpha) for SPL). `mean` is the head's mean (head.mean); "greedy" is the action
+// the greedy policy takes, on the run's agent.risk ("risk"), which may not be the largest mean. --obs is the
 // observation exactly as the env produces it (for the gridworld with normalize_obs = 1,
 // (row / 6, col / 9)). Heads with N fixed quantiles (QR, NC-QR, MM) answer with their step
 // function: the value of quantile i on [i/N, (i+1)/N).
@@ -106,7 +107,11 @@ splinerl::cli::RegisterCommand reg({"quantiles", "Print a trained run's return q
       actions.push_back({{"action", which}, {"mean", m[0][a].item<double>()}, {"quantiles", values}});
     }
     j["actions"] = actions;
-    j["greedy"] = m.argmax(1).item<int64_t>();
+    // The action the run's greedy policy takes: on agent.risk's measure, which need not be
+    // the mean printed beside each action.
+    auto* dqn = dynamic_cast<splinerl::agents::DqnAgent*>(r.agent.get());
+    j["greedy"] = dqn ? dqn->greedy(o) : m.argmax(1).item<int64_t>();
+    if (dqn) j["risk"] = r.config.agent.risk;
     std::cout << j.dump() << "\n";
     return 0;
   };

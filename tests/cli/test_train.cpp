@@ -473,6 +473,7 @@ TEST(Quantiles, PrintsEveryActionsDistributionAtAnObservation) {
     if (j["actions"][a]["mean"].get<double>() > j["actions"][best]["mean"].get<double>()) best = a;
   }
   EXPECT_EQ(j["greedy"].get<int64_t>(), best);
+  EXPECT_EQ(j["risk"], "mean");
 
   Result wrong_size = run("quantiles --run " + d.string() + " --obs 0.5");
   EXPECT_NE(wrong_size.code, 0);

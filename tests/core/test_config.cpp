@@ -140,6 +140,8 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[run]\nagent = \"ddpg\"\n[agent]\nrisk = \"wang:x\"\n", "agent.risk"},
       {"[run]\nagent = \"sac\"\n[agent]\nrisk = \"cvar:2\"\n", "agent.risk"},
       {"[agent]\nrisk = \"cvar:0.1\"\n[head]\nkind = \"expected\"\n", "agent.risk"},
+      {"[agent]\nrisk_after = -1\n", "agent.risk_after"},
+      {"[run]\nagent = \"ddpg\"\n[agent]\nrisk_after = 10\n", "risk_after"},
   };
   for (const auto& [text, key] : cases) {
     try {

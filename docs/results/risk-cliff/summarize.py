@@ -11,12 +11,18 @@ other than exactly -100: 100 steps without falling, the time limit) and the shar
 the time limit. One line per run and evaluation, then one per (label, evaluation) over all
 seeds' episodes together.
 
-    /usr/bin/python3 docs/results/risk-cliff/summarize.py RUNS [--png OUT.png]
+    /usr/bin/python3 docs/results/risk-cliff/summarize.py RUNS [--png OUT.png] [--bin SPLINERL]
+
+With --bin, also each run's greedy path from the start without slips (U, D, L, R; from
+`splinerl quantiles`' "greedy", the action on the run's agent.risk), to the goal or the
+cliff, or cut at 40 moves.
 """
 import argparse
 import csv
+import json
 import os
 import re
+import subprocess
 from collections import defaultdict
 
 import numpy as np
@@ -42,10 +48,27 @@ HEADER = ("| run | episodes | mean | sd | CVaR 0.1 | CVaR 0.25 | fell | time lim
           "|---|---|---|---|---|---|---|---|")
 
 
+def greedy_path(binary, run):
+    moves = {0: (-1, 0, "U"), 1: (1, 0, "D"), 2: (0, -1, "L"), 3: (0, 1, "R")}
+    r, c, path = 3, 0, ""
+    for _ in range(40):
+        out = subprocess.run([binary, "quantiles", "--run", run, "--obs", f"{r},{c}"], capture_output=True,
+                             text=True, check=True)
+        dr, dc, name = moves[json.loads(out.stdout)["greedy"]]
+        r, c = min(max(r + dr, 0), 3), min(max(c + dc, 0), 11)
+        path += name
+        if r == 3 and 1 <= c <= 10:
+            return path + " (cliff)"
+        if (r, c) == (3, 11):
+            return path
+    return path + " ..."
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs")
     p.add_argument("--png")
+    p.add_argument("--bin", help="the splinerl binary, to print each run's greedy path")
     a = p.parse_args()
     pooled = defaultdict(list)
     print(HEADER)
@@ -66,6 +89,14 @@ def main():
     print(HEADER.replace("| run |", "| runs (all seeds) |"))
     for label, gs in pooled.items():
         print(line(f"{label} ({len(gs)} seeds)", np.concatenate(gs)))
+    if a.bin:
+        print()
+        print("| run | greedy path from the start, no slips | moves |")
+        print("|---|---|---|")
+        for name in sorted(os.listdir(a.runs)):
+            if re.fullmatch(r"(.+)-seed(\d+)", name) and os.path.isdir(os.path.join(a.runs, name)):
+                path = greedy_path(a.bin, os.path.join(a.runs, name))
+                print(f"| {name} | {path} | {sum(ch in 'UDLR' for ch in path)} |")
     if a.png and pooled:
         import matplotlib
 

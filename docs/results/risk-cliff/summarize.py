@@ -103,7 +103,8 @@ def main():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        labels = list(pooled)
+        # QR before SPL, the runs' own policies before another measure's, the mean first.
+        labels = sorted(pooled, key=lambda l: ("spl" in l, "acting" in l, "cvar" in l.split(",")[0], l))
         fig, axes = plt.subplots(len(labels), 1, figsize=(8, 1.9 * len(labels)), sharex=True, squeeze=False)
         lo = min(float(np.concatenate(gs).min()) for gs in pooled.values())
         bins = np.arange(np.floor(lo) - 0.5, 0.5, 1.0)

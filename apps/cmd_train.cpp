@@ -68,6 +68,12 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
                 << "\n";
       return 128 + s.interrupted;
     }
+    if (!s.diverged.empty()) {
+      std::cerr << "splinerl: train stopped, diverged: " << s.diverged << ". The run's logs end with the last whole "
+                << "episode and " << out << "/checkpoints/latest.pt is the last good checkpoint; summary.json says "
+                << "\"stopped\": \"diverged\" (run.stop_on_nonfinite, run.max_abs_value)\n";
+      return 3;
+    }
     std::cout << "run " << out << ": " << s.episodes << " episodes, " << s.total_steps << " steps, final running score "
               << s.final_running_score << ", best " << s.best_running_score << ", " << s.updates_per_second
               << " updates/s\n";

@@ -376,6 +376,8 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.integer("eval_interval", c.run.eval_interval, 0, kMax);
     s.integer("eval_episodes", c.run.eval_episodes, 1, kMax);
     s.str("interval_unit", c.run.interval_unit, {"episodes", "steps"});
+    s.boolean("stop_on_nonfinite", c.run.stop_on_nonfinite);
+    s.number("max_abs_value", c.run.max_abs_value, 0, 1e300);
     s.finish();
     if (c.run.episodes == 0 && c.run.steps == 0) fail("run.episodes and run.steps are both 0: set one of them");
   }
@@ -502,7 +504,9 @@ std::string to_toml(const RunConfig& c) {
                                   {"running_score_decay", c.run.running_score_decay},
                                   {"eval_interval", c.run.eval_interval},
                                   {"eval_episodes", c.run.eval_episodes},
-                                  {"interval_unit", c.run.interval_unit}});
+                                  {"interval_unit", c.run.interval_unit},
+                                  {"stop_on_nonfinite", c.run.stop_on_nonfinite},
+                                  {"max_abs_value", c.run.max_abs_value}});
   toml::table env;
   for (const auto& [k, v] : c.env) env.insert(k, v);
   root.insert("env", env);

@@ -348,6 +348,11 @@ void prepare_logs(const config::RunConfig& cfg, const TrainOptions& opt, const R
   }
 }
 
+// The divergence watch's finding: what went bad, where, when.
+struct Diverged : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 // Part 3, the loop: episodes of the agent's behaviour policy, each logged as a row of
 // episodes.csv, with the evaluations and checkpoints their intervals ask for.
 class TrainingLoop {
@@ -373,10 +378,18 @@ class TrainingLoop {
   double elapsed() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
 
   // Runs to the budget, or to a stop request; returns the stop signal (0: ran to the end).
+  // A divergence (check_step, check_update) ends it at once: the episode in progress is
+  // neither logged nor checkpointed, and diverged() says why.
   int run() {
     while (!done()) {
       const int64_t steps_before = s_.total_steps;
-      play_episode();
+      try {
+        play_episode();
+      } catch (const Diverged& d) {
+        progress_.finish();
+        diverged_ = d.what();
+        return 0;
+      }
       if (cfg_.run.eval_interval > 0 && (due(cfg_.run.eval_interval, steps_before) || done())) evaluate();
       const int stop = opt_.stop ? opt_.stop->load() : 0;
       if (due(cfg_.run.checkpoint_interval, steps_before) || done() || stop != 0) {
@@ -394,6 +407,7 @@ class TrainingLoop {
     return 0;
   }
 
+  const std::string& diverged() const { return diverged_; }
   double eval_seconds() const { return eval_seconds_; }
   int64_t start_updates() const { return start_updates_; }
   int64_t start_steps() const { return start_steps_; }
@@ -415,11 +429,16 @@ class TrainingLoop {
     while (true) {
       const envs::Action a = agent_.act(obs, agents::ActMode::Explore);
       envs::StepResult r = env_.step(a);
+      check_step(r, steps);
       agent_.observe(obs, a, r.reward, r.observation, r.terminated);
       ret += r.reward;
       ++steps;
       ++s_.total_steps;
-      if (agent_.ready()) ep_stats.add(agent_.update().values);
+      if (agent_.ready()) {
+        const agents::UpdateStats u = agent_.update();
+        check_update(u.values);
+        ep_stats.add(u.values);
+      }
       obs = std::move(r.observation);
       if (r.done()) break;
     }
@@ -438,6 +457,42 @@ class TrainingLoop {
     log_episode(steps, ret, eps_start, ep_stats);
     if (updated) last_stats_ = ep_stats;
     progress_.episode(s_.episode, s_.total_steps, s_.running_score, ret, elapsed(), s_.total_steps - start_steps_);
+  }
+
+  // `step`: the run's env step it happened at (counted from 1).
+  [[noreturn]] void diverge(const std::string& what, int64_t step) const {
+    throw Diverged(what + " (episode " + std::to_string(s_.episode + 1) + ", env step " + std::to_string(step) +
+                   ", after update " + std::to_string(agent_.updates()) + ")");
+  }
+  // run.stop_on_nonfinite: the env's reward and observation are finite numbers.
+  void check_step(const envs::StepResult& r, int64_t step_in_episode) const {
+    if (!cfg_.run.stop_on_nonfinite) return;
+    const std::string at = " at step " + std::to_string(step_in_episode + 1) + " of the episode";
+    const int64_t step = s_.total_steps + 1;  // the step just made, not yet counted
+    if (!std::isfinite(r.reward)) diverge("the env's reward is " + format_double(r.reward) + at, step);
+    for (size_t i = 0; i < r.observation.size(); ++i) {
+      if (!std::isfinite(r.observation[i])) {
+        diverge("the env's observation[" + std::to_string(i) + "] is " + format_double(r.observation[i]) + at, step);
+      }
+    }
+  }
+  // run.stop_on_nonfinite and run.max_abs_value on an update's statistics (loss, gradient
+  // norm, the predicted values' summary, the head's diagnostics: a non-finite parameter
+  // shows in them).
+  void check_update(const std::vector<double>& values) const {
+    const double limit = cfg_.run.max_abs_value;
+    for (size_t i = 0; i < values.size() && i < specs_.size(); ++i) {
+      const std::string& name = specs_[i].name;
+      const double v = values[i];
+      if (cfg_.run.stop_on_nonfinite && !std::isfinite(v)) {
+        diverge("the update's " + name + " is " + format_double(v), s_.total_steps);
+      }
+      const bool watched = name == "loss" || name == "q_absmax";
+      if (limit > 0 && watched && std::abs(v) > limit) {
+        diverge("the update's " + name + " is " + format_double(v) + ", beyond run.max_abs_value = " + format_double(limit),
+                s_.total_steps);
+      }
+    }
   }
 
   // One row of episodes.csv. An episode without updates: the loss of the last one that had
@@ -493,6 +548,7 @@ class TrainingLoop {
   std::ofstream log_, eval_log_;
   double eval_seconds_ = 0.0;              // this invocation's time in evaluations
   std::optional<EpisodeStats> last_stats_;  // the last episode of this invocation with updates
+  std::string diverged_;                    // what the divergence watch found; empty: nothing
 };
 
 // Part 4, the summary: summary.json of a run that reached its budget.
@@ -562,6 +618,10 @@ TrainSummary write_summary(const config::RunConfig& cfg, const RunFiles& f, cons
     auto side = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     j["value_bounds"] = {side(b.first), side(b.second)};
   }
+  if (!loop.diverged().empty()) {
+    j["stopped"] = "diverged";
+    j["diverged"] = loop.diverged();
+  }
   write_file_atomic(f.summary, j.dump(2) + "\n");
   return sum;
 }
@@ -577,7 +637,14 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   LoopState s;
   prepare_logs(cfg, opt, f, *agent, *env, s);
   TrainingLoop loop(cfg, opt, f, *agent, *env, s);
-  if (const int stop = loop.run()) {
+  const int stop = loop.run();
+  if (!loop.diverged().empty()) {
+    // Diverged: the last checkpoint stays the last good state; the summary says so.
+    TrainSummary sum = write_summary(cfg, f, s, *agent, *env, loop);
+    sum.diverged = loop.diverged();
+    return sum;
+  }
+  if (stop) {
     // Stopped early: the run is not finished, so no summary (an earlier one, of a shorter
     // run, stays as it was).
     TrainSummary cut;

@@ -303,6 +303,20 @@ TEST(Train, BadConfigAndArgumentsFailNamingTheKey) {
   fs::remove_all(d);
 }
 
+// The divergence watch from the command line: a loss beyond run.max_abs_value stops the
+// run with exit status 3 and a message naming it; summary.json says so.
+TEST(Train, DivergenceStopsWithStatusThreeAndSaysWhat) {
+  fs::path d = fresh_dir("diverge");
+  Result r = run(quick("qr") + " --episodes 30 --set run.max_abs_value=1e-9 --out " + d.string());
+  EXPECT_EQ(r.code, 3) << r.output;
+  EXPECT_NE(r.output.find("diverged: the update's loss is"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("beyond run.max_abs_value"), std::string::npos) << r.output;
+  const auto j = nlohmann::json::parse(slurp(d / "summary.json"));
+  EXPECT_EQ(j["stopped"], "diverged");
+  EXPECT_NE(j["diverged"].get<std::string>().find("after update 1)"), std::string::npos) << j.dump();
+  fs::remove_all(d);
+}
+
 TEST(Eval, RunsTheSavedPolicy) {
   fs::path d = fresh_dir("eval");
   ASSERT_EQ(run(quick("qr") + " --episodes 3 --out " + d.string()).code, 0);

@@ -129,6 +129,8 @@ TEST(Config, BadValuesNameTheirKey) {
       {"[exploration]\nepsilon_start = 0.1\nepsilon_min = 0.2\n", "exploration.epsilon_min"},
       {"[run]\nepisodes = 0\nsteps = 0\n", "run.episodes"},
       {"[run]\nseed = -3\n", "run.seed"},
+      {"[run]\nmax_abs_value = -1\n", "run.max_abs_value"},
+      {"[run]\nstop_on_nonfinite = \"yes\"\n", "run.stop_on_nonfinite"},
       {"[run]\ninterval_unit = \"frames\"\n", "run.interval_unit"},
       {"[head]\nkind = \"qr\"\nshift = \"mean\"\n", "head.shift"},
       {"[head]\nshift = \"median\"\n", "head.shift"},

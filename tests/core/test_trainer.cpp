@@ -32,6 +32,8 @@ namespace {
 // the action plus 1.
 class FakeEnv : public se::Env {
  public:
+  FakeEnv() = default;
+  explicit FakeEnv(int nan_reward_at) : nan_reward_at_(nan_reward_at) {}  // the env step (from 1) whose reward is NaN
   std::string name() const override { return "Fake"; }
   int observation_size() const override { return 1; }
   se::ActionSpace action_space() const override {
@@ -49,7 +51,7 @@ class FakeEnv : public se::Env {
     ++t_;
     se::StepResult r;
     r.observation = {double(t_)};
-    r.reward = a.at(0) + 1.0;
+    r.reward = ++total_ == nan_reward_at_ ? std::nan("") : a.at(0) + 1.0;
     const bool even = episode_ % 2 == 1;  // the first episode (reset -> 1) counts as episode 0
     r.terminated = even && t_ == 3;
     r.truncated = !even && t_ == 4;
@@ -62,7 +64,7 @@ class FakeEnv : public se::Env {
   }
 
  private:
-  int episode_ = 0, t_ = 0;
+  int episode_ = 0, t_ = 0, total_ = 0, nan_reward_at_ = -1;
 };
 
 struct Transition {
@@ -81,7 +83,9 @@ struct Record {
 // widgets 10k.
 class FakeAgent : public sa::Agent {
  public:
-  explicit FakeAgent(std::shared_ptr<Record> record) : record_(std::move(record)) {
+  // nan_loss_at: the update (from 1) whose loss is NaN; -1: none.
+  explicit FakeAgent(std::shared_ptr<Record> record, int64_t nan_loss_at = -1)
+      : record_(std::move(record)), nan_loss_at_(nan_loss_at) {
     space_.n = 2;
     specs_ = {{"loss", splinerl::Reduce::Mean, "k"},
               {"grad_norm", splinerl::Reduce::MeanAndMax, "2k"},
@@ -110,7 +114,7 @@ class FakeAgent : public sa::Agent {
     ++updates_;
     sa::UpdateStats s;
     s.loss = double(updates_);
-    s.values = {double(updates_), 2.0 * updates_, 10.0 * updates_};
+    s.values = {updates_ == nan_loss_at_ ? std::nan("") : double(updates_), 2.0 * updates_, 10.0 * updates_};
     return s;
   }
   const std::vector<splinerl::StatSpec>& stat_specs() const override { return specs_; }
@@ -137,7 +141,7 @@ class FakeAgent : public sa::Agent {
   std::shared_ptr<Record> record_;
   se::ActionSpace space_;
   std::vector<splinerl::StatSpec> specs_;
-  int64_t steps_ = 0, episodes_ = 0, updates_ = 0;
+  int64_t steps_ = 0, episodes_ = 0, updates_ = 0, nan_loss_at_ = -1;
 };
 
 std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
@@ -272,3 +276,55 @@ TEST(TrainerWithFakes, LogsWhatTheAgentReportsAndPassesTerminatedOnly) {
 }
 
 }  // namespace
+
+// The divergence watch: a NaN reward from the env, a NaN loss from an update, or a loss
+// beyond run.max_abs_value stops the run where it happens: the episode in progress is not
+// logged, the last checkpoint (after the last whole episode) stays, summary.json says
+// "stopped": "diverged" and what; with run.stop_on_nonfinite off the NaN reward is trained
+// on to the end.
+TEST(TrainerWithFakes, DivergenceStopsTheRunAndKeepsTheLastGoodCheckpoint) {
+  const fs::path dir = fs::temp_directory_path() / ("splinerl_trainer_diverge_" + std::to_string(::getpid()));
+  struct Case {
+    int nan_reward_at;
+    int64_t nan_loss_at;
+    double max_abs_value;
+    bool stop_on_nonfinite;
+    std::string says;       // in the message; empty: no divergence
+    int64_t whole_episodes;  // logged before the stop
+  };
+  // Episodes last 3, 4, 3, 4, ... steps; an update after every second step.
+  for (const Case& c : std::vector<Case>{
+           {9, -1, 0.0, true, "the env's reward is nan at step 2 of the episode (episode 3, env step 9, after update 4)", 2},
+           {-1, 5, 0.0, true, "the update's loss is nan (episode 3, env step 10, after update 5)", 2},
+           {-1, -1, 3.5, true, "the update's loss is 4, beyond run.max_abs_value = 3.5 (episode 3, env step 8", 2},
+           {9, -1, 0.0, false, "", 6}}) {
+    fs::remove_all(dir);
+    auto record = std::make_shared<Record>();
+    auto cfg = fake_config(6);
+    cfg.run.checkpoint_interval = 1;
+    cfg.run.max_abs_value = c.max_abs_value;
+    cfg.run.stop_on_nonfinite = c.stop_on_nonfinite;
+    auto opt = fake_options(dir, record);
+    opt.make_env = [&c](const splinerl::config::RunConfig&) { return std::make_unique<FakeEnv>(c.nan_reward_at); };
+    const int64_t nan_loss_at = c.nan_loss_at;
+    opt.make_agent = [record, nan_loss_at](const splinerl::config::RunConfig&, const se::Env&) {
+      return std::make_unique<FakeAgent>(record, nan_loss_at);
+    };
+    const auto sum = splinerl::train::train(cfg, opt);
+    if (c.says.empty()) {
+      EXPECT_TRUE(sum.diverged.empty()) << sum.diverged;
+    } else {
+      EXPECT_NE(sum.diverged.find(c.says), std::string::npos) << "expected '" << c.says << "', got '" << sum.diverged << "'";
+    }
+    EXPECT_EQ(read_csv(dir / "episodes.csv").size(), size_t(1 + c.whole_episodes)) << c.says;
+    const auto j = nlohmann::json::parse(std::ifstream(dir / "summary.json"));
+    EXPECT_EQ(j.value("stopped", ""), c.says.empty() ? "" : "diverged") << c.says;
+    EXPECT_EQ(j["episodes"].get<int64_t>(), c.whole_episodes);
+    torch::serialize::InputArchive ar;
+    ar.load_from((dir / "checkpoints" / "latest.pt").string());
+    torch::Tensor counters;
+    ar.read("counters", counters);
+    EXPECT_EQ(counters[0].item<int64_t>(), c.whole_episodes) << "the last checkpoint is the last whole episode's";
+  }
+  fs::remove_all(dir);
+}

@@ -34,6 +34,12 @@ struct RunSection {
   // multiple of the interval (MuJoCo runs, whose episodes vary in length).
   std::string interval_unit = "episodes";
   int64_t eval_episodes = 10;          // episodes per such evaluation
+  // The divergence watch: a non-finite reward, observation or update statistic (loss,
+  // gradient norm, predicted values) stops the run (stop_on_nonfinite), as does a loss or
+  // predicted value beyond max_abs_value in magnitude (when > 0). The last checkpoint
+  // stays as it was, summary.json says "stopped": "diverged" and what, and train exits 3.
+  bool stop_on_nonfinite = true;
+  double max_abs_value = 0.0;
 };
 
 

@@ -56,6 +56,10 @@ struct TrainSummary {
   double updates_per_second = 0.0;
   double steps_per_second = 0.0;
   int interrupted = 0;  // the stop signal's number when stopped early; 0 when it ran to the end
+  // Set when the divergence watch (run.stop_on_nonfinite, run.max_abs_value) stopped the
+  // run: what went bad, where, at which update and episode. summary.json then has
+  // "stopped": "diverged" and this text as "diverged".
+  std::string diverged;
 };
 
 // Trains per `config` (on resume, the run directory's own config.toml is used, with

@@ -5,7 +5,7 @@ For every run directory under RUNS named LABEL-seedS (LABEL: HEAD-TRAINRISK, e.g
 qr-mean, qr-cvar0.1, qr-cvar0.1-after100k) and every evaluation file in it named
 eval-returns.csv (the policy acting on the run's own agent.risk) or
 eval-returns-ACTRISK.csv (`splinerl eval --risk`, the same critic acting on another
-measure), the returns of the final greedy policy: episodes, mean, sd, CVaR at 0.1 and 0.25
+measure; either may be gzipped, .csv.gz), the returns of the final greedy policy: episodes, mean, sd, CVaR at 0.1 and 0.25
 of the returns, the share that fell into the cliff (a return at or below the cliff's -50,
 other than exactly -100: 100 steps without falling, the time limit) and the share stopped by
 the time limit. One line per run and evaluation, then one per (label, evaluation) over all
@@ -19,6 +19,7 @@ cliff, or cut at 40 moves.
 """
 import argparse
 import csv
+import gzip
 import json
 import os
 import re
@@ -29,7 +30,7 @@ import numpy as np
 
 
 def returns(path):
-    with open(path) as f:
+    with (gzip.open(path, "rt") if path.endswith(".gz") else open(path)) as f:
         return np.array([float(r["return"]) for r in csv.DictReader(f)])
 
 
@@ -77,7 +78,7 @@ def main():
         if not m or not os.path.isdir(os.path.join(a.runs, name)):
             continue
         for f in sorted(os.listdir(os.path.join(a.runs, name))):
-            e = re.fullmatch(r"eval-returns(?:-(.+))?\.csv", f)
+            e = re.fullmatch(r"eval-returns(?:-(.+?))?\.csv(?:\.gz)?", f)
             if not e:
                 continue
             acting = e.group(1) or "own"

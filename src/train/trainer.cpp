@@ -363,6 +363,8 @@ class TrainingLoop {
         progress_(cfg.run.episodes, cfg.run.steps,
                   opt.progress == 1 || (opt.progress == -1 && isatty(STDOUT_FILENO)), opt.quiet, cfg.run.log_interval),
         start_updates_(agent.updates()), start_steps_(s.total_steps), t0_(std::chrono::steady_clock::now()) {
+    // The statistics run.max_abs_value bounds: the loss and the largest |predicted value|.
+    for (const StatSpec& spec : specs_) bounded_.push_back(spec.name == "loss" || spec.name == "q_absmax");
     log_.open(f.csv, std::ios::app);
     if (!log_) throw std::runtime_error("cannot append to " + f.csv.string());
     if (cfg.run.eval_interval > 0) {
@@ -487,8 +489,7 @@ class TrainingLoop {
       if (cfg_.run.stop_on_nonfinite && !std::isfinite(v)) {
         diverge("the update's " + name + " is " + format_double(v), s_.total_steps);
       }
-      const bool watched = name == "loss" || name == "q_absmax";
-      if (limit > 0 && watched && std::abs(v) > limit) {
+      if (limit > 0 && bounded_[i] && std::abs(v) > limit) {
         diverge("the update's " + name + " is " + format_double(v) + ", beyond run.max_abs_value = " + format_double(limit),
                 s_.total_steps);
       }
@@ -542,6 +543,7 @@ class TrainingLoop {
   envs::Env& env_;
   LoopState& s_;
   const std::vector<StatSpec>& specs_;
+  std::vector<bool> bounded_;  // per statistic of specs_: bounded by run.max_abs_value
   Progress progress_;
   const int64_t start_updates_, start_steps_;
   const std::chrono::steady_clock::time_point t0_;

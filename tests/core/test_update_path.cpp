@@ -122,6 +122,16 @@ TEST(UpdatePath, AgentTargetUsesTargetNetworkAndTerminalMask) {
 }
 
 // agent.risk: the greedy action and the target's a* maximize the measure, not the mean.
+// A QR head whose online and target outputs are `bias` whatever the state: zero weights.
+void set_constant_quantiles(sa::DqnAgent& agent, const Tensor& bias) {
+  for (sa::QNetwork* net : {&agent.online(), &agent.target()}) {
+    torch::NoGradGuard ng;
+    auto p = (*net)->head->named_parameters();
+    p["out.weight"].zero_();
+    p["out.bias"].copy_(bias);
+  }
+}
+
 // Action 0's quantiles are -10, 10, 10, 10 (mean 5, CVaR at 0.25 of -10), action 1's all 1:
 // the mean picks 0, a CVaR at 0.25 and a risk-averse Wang measure pick 1. Catches a risk
 // setting that reaches acting but not the target (or the reverse).
@@ -133,12 +143,7 @@ TEST(UpdatePath, RiskSensitiveGreedyActionAndTargetAction) {
       c.double_q = double_q;
       sa::DqnAgent agent(c, head("qr"), 2, 2, 3);
       const Tensor bias = torch::tensor({-10.f, 10.f, 10.f, 10.f, 1.f, 1.f, 1.f, 1.f});
-      for (sa::QNetwork* net : {&agent.online(), &agent.target()}) {
-        torch::NoGradGuard ng;
-        auto p = (*net)->head->named_parameters();
-        p["out.weight"].zero_();
-        p["out.bias"].copy_(bias);
-      }
+      set_constant_quantiles(agent, bias);
       const int64_t want = risk == "mean" ? 0 : 1;
       EXPECT_EQ(agent.act(std::vector<double>{0.3, -0.2}, sa::ActMode::Evaluate)[0], static_cast<double>(want)) << risk;
       const Tensor t = agent.td_target(hand_batch());
@@ -157,12 +162,7 @@ TEST(UpdatePath, RiskAfterUsesTheMeanUntilItsStep) {
   c.risk_after = 5;
   sa::DqnAgent agent(c, head("qr"), 2, 2, 3);
   const Tensor bias = torch::tensor({-10.f, 10.f, 10.f, 10.f, 1.f, 1.f, 1.f, 1.f});
-  for (sa::QNetwork* net : {&agent.online(), &agent.target()}) {
-    torch::NoGradGuard ng;
-    auto p = (*net)->head->named_parameters();
-    p["out.weight"].zero_();
-    p["out.bias"].copy_(bias);
-  }
+  set_constant_quantiles(agent, bias);
   const std::vector<double> obs{0.3, -0.2};
   for (int64_t steps : {0, 4, 5, 9}) {
     agent.set_progress(steps, 0);

@@ -13,14 +13,6 @@
 
 namespace {
 
-std::string self_executable() {
-  char buf[PATH_MAX];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
-  if (n <= 0) throw std::runtime_error("cannot find the splinerl executable (/proc/self/exe)");
-  buf[n] = '\0';
-  return buf;
-}
-
 splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (subcommand: gridworld)", [](CLI::App& sub) {
   sub.require_subcommand(1);
   auto o = std::make_shared<splinerl::experiments::GridworldStudyOptions>();
@@ -59,7 +51,7 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
         m += c;
       }
     }
-    o->binary = self_executable();
+    o->binary = splinerl::cli::self_executable();
     if (*no_plots) o->plot_script.clear();
     std::string cmd = "splinerl study gridworld --out " + o->out_dir + " --seeds " + std::to_string(o->seeds);
     if (o->episodes > 0) cmd += " --episodes " + std::to_string(o->episodes);

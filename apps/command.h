@@ -1,7 +1,10 @@
 // Subcommands register themselves here; main.cpp builds the CLI from the list.
 #pragma once
 
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <climits>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -46,6 +49,15 @@ inline CLI::Validator at_least(long long lo) {
         return {};
       },
       ">= " + std::to_string(lo));
+}
+
+// The path of the running splinerl executable (for commands that start training children).
+inline std::string self_executable() {
+  char buf[PATH_MAX];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
+  if (n <= 0) throw std::runtime_error("cannot find the splinerl executable (/proc/self/exe)");
+  buf[n] = '\0';
+  return buf;
 }
 
 struct RegisterCommand {

@@ -4,6 +4,8 @@
 #   bash scripts/install-deps.sh           what the build and the tests need
 #   bash scripts/install-deps.sh --bench   also PyTorch-Python (python3-torch, the same
 #                                          LibTorch 1.13), for bench/python/ only
+#   bash scripts/install-deps.sh --cluster also Slurm and munge (slurm-wlm), for the slow
+#                                          test of `splinerl sweep --slurm` on this machine
 set -euo pipefail
 
 PACKAGES=(
@@ -14,11 +16,13 @@ PACKAGES=(
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3-matplotlib python3-numpy
   libosmesa6-dev ffmpeg
+  openmpi-bin
 )
 for arg in "$@"; do
   case "$arg" in
     --bench) PACKAGES+=(python3-torch) ;;
-    *) echo "install-deps: unknown option '$arg' (known: --bench)" >&2; exit 2 ;;
+    --cluster) PACKAGES+=(slurm-wlm munge) ;;
+    *) echo "install-deps: unknown option '$arg' (known: --bench, --cluster)" >&2; exit 2 ;;
   esac
 done
 

@@ -51,3 +51,10 @@ set_tests_properties(snapshot_study_script_test PROPERTIES LABELS unit TIMEOUT 6
 add_test(NAME analysis_scripts_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/analysis_scripts_test.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(analysis_scripts_test PROPERTIES LABELS unit TIMEOUT 120)
+
+# `splinerl sweep --slurm` against a real one-node Slurm started by the test (slurm-wlm and
+# munge: scripts/install-deps.sh --cluster; root). About 20 s; slow for what it needs.
+add_test(NAME slurm_sweep_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/slurm_sweep_test.sh ${PROJECT_BINARY_DIR}/splinerl
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(slurm_sweep_test PROPERTIES LABELS slow TIMEOUT 600)

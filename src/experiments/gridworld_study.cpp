@@ -30,6 +30,7 @@
 #include "splinerl/config/config.h"
 #include "splinerl/envs/gridworld_analysis.h"
 #include "splinerl/envs/windy_gridworld.h"
+#include "splinerl/experiments/sweep.h"
 #include "splinerl/train/trainer.h"
 
 extern char** environ;
@@ -413,96 +414,42 @@ class Study {
                                " already have more episodes than --episodes " + std::to_string(episodes_) + ": " +
                                join(longer) + ". Pass --episodes at least that large, or another --out.");
     }
-    // Seed by seed: a study stopped part way has every method for its first seeds.
+    // The sweep engine trains them (seed by seed, `jobs` child processes at a time, a run
+    // that was cut off resumed from its checkpoint); the study keeps its own checks above.
     std::stable_sort(todo.begin(), todo.end(), [](const RunSpec& a, const RunSpec& b) { return a.seed < b.seed; });
     say(std::to_string(runs_.size() - todo.size()) + " of " + std::to_string(runs_.size()) +
         " runs already complete; training " + std::to_string(todo.size()) + " with " + std::to_string(opt_.jobs) +
         " at a time");
-    std::map<pid_t, RunSpec> active;
-    std::vector<std::string> failed, stopped;
-    size_t next = 0, finished = 0;
-    int stop = 0;  // the signal that asked the study to stop (0: none)
-    const auto t0 = std::chrono::steady_clock::now();
-    auto last_record = t0;
-    const auto stop_requested = [&] {
-      if (stop != 0 || opt_.stop == nullptr || opt_.stop->load() == 0) return;
-      stop = opt_.stop->load();
-      say("stopping: signal " + std::to_string(stop) + "; each run in progress finishes its episode and writes a "
-          "checkpoint");
-      // A signal sent to the whole group (Ctrl-C) has reached them already; this one, within
-      // the grace time of install_stop_handlers(), does not count as a second.
-      for (const auto& [pid, r] : active) kill(pid, SIGTERM);
+    std::vector<SweepRun> sweep;
+    for (const RunSpec& r : todo) {
+      SweepRun s;
+      s.name = r.method + "/seed" + std::to_string(r.seed);
+      s.group = r.method;
+      s.preset = r.method;
+      s.preset_file = preset_paths_.at(r.method);
+      s.task = "WindyGridworld";
+      s.seed = static_cast<uint64_t>(r.seed);
+      s.sets = opt_.overrides;
+      s.episodes = episodes_;
+      config::RunConfig c = presets_.at(r.method);
+      c.run.seed = s.seed;
+      s.config_toml = config::to_toml(c);
+      sweep.push_back(s);
+    }
+    SweepOptions so;
+    so.runs_dir = dir_ / "runs";
+    so.binary = opt_.binary;
+    so.jobs = opt_.jobs;
+    so.run_threads = 1;
+    so.label = "study gridworld";
+    so.quiet = true;  // the study says what it does itself
+    so.heartbeat = [this] { record_wall_time(); };
+    so.stop = opt_.stop;
+    so.on_end = [this](const std::string& name, const std::string& what, int ended, int total, double seconds) {
+      say(what + " " + name + "  [" + std::to_string(ended) + "/" + std::to_string(total) + ", " + fixed(seconds, 0) +
+          " s]");
     };
-    while ((next < todo.size() && stop == 0) || !active.empty()) {
-      stop_requested();
-      while (next < todo.size() && stop == 0 && static_cast<int>(active.size()) < opt_.jobs) {
-        const RunSpec& r = todo[next++];
-        fs::create_directories(r.dir.parent_path());
-        std::vector<std::string> args = {"--threads", "1", "train", "--quiet", "--out", r.dir.string(),
-                                         "--episodes", std::to_string(episodes_)};
-        if (fs::exists(r.dir / "checkpoints" / "latest.pt")) {
-          args.push_back("--resume");  // cut off earlier (or extended): continue it
-        } else {
-          if (fs::exists(r.dir)) {
-            // Started but cut off before its first checkpoint: nothing to resume. Keep
-            // what it wrote beside the fresh run rather than deleting it.
-            fs::path aside = r.dir.string() + ".incomplete";
-            for (int k = 1; fs::exists(aside); ++k) aside = r.dir.string() + ".incomplete" + std::to_string(k);
-            fs::rename(r.dir, aside);
-          }
-          args.insert(args.end(), {"--config", preset_paths_.at(r.method).string(), "--seed", std::to_string(r.seed)});
-          for (const auto& s : opt_.overrides) args.insert(args.end(), {"--set", s});
-        }
-        active[spawn(opt_.binary, args, r.log)] = r;
-        stop_requested();  // a signal that came while this one started
-      }
-      if (active.empty()) break;
-      // Polled rather than blocking, so that a stop signal is seen even when it comes just
-      // before the wait (a few wake-ups a second cost nothing beside the training).
-      int status = 0;
-      const pid_t pid = waitpid(-1, &status, WNOHANG);
-      stop_requested();
-      if (pid == 0 || (pid < 0 && errno == EINTR)) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(200));
-        if (std::chrono::steady_clock::now() - last_record > std::chrono::seconds(60)) {
-          record_wall_time();
-          last_record = std::chrono::steady_clock::now();
-        }
-        continue;
-      }
-      if (pid < 0) throw std::runtime_error(std::string("study gridworld: waitpid failed: ") + std::strerror(errno));
-      auto it = active.find(pid);
-      if (it == active.end()) continue;
-      const RunSpec r = it->second;
-      active.erase(it);
-      ++finished;
-      const std::string name = r.method + " seed " + std::to_string(r.seed);
-      const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0 && finished_episodes(r.dir) == episodes_;
-      // `splinerl train` exits with 128 + the signal after checkpointing when stopped.
-      const bool cut = stop != 0 && WIFEXITED(status) &&
-                       (WEXITSTATUS(status) == 128 + SIGTERM || WEXITSTATUS(status) == 128 + SIGINT);
-      if (cut) {
-        stopped.push_back(name);
-      } else if (!ok) {
-        failed.push_back(name + " (log: " + r.log.string() + ")");
-      }
-      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      say(std::string(ok ? "done " : cut ? "stopped " : "FAILED ") + name + "  [" + std::to_string(finished) + "/" +
-          std::to_string(todo.size()) + ", " + fixed(el, 0) + " s]");
-      record_wall_time();
-      last_record = std::chrono::steady_clock::now();
-    }
-    if (stop != 0 && (next < todo.size() || !stopped.empty())) {
-      std::string msg = "study gridworld: stopped by signal " + std::to_string(stop) + " before every run finished";
-      if (!stopped.empty()) msg += "; checkpointed where they stopped: " + join(stopped);
-      if (!failed.empty()) msg += "; failed: " + join(failed, "; ");
-      throw std::runtime_error(msg + ". Run the same command again to continue; completed runs are kept.");
-    }
-    if (!failed.empty()) {
-      std::string msg = "study gridworld: " + std::to_string(failed.size()) + " training run(s) failed:";
-      for (const auto& f : failed) msg += "\n  " + f;
-      throw std::runtime_error(msg + "\nRun the same command again to retry them; completed runs are kept.");
-    }
+    run_sweep(sweep, so);
   }
 
   // study_time.csv has one line per invocation of the command (invocation,wall_seconds), so

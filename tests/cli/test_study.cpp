@@ -436,7 +436,7 @@ TEST(StudyGridworldStop, SignalStopsTheRunsAtACheckpointAndTheSameCommandContinu
   EXPECT_NE(out.find("stopped by signal 15 before every run finished"), std::string::npos) << out;
   for (const char* m : {"spl", "qr"}) {
     ASSERT_LT(lines(m) - 1, 40) << m << " ended before the signal; the test checks nothing";
-    EXPECT_NE(out.find(std::string(m) + " seed 0"), std::string::npos) << out;
+    EXPECT_NE(out.find(std::string(m) + "/seed0"), std::string::npos) << out;  // named as the sweep engine names runs
     EXPECT_TRUE(fs::exists(d / "runs" / m / "seed0" / "checkpoints" / "latest.pt")) << m;
     EXPECT_FALSE(fs::exists(d / "runs" / m / "seed0" / "summary.json")) << m;
   }

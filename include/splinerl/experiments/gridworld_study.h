@@ -6,8 +6,9 @@
 //      stochasticity (Figure 2a's line), and for every non-goal state on it the return
 //      distribution by Monte-Carlo rollouts of that policy (1,000 by default) and exactly
 //      (propagated through the transition model) as a check of the rollouts;
-//   2. one training run per method and seed: `splinerl train` child processes, `jobs` at a
-//      time, each a normal run directory under runs/<method>/seed<s>; a run that is
+//   2. one training run per method and seed, trained by the sweep engine (sweep.h):
+//      `splinerl train` child processes, `jobs` at a time, each a normal run directory
+//      under runs/<method>/seed<s>; a run that is
 //      complete is kept, one that was cut off is resumed from its checkpoint, so an
 //      interrupted study continues where it stopped when started again;
 //   3. the learned quantile function of every run at every trajectory state (the greedy

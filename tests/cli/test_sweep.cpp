@@ -1,0 +1,299 @@
+// `splinerl sweep`: expansion of a sweep file, bad sweep files refused before any run
+// starts, the same bytes from --jobs 1, --jobs 2 and two MPI ranks, a sweep killed outright
+// (SIGKILL to its process group) and started again, failed runs reported without stopping
+// the others, --status, --only and the Slurm script.
+#include <gtest/gtest.h>
+
+#include "cli/cli_run.h"
+
+#include <signal.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using splinerl::testing::Result;
+using splinerl::testing::run;
+using splinerl::testing::slurp;
+
+const std::string kSmoke = std::string(SPLINERL_SOURCE_DIR) + "/configs/sweeps/smoke.toml";
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("splinerl_test_sweep_" + name + "_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+fs::path write(const fs::path& p, const std::string& text) {
+  fs::create_directories(p.parent_path());
+  std::ofstream(p) << text;
+  return p;
+}
+
+// Every episodes.csv under DIR/runs, by its path relative to DIR/runs.
+std::map<std::string, std::string> episode_logs(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "runs")) {
+    if (e.path().filename() == "episodes.csv") out[fs::relative(e.path(), dir / "runs").string()] = slurp(e.path());
+  }
+  return out;
+}
+
+// The smoke sweep trained once with --jobs 1: the reference the other tests compare with.
+class Sweep : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    ref_ = temp_dir("ref");
+    ref_run_ = run("sweep " + kSmoke + " --out " + ref_.string() + " --jobs 1");
+  }
+  static void TearDownTestSuite() { fs::remove_all(ref_); }
+  static fs::path ref_;
+  static Result ref_run_;
+};
+fs::path Sweep::ref_;
+Result Sweep::ref_run_;
+
+}  // namespace
+
+TEST_F(Sweep, ExpandsPresetsSeedsAndVaryIntoNamedRuns) {
+  const fs::path d = temp_dir("expand");
+  const fs::path f = write(d / "s.toml", R"(presets = ["cartpole/spl", "cartpole/qr"]
+seeds = [3, 5]
+[set]
+"run.episodes" = 7
+[vary]
+"agent.target_update_interval" = [100, 1000]
+)");
+  const Result r = run("sweep " + f.string() + " --list");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("8 runs in"), std::string::npos) << r.output;
+  // Seed by seed; within a seed, preset by preset and then the vary values.
+  const std::vector<std::string> names = {
+      "cartpole/spl/agent.target_update_interval=100/seed3", "cartpole/spl/agent.target_update_interval=1000/seed3",
+      "cartpole/qr/agent.target_update_interval=100/seed3",  "cartpole/qr/agent.target_update_interval=1000/seed3",
+      "cartpole/spl/agent.target_update_interval=100/seed5", "cartpole/spl/agent.target_update_interval=1000/seed5",
+      "cartpole/qr/agent.target_update_interval=100/seed5",  "cartpole/qr/agent.target_update_interval=1000/seed5"};
+  size_t at = 0;
+  for (size_t i = 0; i < names.size(); ++i) {
+    const size_t found = r.output.find("    " + std::to_string(i) + "  " + names[i] + "  CartPole, 7 episodes", at);
+    ASSERT_NE(found, std::string::npos) << names[i] << "\n" << r.output;
+    at = found;
+  }
+  EXPECT_NE(r.output.find("--set agent.target_update_interval=1000"), std::string::npos);
+
+  // Groups: each its own product, the file's keys as defaults; tasks set run.env.
+  const fs::path g = write(d / "g.toml", R"(seeds = 1
+[set]
+"run.steps" = 500
+[[group]]
+presets = ["ddpg/qr", "ddpg/spl"]
+tasks = ["InvertedPendulumBullet", "ReacherBullet"]
+[[group]]
+presets = ["sac/spl"]
+tasks = ["HumanoidBullet"]
+seeds = [7]
+)");
+  const Result gr = run("sweep " + g.string() + " --list");
+  ASSERT_EQ(gr.code, 0) << gr.output;
+  EXPECT_NE(gr.output.find("5 runs in"), std::string::npos) << gr.output;
+  EXPECT_NE(gr.output.find("ReacherBullet/ddpg/spl/seed0  ReacherBullet, 500 steps"), std::string::npos) << gr.output;
+  EXPECT_NE(gr.output.find("HumanoidBullet/sac/spl/seed7  HumanoidBullet, 500 steps"), std::string::npos) << gr.output;
+  fs::remove_all(d);
+}
+
+TEST_F(Sweep, BadSweepFilesFailBeforeAnyRunStartsNamingWhat) {
+  const fs::path d = temp_dir("bad");
+  struct Case {
+    std::string text, expect;
+  };
+  const std::vector<Case> cases = {
+      {"presets = [\"cartpole/nope\"]\nseeds = 1\n", "unknown preset 'cartpole/nope'"},
+      {"presets = [\"ddpg/qr\"]\ntasks = [\"NoSuchTask\"]\nseeds = 1\n", "unknown task 'NoSuchTask'"},
+      {"presets = [\"cartpole/qr\"]\nseeds = 1\n[set]\n\"agent.no_such_key\" = 1\n", "agent.no_such_key"},
+      {"presets = [\"cartpole/qr\"]\nseeds = 1\n[set]\n\"agent.lr\" = -1\n", "agent.lr"},
+      {"presets = [\"cartpole/qr\"]\nseeds = 1\n[set]\n\"env.no_such_option\" = 1\n", "no_such_option"},
+      {"presets = [\"cartpole/qr\"]\nseeds = 1\n[vary]\n\"head.num_quantiles\" = [8, 0]\n", "head.num_quantiles"},
+      {"presets = [\"cartpole/qr\"]\nseed = 1\n", "unknown key 'seed'"},
+      {"presets = [\"cartpole/qr\"]\n", "no seeds"},
+      {"presets = [\"cartpole/qr\"]\nseeds = [1, 1]\n", "listed twice"},
+      {"presets = [\"cartpole/qr\", \"cartpole/qr\"]\nseeds = 1\n", "two runs are both named 'cartpole/qr/seed0'"},
+      {"presets = [\"cartpole/qr\"\n", "sweep file"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const fs::path f = write(d / ("bad" + std::to_string(i) + ".toml"), cases[i].text);
+    const fs::path out = d / ("out" + std::to_string(i));
+    const Result r = run("sweep " + f.string() + " --out " + out.string());
+    EXPECT_EQ(r.code, 1) << cases[i].text << r.output;
+    EXPECT_NE(r.output.find(cases[i].expect), std::string::npos) << cases[i].text << "\n" << r.output;
+    EXPECT_FALSE(fs::exists(out / "runs")) << "a run started for: " << cases[i].text;
+  }
+  fs::remove_all(d);
+}
+
+TEST_F(Sweep, JobsOneJobsTwoAndTwoMpiRanksGiveTheSameBytes) {
+  ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
+  const auto ref = episode_logs(ref_);
+  ASSERT_EQ(ref.size(), 4u);
+  for (const auto& [name, text] : ref) {
+    EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 13) << name << ": header and 12 episodes";
+  }
+  const fs::path two = temp_dir("jobs2");
+  const Result r2 = run("sweep " + kSmoke + " --out " + two.string() + " --jobs 2");
+  ASSERT_EQ(r2.code, 0) << r2.output;
+  EXPECT_EQ(episode_logs(two), ref);
+
+  // Two ranks of OpenMPI's mpirun (openmpi-bin, from scripts/install-deps.sh).
+  const fs::path mpi = temp_dir("mpi");
+  const std::string cmd = "mpirun --allow-run-as-root --oversubscribe -np 2 " + std::string(SPLINERL_BINARY) +
+                          " --threads 1 sweep " + kSmoke + " --out " + mpi.string() + " > " +
+                          (mpi / "mpirun.log").string() + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  const std::string log = slurp(mpi / "mpirun.log");
+  ASSERT_EQ(rc, 0) << log;
+  EXPECT_NE(log.find("rank 1 of 2 (OpenMPI)"), std::string::npos) << log;
+  EXPECT_EQ(episode_logs(mpi), ref);
+  // Both ranks trained (the work is shared), and rank 0 wrote the index and the status.
+  EXPECT_NE(log.find("[sweep rank 0] done"), std::string::npos) << log;
+  EXPECT_NE(log.find("[sweep rank 1] done"), std::string::npos) << log;
+  EXPECT_NE(slurp(mpi / "status.json").find("\"finished\": 4"), std::string::npos);
+  EXPECT_NE(slurp(mpi / "sweep.json").find("\"cartpole/qr/seed1\""), std::string::npos);
+  fs::remove_all(two);
+  fs::remove_all(mpi);
+}
+
+TEST_F(Sweep, KilledOutrightAndStartedAgainFinishesEveryRunOnceWithTheSameBytes) {
+  ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
+  const fs::path d = temp_dir("kill");
+  const std::string log = (d / "first.log").string();
+  // Its own process group (setsid), killed as a whole once a run has a checkpoint and
+  // before every run has finished.
+  const std::string cmd = "setsid " + std::string(SPLINERL_BINARY) + " --threads 1 sweep " + kSmoke + " --out " +
+                          d.string() + " --jobs 2 > " + log + " 2>&1 & echo $!";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  pid_t pid = 0;
+  ASSERT_EQ(fscanf(p, "%d", &pid), 1);
+  pclose(p);
+  const fs::path ckpt = d / "runs" / "cartpole" / "spl" / "seed0" / "checkpoints" / "latest.pt";
+  ASSERT_TRUE(splinerl::testing::wait_until([&] { return fs::exists(ckpt); }, 60)) << slurp(log);
+  ASSERT_EQ(kill(-pid, SIGKILL), 0);
+  ASSERT_TRUE(splinerl::testing::wait_until([&] { return kill(-pid, 0) != 0; }, 10));
+  const Result status = run("sweep --status " + d.string());
+  EXPECT_NE(status.output.find(" 0 running, "), std::string::npos) << "a dead sweep's claims are free\n"
+                                                                   << status.output;
+  EXPECT_NE(status.output.find("  pending   cartpole/spl/seed0"), std::string::npos) << status.output;
+
+  const Result again = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2");
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_EQ(episode_logs(d), episode_logs(ref_));
+  // Every run trained to its 12 episodes exactly once: no run's log holds a second
+  // "run ... 12 episodes" line, and a third invocation trains nothing.
+  for (const auto& e : fs::recursive_directory_iterator(d / "runs")) {
+    if (e.path().extension() != ".log") continue;
+    const std::string text = slurp(e.path());
+    size_t finished = 0;
+    for (size_t at = text.find(": 12 episodes"); at != std::string::npos; at = text.find(": 12 episodes", at + 1)) {
+      ++finished;
+    }
+    EXPECT_LE(finished, 1u) << e.path();
+  }
+  const Result third = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2");
+  ASSERT_EQ(third.code, 0) << third.output;
+  EXPECT_NE(third.output.find("4 of 4 runs already complete; 0 to train"), std::string::npos) << third.output;
+  fs::remove_all(d);
+}
+
+TEST_F(Sweep, AFailedRunIsReportedAndTheOthersFinish) {
+  const fs::path d = temp_dir("fail");
+  // Seed 1's log file is a directory: its child cannot start (exit status 127), seed 0's
+  // trains.
+  fs::create_directories(d / "out" / "runs" / "cartpole" / "qr" / "seed1.log");
+  const fs::path f = write(d / "s.toml", R"(presets = ["cartpole/qr"]
+seeds = 2
+[set]
+"run.episodes" = 3
+)");
+  const Result r = run("sweep " + f.string() + " --out " + (d / "out").string() + " --jobs 1");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("1 training run(s) failed"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("cartpole/qr/seed1 (exit status"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(d / "out" / "runs" / "cartpole" / "qr" / "seed0" / "summary.json"));
+  EXPECT_TRUE(fs::exists(d / "out" / "runs" / "cartpole" / "qr" / "seed1.failed"));
+  const Result status = run("sweep --status " + (d / "out").string());
+  EXPECT_NE(status.output.find("2 runs: 1 finished, 0 running, 1 failed"), std::string::npos) << status.output;
+  EXPECT_NE(slurp(d / "out" / "status.json").find("\"failed\": 1"), std::string::npos);
+  fs::remove_all(d);
+}
+
+TEST_F(Sweep, ARunTrainedWithAnotherConfigurationIsRefused) {
+  ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
+  const fs::path d = temp_dir("other");
+  fs::copy(ref_, d, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+  const fs::path f = write(d / "s.toml", R"(presets = ["cartpole/spl"]
+seeds = 1
+[set]
+"run.episodes" = 12
+"agent.learning_starts" = 64
+"agent.target_update_interval" = 51
+"run.checkpoint_interval" = 4
+"run.eval_interval" = 0
+)");
+  const Result r = run("sweep " + f.string() + " --out " + d.string());
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("it has agent.target_update_interval = 50 where this has agent.target_update_interval = 51"),
+            std::string::npos)
+      << r.output;
+  fs::remove_all(d);
+}
+
+TEST_F(Sweep, StatusOnlyAndTheSlurmScript) {
+  ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
+  const Result s = run("sweep --status " + ref_.string());
+  ASSERT_EQ(s.code, 0) << s.output;
+  EXPECT_NE(s.output.find("4 runs: 4 finished, 0 running, 0 failed, 0 diverged, 0 pending"), std::string::npos)
+      << s.output;
+  EXPECT_NE(s.output.find("cartpole/qr/seed1   12/12 episodes"), std::string::npos) << s.output;
+  EXPECT_NE(run("sweep --status /nonexistent").output.find("not a sweep directory"), std::string::npos);
+
+  const fs::path d = temp_dir("only");
+  const Result only = run("sweep " + kSmoke + " --out " + d.string() + " --only 1,3");
+  ASSERT_EQ(only.code, 0) << only.output;
+  EXPECT_TRUE(fs::exists(d / "runs" / "cartpole" / "qr" / "seed0" / "summary.json"));
+  EXPECT_TRUE(fs::exists(d / "runs" / "cartpole" / "qr" / "seed1" / "summary.json"));
+  EXPECT_FALSE(fs::exists(d / "runs" / "cartpole" / "spl"));
+  EXPECT_NE(run("sweep " + kSmoke + " --out " + d.string() + " --only 4").output.find("out of range"),
+            std::string::npos);
+  EXPECT_NE(run("sweep " + kSmoke + " --out " + d.string() + " --only x").output.find("not a list of run indices"),
+            std::string::npos);
+
+  const fs::path sl = temp_dir("slurm");
+  const Result w = run("sweep " + kSmoke + " --out " + sl.string() + " --slurm --dry-run --group 3");
+  ASSERT_EQ(w.code, 0) << w.output;
+  EXPECT_NE(w.output.find("2 array tasks for 4 runs"), std::string::npos) << w.output;
+  const std::string script = slurp(sl / "slurm" / "sweep.sbatch");
+  EXPECT_NE(script.find("#SBATCH --array=0-1\n"), std::string::npos) << script;
+  EXPECT_NE(script.find("--only \"$first-$last\""), std::string::npos) << script;
+  EXPECT_NE(script.find("if [ \"$last\" -gt 3 ]; then last=3; fi"), std::string::npos) << script;
+  EXPECT_TRUE(fs::exists(sl / "sweep.json"));
+  EXPECT_TRUE(fs::exists(sl / "sweep.toml"));
+  EXPECT_FALSE(fs::exists(sl / "runs")) << "--dry-run trains nothing";
+  // The script's own arithmetic: array task 1 trains runs 3-3 (bash, as Slurm would run it).
+  const std::string line = "SLURM_ARRAY_TASK_ID=1 bash -c 'first=$((SLURM_ARRAY_TASK_ID * 3)); last=$((first + 2)); "
+                           "if [ \"$last\" -gt 3 ]; then last=3; fi; echo $first-$last'";
+  FILE* p = popen(line.c_str(), "r");
+  char buf[64] = {0};
+  ASSERT_NE(fgets(buf, sizeof buf, p), nullptr);
+  pclose(p);
+  EXPECT_EQ(std::string(buf), "3-3\n");
+  fs::remove_all(d);
+  fs::remove_all(sl);
+}

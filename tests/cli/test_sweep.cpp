@@ -297,3 +297,91 @@ TEST_F(Sweep, StatusOnlyAndTheSlurmScript) {
   fs::remove_all(d);
   fs::remove_all(sl);
 }
+
+// `splinerl report` on a sweep directory written by hand: two CartPole runs of one method
+// (episodes), and DDPG with the expected and the SPL critic on HalfCheetahBullet (steps).
+TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
+  const fs::path d = temp_dir("report");
+  const std::string cartpole_cfg = "[run]\nenv = \"CartPole\"\nepisodes = 3\n[head]\nkind = \"qr\"\n";
+  const auto ddpg_cfg = [](const std::string& head) {
+    return "[run]\nagent = \"ddpg\"\nenv = \"HalfCheetahBullet\"\nsteps = 300\nepisodes = 0\n[head]\nkind = \"" + head +
+           "\"\n";
+  };
+  const std::string lead = "episode,steps,return,running_score,epsilon,total_steps,updates\n";
+  const std::string eval_lead = "episode,total_steps,mean_return,std_return,min_return,max_return\n";
+  struct Run {
+    std::string name, group, preset, task, config, episodes, eval;
+    int seed;
+    int64_t budget_episodes, budget_steps;
+  };
+  const std::vector<Run> runs = {
+      {"cartpole/qr/seed0", "cartpole/qr", "cartpole/qr", "CartPole", cartpole_cfg,
+       lead + "1,10,10,0.1,0.3,10,0\n2,20,20,1.0,0.3,30,0\n3,30,30,3.0,0.3,60,0\n", "", 0, 3, 0},
+      {"cartpole/qr/seed1", "cartpole/qr", "cartpole/qr", "CartPole", cartpole_cfg,
+       lead + "1,10,10,0.3,0.3,10,0\n2,20,20,2.0,0.3,30,0\n3,30,30,5.0,0.3,60,0\n", "", 1, 3, 0},
+      {"HalfCheetahBullet/ddpg/expected/seed0", "HalfCheetahBullet/ddpg/expected", "ddpg/expected",
+       "HalfCheetahBullet", ddpg_cfg("expected"), lead + "1,100,5,0.05,0,100,0\n2,100,7,0.12,0,200,0\n3,100,9,0.21,0,300,0\n",
+       eval_lead + "1,100,80,0,0,0\n3,300,100,0,0,0\n", 0, 0, 300},
+      {"HalfCheetahBullet/ddpg/expected/seed1", "HalfCheetahBullet/ddpg/expected", "ddpg/expected",
+       "HalfCheetahBullet", ddpg_cfg("expected"), lead + "1,100,5,0.05,0,100,0\n2,100,7,0.12,0,200,0\n3,100,9,0.21,0,300,0\n",
+       eval_lead + "1,100,300,0,0,0\n3,300,250,0,0,0\n", 1, 0, 300},
+      {"HalfCheetahBullet/ddpg/spl/seed0", "HalfCheetahBullet/ddpg/spl", "ddpg/spl", "HalfCheetahBullet",
+       ddpg_cfg("spl"), lead + "1,150,5,0.05,0,150,0\n2,150,7,0.12,0,300,0\n", eval_lead + "1,150,300,0,0,0\n", 0, 0,
+       300},
+      {"HalfCheetahBullet/ddpg/spl/seed1", "HalfCheetahBullet/ddpg/spl", "ddpg/spl", "HalfCheetahBullet",
+       ddpg_cfg("spl"), lead + "1,150,5,0.05,0,150,0\n2,150,7,0.12,0,300,0\n", eval_lead + "1,150,500,0,0,0\n", 1, 0,
+       300},
+  };
+  std::string index = "{\"sweep_file\": \"synthetic.toml\", \"description\": \"synthetic\", \"runs\": [";
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const Run& r = runs[i];
+    const fs::path rd = d / "runs" / r.name;
+    write(rd / "config.toml", r.config);
+    write(rd / "episodes.csv", r.episodes);
+    if (!r.eval.empty()) write(rd / "eval.csv", r.eval);
+    const int64_t eps = std::count(r.episodes.begin(), r.episodes.end(), '\n') - 1;
+    const int64_t steps = r.budget_steps;
+    write(rd / "summary.json", "{\"episodes\": " + std::to_string(eps) + ", \"total_steps\": " +
+                                   std::to_string(steps > 0 ? steps : 60) +
+                                   ", \"wall_seconds\": 10, \"updates_per_second\": 100}\n");
+    index += std::string(i ? "," : "") + "{\"name\": \"" + r.name + "\", \"group\": \"" + r.group +
+             "\", \"preset\": \"" + r.preset + "\", \"preset_file\": \"x.toml\", \"task\": \"" + r.task +
+             "\", \"seed\": " + std::to_string(r.seed) + ", \"sets\": [], \"episodes\": " +
+             std::to_string(r.budget_episodes) + ", \"steps\": " + std::to_string(r.budget_steps) + "}";
+  }
+  write(d / "sweep.json", index + "]}\n");
+  const Result r = run("report " + d.string() + " --no-plots --threshold 2 --points 3");
+  ASSERT_EQ(r.code, 0) << r.output;
+  const std::string md = slurp(d / "report.md");
+  // CartPole, method cartpole/qr: finals 3 and 5 (mean 4, se 1); first episode >= 2: 3 and 2
+  // (median 2.5); area: mean of (0.1+1+3)/3 and (0.3+2+5)/3 = 1.9.
+  EXPECT_NE(md.find("| cartpole/qr | 2 | 4.0 ± 1.0 (2) | 4.0 ± 1.0 (2) | - | 2; 2 of 2 | 1.9 ± 0.5 (2) | 10 ± 0 (2) | "
+                    "100 ± 0 (2) |"),
+            std::string::npos)
+      << md;
+  // Eq. 20: SPL's mean best evaluation (300 + 500) / 2 = 400 over the host's (100 + 300) / 2
+  // = 200 (each run's best evaluation, not its last), beside Table 6's 3.004.
+  EXPECT_NE(md.find("| HalfCheetahBullet | ddpg/spl | 2.000 | 3.004 | 400.0 (2) | 200.0 (2) |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| HalfCheetahBullet/ddpg/spl/seed1 | finished | 2 | 300 | 0.1 | 0.1 | 500.0 | 10 | 100 |"),
+            std::string::npos)
+      << md;
+  // The curves: per episode for CartPole (mean, standard error, n), per step point for the
+  // step budgets (x = 0, 100, 200, 300: the last episode ended by then).
+  const std::string curves = slurp(d / "curves.csv");
+  EXPECT_EQ(curves.rfind("task,group,unit,x,mean,se,n\n", 0), 0u) << curves;
+  EXPECT_NE(curves.find("CartPole,cartpole/qr,episodes,2,1.5,0.5,2\n"), std::string::npos) << curves;
+  EXPECT_NE(curves.find("HalfCheetahBullet,ddpg/expected,steps,200,0.12,0,2\n"), std::string::npos) << curves;
+  EXPECT_EQ(curves.find("HalfCheetahBullet,ddpg/spl,steps,100,"), std::string::npos)
+      << "no SPL episode had ended by step 100: no point\n" << curves;
+  EXPECT_NE(curves.find("HalfCheetahBullet,ddpg/spl,steps,200,0.05,0,2\n"), std::string::npos) << curves;
+  EXPECT_NE(slurp(d / "runs_table.csv").find("cartpole/qr/seed1,CartPole,cartpole/qr,1,finished,3,60,5,5,nan,10,100\n"),
+            std::string::npos);
+  // A damaged file is named.
+  write(d / "runs" / "cartpole" / "qr" / "seed0" / "episodes.csv", lead + "1,10,10,abc,0.3,10,0\n");
+  const Result bad = run("report " + d.string() + " --no-plots");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.output.find("episodes.csv, line 2: running_score is 'abc', not a number"), std::string::npos)
+      << bad.output;
+  fs::remove_all(d);
+}

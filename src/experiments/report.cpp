@@ -1,0 +1,438 @@
+// The report of a sweep directory: see include/splinerl/experiments/report.h.
+#include "splinerl/experiments/report.h"
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <limits>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+
+#include "splinerl/common/episode_log.h"
+#include "splinerl/common/files.h"
+#include "splinerl/common/strings.h"
+#include "splinerl/config/config.h"
+#include "splinerl/experiments/sweep.h"
+
+extern char** environ;
+
+namespace splinerl::experiments {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+struct RunData {
+  SweepRun run;
+  RunStatus status;
+  std::string agent, head, method;
+  bool present = false;                // it has an episodes.csv
+  std::vector<int64_t> episode, total_steps;
+  std::vector<double> running_score;
+  double final_rs = kNaN, best_rs = kNaN, best_eval = kNaN, wall = kNaN, ups = kNaN;
+};
+
+std::string fmt(double v, int digits = 1) {
+  if (!std::isfinite(v)) return "-";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << v;
+  return s.str();
+}
+
+std::string num(double v) {
+  if (!std::isfinite(v)) return "nan";
+  std::ostringstream s;
+  s << std::setprecision(10) << v;
+  return s.str();
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  for (std::string c; std::getline(ss, c, ',');) out.push_back(c);
+  return out;
+}
+
+void read_episodes(RunData& d, const fs::path& csv) {
+  std::ifstream in(csv);
+  std::string line;
+  if (!std::getline(in, line)) throw std::runtime_error(csv.string() + " is empty (no header)");
+  const auto cols = split(line);
+  const auto col = [&](const char* name) -> size_t {
+    const auto it = std::find(cols.begin(), cols.end(), name);
+    if (it == cols.end()) throw std::runtime_error(csv.string() + " has no column " + name);
+    return static_cast<size_t>(it - cols.begin());
+  };
+  const size_t ce = col("episode"), cr = col("running_score"), ct = col("total_steps");
+  for (size_t line_no = 2; std::getline(in, line); ++line_no) {
+    if (line.empty()) continue;
+    const auto cells = split(line);
+    if (cells.size() <= std::max({ce, cr, ct})) {
+      throw std::runtime_error(csv.string() + ", line " + std::to_string(line_no) + ": too few cells");
+    }
+    d.episode.push_back(static_cast<int64_t>(csv_number(cells[ce], csv, line_no, "episode")));
+    d.running_score.push_back(csv_number(cells[cr], csv, line_no, "running_score"));
+    d.total_steps.push_back(static_cast<int64_t>(csv_number(cells[ct], csv, line_no, "total_steps")));
+  }
+  d.present = true;
+  if (!d.running_score.empty()) {
+    d.final_rs = d.running_score.back();
+    d.best_rs = *std::max_element(d.running_score.begin(), d.running_score.end());
+  }
+}
+
+// The best evaluation's mean return in eval.csv (the best model's test score).
+double best_eval(const fs::path& csv) {
+  std::ifstream in(csv);
+  std::string line;
+  if (!std::getline(in, line)) return kNaN;
+  const auto cols = split(line);
+  const auto it = std::find(cols.begin(), cols.end(), "mean_return");
+  if (it == cols.end()) throw std::runtime_error(csv.string() + " has no column mean_return");
+  const size_t c = static_cast<size_t>(it - cols.begin());
+  double best = kNaN;
+  for (size_t line_no = 2; std::getline(in, line); ++line_no) {
+    if (line.empty()) continue;
+    const auto cells = split(line);
+    if (cells.size() <= c) throw std::runtime_error(csv.string() + ", line " + std::to_string(line_no) + ": too few cells");
+    const double v = csv_number(cells[c], csv, line_no, "mean_return");
+    if (std::isfinite(v) && !(v <= best)) best = v;  // NaN best: the first finite value
+  }
+  return best;
+}
+
+// The task's name without the Bullet suffix, as Table 6 writes it.
+std::string paper_task(const std::string& task) {
+  const std::string suffix = "Bullet";
+  if (task.size() > suffix.size() && task.compare(task.size() - suffix.size(), suffix.size(), suffix) == 0) {
+    return task.substr(0, task.size() - suffix.size());
+  }
+  return task;
+}
+
+std::string paper_method(const std::string& head) {
+  static const std::map<std::string, std::string> m = {{"mm", "MM"},       {"qr", "QR"},     {"fqf", "FQF"},
+                                                       {"iqn", "IQN"},     {"ndqfn", "NDQFN"}, {"ncqr", "NC-QR"},
+                                                       {"spl", "SPL"}};
+  const auto it = m.find(head);
+  return it == m.end() ? "" : it->second;
+}
+
+// Running score of a run at env step x: that of the last episode ended by then.
+double score_at_step(const RunData& d, double x) {
+  const auto it = std::upper_bound(d.total_steps.begin(), d.total_steps.end(), static_cast<int64_t>(x));
+  if (it == d.total_steps.begin()) return kNaN;
+  return d.running_score[static_cast<size_t>(it - d.total_steps.begin()) - 1];
+}
+
+}  // namespace
+
+double scaled_test_score(double method_score, double host_score) {
+  if (host_score == 0.0) throw std::invalid_argument("Eq. 20: the host's test score is 0, the scaled score is undefined");
+  return method_score / host_score;  // Eq. 20
+}
+
+MeanSe mean_se(const std::vector<double>& values) {
+  MeanSe m;
+  m.n = static_cast<int>(values.size());
+  if (values.empty()) {
+    m.mean = kNaN;
+    return m;
+  }
+  double sum = 0.0;
+  for (double v : values) sum += v;
+  m.mean = sum / m.n;
+  if (m.n >= 2) {
+    double ss = 0.0;
+    for (double v : values) ss += (v - m.mean) * (v - m.mean);
+    m.se = std::sqrt(ss / (m.n - 1)) / std::sqrt(static_cast<double>(m.n));
+  }
+  return m;
+}
+
+std::optional<double> paper_table6(const std::string& task, const std::string& method) {
+  // Table 6: scaled testing scores, averaged over 4 seeds (columns MM, QR, FQF, IQN, NDQFN,
+  // NC-QR, SPL).
+  static const std::vector<std::string> cols = {"MM", "QR", "FQF", "IQN", "NDQFN", "NC-QR", "SPL"};
+  static const std::map<std::string, std::vector<double>> rows = {
+      {"InvertedPendulum", {0.911, 0.940, 0.953, 0.970, 0.992, 0.969, 0.999}},
+      {"InvertedDoublePendulum", {0.814, 0.978, 0.975, 0.967, 0.990, 0.993, 1.019}},
+      {"InvertedPendulumSwingup", {0.461, 0.945, 0.223, 0.944, 1.091, 1.145, 1.179}},
+      {"Reacher", {-1.501, 0.412, -10.546, 4.269, 3.416, 4.241, 2.972}},
+      {"Walker2D", {0.503, 0.661, 0.585, 1.375, 0.776, 1.732, 3.142}},
+      {"HalfCheetah", {0.731, 1.084, 0.809, 2.122, 1.039, 2.932, 3.004}},
+      {"HalfCheetah1", {0.763, 0.897, 0.859, 1.764, 1.156, 2.158, 2.633}},
+      {"HalfCheetah2", {0.834, 0.855, 0.773, 1.741, 1.231, 1.812, 2.21}},
+      {"Ant", {0.871, 2.283, 0.345, 2.403, 2.388, 3.045, 3.321}},
+      {"Hopper", {0.689, 0.868, 0.671, 0.960, 0.893, 1.405, 1.609}},
+      {"Humanoid", {1.077, 1.409, 0.035, 0.044, 1.108, 1.558, 1.640}},
+  };
+  const auto r = rows.find(task);
+  const auto c = std::find(cols.begin(), cols.end(), method);
+  if (r == rows.end() || c == cols.end()) return std::nullopt;
+  return r->second[static_cast<size_t>(c - cols.begin())];
+}
+
+void write_sweep_report(const ReportOptions& opt) {
+  const fs::path& dir = opt.dir;
+  const SweepFile sweep = read_sweep_index(dir);
+  std::vector<RunData> runs;
+  for (const auto& r : sweep.runs) {
+    RunData d;
+    d.run = r;
+    const fs::path rd = dir / "runs" / r.name;
+    d.status = run_status(r, dir / "runs");
+    const std::string prefix = r.group.rfind(r.task + "/", 0) == 0 ? r.task + "/" : "";
+    d.method = r.group.substr(prefix.size());
+    if (fs::exists(rd / "config.toml")) {
+      const auto c = config::load_config((rd / "config.toml").string());
+      d.agent = c.run.agent;
+      d.head = c.head.kind;
+    }
+    if (fs::exists(rd / "episodes.csv")) read_episodes(d, rd / "episodes.csv");
+    if (fs::exists(rd / "eval.csv")) d.best_eval = best_eval(rd / "eval.csv");
+    if (fs::exists(rd / "summary.json")) {
+      try {
+        const auto j = nlohmann::json::parse(read_text_file(rd / "summary.json"));
+        d.wall = j.value("wall_seconds", kNaN);
+        d.ups = j.value("updates_per_second", kNaN);
+      } catch (const nlohmann::json::exception& e) {
+        throw std::runtime_error((rd / "summary.json").string() + " cannot be read: " + e.what());
+      }
+    }
+    runs.push_back(std::move(d));
+  }
+
+  // Tasks and their methods, in the order the sweep lists them.
+  std::vector<std::string> tasks;
+  std::map<std::string, std::vector<std::string>> methods;
+  for (const auto& d : runs) {
+    if (std::find(tasks.begin(), tasks.end(), d.run.task) == tasks.end()) tasks.push_back(d.run.task);
+    auto& m = methods[d.run.task];
+    if (std::find(m.begin(), m.end(), d.method) == m.end()) m.push_back(d.method);
+  }
+  const auto runs_of = [&](const std::string& task, const std::string& method) {
+    std::vector<const RunData*> out;
+    for (const auto& d : runs) {
+      if (d.run.task == task && d.method == method && d.present) out.push_back(&d);
+    }
+    return out;
+  };
+
+  std::ostringstream curves, md, table;
+  curves << "task,group,unit,x,mean,se,n\n";
+  table << "run,task,method,seed,state,episodes,total_steps,final_running_score,best_running_score,best_eval,"
+           "wall_seconds,updates_per_second\n";
+  std::map<std::string, int> count;
+  for (const auto& d : runs) ++count[run_state_name(d.status.state)];
+  md << "# Sweep report" << (sweep.description.empty() ? "" : ": " + sweep.description) << "\n\n";
+  md << "Written by `" << (opt.command_line.empty() ? "splinerl report " + dir.string() : opt.command_line)
+     << "` from `sweep.json` (sweep file `" << sweep.file.string() << "`). " << runs.size() << " runs: "
+     << count["finished"] << " finished, " << count["running"] << " running, " << count["failed"] << " failed, "
+     << count["diverged"] << " diverged, " << count["pending"] << " pending. Runs that have not finished enter "
+     << "the curves and tables with the episodes they have logged; the every-run table says how far each got.\n\n"
+     << "Curves: the running score (Eq. 19, `episodes.csv`'s running_score) per episode (per env step for "
+     << "budgets in steps, sampled at " << opt.points << " points: the score of the last episode ended by then), "
+     << "mean over seeds with a band of one standard error of the mean (not a bootstrap). Final: the running "
+     << "score at the last logged episode. Best evaluation: the highest mean return of the greedy "
+     << "evaluations made during training (`eval.csv`; the best model's test score, Table 6's raw score). "
+     << "Area under the curve: the mean running score over the run's episodes (over the sample points for "
+     << "budgets in steps). Every cell is mean ± standard error over the seeds with data (n).\n\n";
+
+  for (const auto& task : tasks) {
+    const double threshold = opt.threshold ? *opt.threshold : (task == "CartPole" ? 195.0 : kNaN);
+    md << "## " << task << "\n\n";
+    md << "![running score per method on " << task << "](curves_" << task << ".png)\n\n";
+    md << "| method | seeds (n) | final running score | best running score | best evaluation | ";
+    if (std::isfinite(threshold)) md << "first episode with running score >= " << fmt(threshold, 0) << " (median; reached) | ";
+    md << "area under the curve | wall seconds | updates/s |\n";
+    md << "|---|---|---|---|---|" << (std::isfinite(threshold) ? "---|" : "") << "---|---|---|\n";
+    for (const auto& method : methods[task]) {
+      const auto rs = runs_of(task, method);
+      std::vector<double> fin, best, ev, auc, wall, ups, first;
+      bool steps_unit = false;
+      int64_t budget = 0;
+      for (const RunData* d : rs) {
+        steps_unit = d->run.steps > 0;
+        budget = std::max(budget, steps_unit ? d->run.steps : d->run.episodes);
+      }
+      int reached = 0;
+      for (const RunData* d : rs) {
+        if (std::isfinite(d->final_rs)) fin.push_back(d->final_rs);
+        if (std::isfinite(d->best_rs)) best.push_back(d->best_rs);
+        if (std::isfinite(d->best_eval)) ev.push_back(d->best_eval);
+        if (std::isfinite(d->wall)) wall.push_back(d->wall);
+        if (std::isfinite(d->ups)) ups.push_back(d->ups);
+        double area = 0.0;
+        int points = 0;
+        if (steps_unit) {
+          for (int i = 1; i <= opt.points; ++i) {
+            const double v = score_at_step(*d, static_cast<double>(budget) * i / opt.points);
+            if (std::isfinite(v)) {
+              area += v;
+              ++points;
+            }
+          }
+        } else {
+          for (double v : d->running_score) area += v;
+          points = static_cast<int>(d->running_score.size());
+        }
+        if (points > 0) auc.push_back(area / points);
+        if (std::isfinite(threshold)) {
+          for (size_t i = 0; i < d->running_score.size(); ++i) {
+            if (d->running_score[i] >= threshold) {
+              first.push_back(static_cast<double>(d->episode[i]));
+              ++reached;
+              break;
+            }
+          }
+        }
+      }
+      const auto cell = [](const std::vector<double>& v, int digits = 1) {
+        const MeanSe m = mean_se(v);
+        if (m.n == 0) return std::string("-");
+        return fmt(m.mean, digits) + " ± " + fmt(m.se, digits) + " (" + std::to_string(m.n) + ")";
+      };
+      md << "| " << method << " | " << rs.size() << " | " << cell(fin) << " | " << cell(best) << " | " << cell(ev)
+         << " | ";
+      if (std::isfinite(threshold)) {
+        std::sort(first.begin(), first.end());
+        std::string med = "-";
+        if (!first.empty()) {
+          const size_t k = first.size();
+          med = fmt(k % 2 ? first[k / 2] : 0.5 * (first[k / 2 - 1] + first[k / 2]), 0);
+        }
+        md << med << "; " << reached << " of " << rs.size() << " | ";
+      }
+      md << cell(auc) << " | " << cell(wall, 0) << " | " << cell(ups, 0) << " |\n";
+
+      // The curve.
+      if (rs.empty()) continue;
+      if (steps_unit) {
+        for (int i = 0; i <= opt.points; ++i) {
+          const double x = static_cast<double>(budget) * i / opt.points;
+          std::vector<double> v;
+          for (const RunData* d : rs) {
+            const double s = score_at_step(*d, x);
+            if (std::isfinite(s)) v.push_back(s);
+          }
+          if (v.empty()) continue;
+          const MeanSe m = mean_se(v);
+          curves << task << ',' << method << ",steps," << num(x) << ',' << num(m.mean) << ',' << num(m.se) << ','
+                 << m.n << '\n';
+        }
+      } else {
+        size_t longest = 0;
+        for (const RunData* d : rs) longest = std::max(longest, d->running_score.size());
+        for (size_t i = 0; i < longest; ++i) {
+          std::vector<double> v;
+          for (const RunData* d : rs) {
+            if (i < d->running_score.size()) v.push_back(d->running_score[i]);
+          }
+          const MeanSe m = mean_se(v);
+          curves << task << ',' << method << ",episodes," << i + 1 << ',' << num(m.mean) << ',' << num(m.se) << ','
+                 << m.n << '\n';
+        }
+      }
+    }
+    md << "\n";
+  }
+
+  // Table 6: each method's best-model score scaled by its host's (same agent, the
+  // expected-value critic) on the same task.
+  std::ostringstream t6;
+  int t6_rows = 0;
+  for (const auto& task : tasks) {
+    for (const char* host_agent : {"ddpg", "sac"}) {
+      const RunData* host_run = nullptr;
+      std::string host_method;
+      for (const auto& d : runs) {
+        if (d.run.task == task && d.agent == host_agent && d.head == "expected") {
+          host_run = &d;
+          host_method = d.method;
+          break;
+        }
+      }
+      if (!host_run) continue;
+      std::vector<double> host_scores;
+      for (const RunData* d : runs_of(task, host_method)) {
+        if (std::isfinite(d->best_eval)) host_scores.push_back(d->best_eval);
+      }
+      const MeanSe host = mean_se(host_scores);
+      for (const auto& method : methods[task]) {
+        if (method == host_method) continue;
+        const auto rs = runs_of(task, method);
+        if (rs.empty() || rs.front()->agent != host_agent) continue;
+        std::vector<double> scores;
+        for (const RunData* d : rs) {
+          if (std::isfinite(d->best_eval)) scores.push_back(d->best_eval);
+        }
+        const MeanSe m = mean_se(scores);
+        std::string ours = "-";
+        if (m.n > 0 && host.n > 0 && host.mean != 0.0) ours = fmt(scaled_test_score(m.mean, host.mean), 3);
+        const auto paper = paper_table6(paper_task(task), paper_method(rs.front()->head));
+        t6 << "| " << task << " | " << method << " | " << ours << " | " << (paper ? fmt(*paper, 3) : "-") << " | "
+           << (m.n > 0 ? fmt(m.mean, 1) + " (" + std::to_string(m.n) + ")" : "-") << " | "
+           << (host.n > 0 ? fmt(host.mean, 1) + " (" + std::to_string(host.n) + ")" : "-") << " |\n";
+        ++t6_rows;
+      }
+    }
+  }
+  if (t6_rows > 0) {
+    md << "## Scaled test scores (Table 6, Eq. 20)\n\n"
+       << "Each method's raw test score (the mean over seeds of its best evaluation) divided by its host's "
+       << "(the same agent with the expected-value critic: plain DDPG or SAC) on the same task. The paper tests "
+       << "each best model again afterwards (DDPG for 0.125 million frames, SAC for 2,500 episodes); here the "
+       << "best evaluation made during training stands in for that test. The paper's value is Table 6's, "
+       << "averaged over its 4 seeds.\n\n"
+       << "| task | method | scaled score (ours) | paper (Table 6) | method's raw score (n) | host's raw score (n) |\n"
+       << "|---|---|---|---|---|---|\n"
+       << t6.str() << "\n";
+  }
+
+  md << "## Every run\n\n"
+     << "| run | state | episodes | env steps | final running score | best running score | best evaluation | "
+        "wall seconds | updates/s |\n|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& d : runs) {
+    const int64_t eps = d.episode.empty() ? 0 : d.episode.back();
+    const int64_t steps = d.total_steps.empty() ? 0 : d.total_steps.back();
+    md << "| " << d.run.name << " | " << run_state_name(d.status.state) << " | " << eps << " | " << steps << " | "
+       << fmt(d.final_rs) << " | " << fmt(d.best_rs) << " | " << fmt(d.best_eval) << " | " << fmt(d.wall, 0) << " | "
+       << fmt(d.ups, 0) << " |\n";
+    table << d.run.name << ',' << d.run.task << ',' << d.method << ',' << d.run.seed << ','
+          << run_state_name(d.status.state) << ',' << eps << ',' << steps << ',' << num(d.final_rs) << ','
+          << num(d.best_rs) << ',' << num(d.best_eval) << ',' << num(d.wall) << ',' << num(d.ups) << '\n';
+  }
+  write_file_atomic(dir / "curves.csv", curves.str());
+  write_file_atomic(dir / "runs_table.csv", table.str());
+
+  if (opt.plot_script.empty()) md << "\n(No figures: written with --no-plots.)\n";
+  write_file_atomic(dir / "report.md", md.str());
+  if (opt.plot_script.empty()) return;
+  std::vector<std::string> args = {opt.python, opt.plot_script, dir.string()};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  if (posix_spawn(&pid, opt.python.c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
+    throw std::runtime_error("report: cannot start " + opt.python);
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) throw std::runtime_error("report: waitpid failed");
+  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    throw std::runtime_error("report: " + opt.plot_script + " failed (report.md and curves.csv are written)");
+  }
+}
+
+}  // namespace splinerl::experiments

@@ -4,7 +4,8 @@
 Usage: plot_sweep.py DIR
 
 Reads DIR/curves.csv (task,group,unit,x,mean,se,n) and writes DIR/curves_<task>.png for
-every task: the running score (Eq. 19) against episodes or env steps, one line per method
+every task, and for every line of DIR/figures.csv (the sweep file's [[figure]] subsets) its
+file: the running score (Eq. 19) against episodes or env steps, one line per method
 (the mean over seeds) with a band of one standard error, in the style of the paper's
 Figures 3, 4, 5, 7 and 8. Run with Debian's /usr/bin/python3 (python3-matplotlib).
 """
@@ -33,7 +34,18 @@ def main():
     for r in rows:
         tasks.setdefault(r["task"], OrderedDict()).setdefault(r["group"], []).append(r)
     cmap = plt.get_cmap("tab20" if max((len(m) for m in tasks.values()), default=0) > 10 else "tab10")
-    for task, methods in tasks.items():
+    jobs = [(task, methods, f"curves_{task.replace('/', '_')}.png", f"{task}: mean over seeds, band = one standard error")
+            for task, methods in tasks.items()]
+    fpath = os.path.join(d, "figures.csv")
+    if os.path.exists(fpath):
+        with open(fpath, newline="") as f:
+            for r in csv.DictReader(f):
+                wanted = r["methods"].split(";")
+                sub = OrderedDict((m, tasks[r["task"]][m]) for m in wanted if m in tasks.get(r["task"], {}))
+                if sub:
+                    title = (r["title"] or r["name"]) + f" ({r['task']}; band = one standard error)"
+                    jobs.append((r["task"], sub, r["file"], title))
+    for task, methods, filename, title in jobs:
         fig, ax = plt.subplots(figsize=(8, 5))
         unit = "episodes"
         for i, (method, pts) in enumerate(methods.items()):
@@ -48,12 +60,11 @@ def main():
                             alpha=0.15, lw=0)
         ax.set_xlabel("episode" if unit == "episodes" else "env steps")
         ax.set_ylabel("running score (Eq. 19)")
-        ax.set_title(f"{task}: mean over seeds, band = one standard error")
+        ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, ncol=2 if len(methods) > 6 else 1, loc="best")
         fig.tight_layout()
-        safe = task.replace("/", "_")
-        fig.savefig(os.path.join(d, f"curves_{safe}.png"), dpi=110)
+        fig.savefig(os.path.join(d, filename), dpi=110)
         plt.close(fig)
 
 

@@ -228,8 +228,9 @@ void write_sweep_report(const ReportOptions& opt) {
     return out;
   };
 
-  std::ostringstream curves, md, table;
+  std::ostringstream curves, md, table, figures;
   curves << "task,group,unit,x,mean,se,n\n";
+  figures << "task,name,title,file,methods\n";
   table << "run,task,method,seed,state,episodes,total_steps,final_running_score,best_running_score,best_eval,"
            "wall_seconds,updates_per_second\n";
   std::map<std::string, int> count;
@@ -252,6 +253,16 @@ void write_sweep_report(const ReportOptions& opt) {
     const double threshold = opt.threshold ? *opt.threshold : (task == "CartPole" ? 195.0 : kNaN);
     md << "## " << task << "\n\n";
     md << "![running score per method on " << task << "](curves_" << task << ".png)\n\n";
+    for (const auto& f : sweep.figures) {
+      std::vector<std::string> here;
+      for (const auto& m : f.methods) {
+        if (std::find(methods[task].begin(), methods[task].end(), m) != methods[task].end()) here.push_back(m);
+      }
+      if (here.empty()) continue;
+      const std::string file = "curves_" + task + "_" + f.name + ".png";
+      figures << task << ',' << f.name << ",\"" << f.title << "\"," << file << ',' << join(here, ";") << '\n';
+      md << "![" << (f.title.empty() ? f.name : f.title) << "](" << file << ")\n\n";
+    }
     md << "| method | seeds (n) | final running score | best running score | best evaluation | ";
     if (std::isfinite(threshold)) md << "first episode with running score >= " << fmt(threshold, 0) << " (median; reached) | ";
     md << "area under the curve | wall seconds | updates/s |\n";
@@ -414,6 +425,7 @@ void write_sweep_report(const ReportOptions& opt) {
   }
   write_file_atomic(dir / "curves.csv", curves.str());
   write_file_atomic(dir / "runs_table.csv", table.str());
+  write_file_atomic(dir / "figures.csv", figures.str());
 
   if (opt.plot_script.empty()) md << "\n(No figures: written with --no-plots.)\n";
   write_file_atomic(dir / "report.md", md.str());

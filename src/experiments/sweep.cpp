@@ -117,10 +117,12 @@ class SweepReader {
     }
     SweepFile out;
     out.file = file_;
-    static const std::set<std::string> top_keys = {"description", "presets", "tasks", "seeds", "set", "vary", "group"};
+    static const std::set<std::string> top_keys = {"description", "presets", "tasks", "seeds",
+                                                   "set",         "vary",    "group", "figure"};
     for (const auto& [k, v] : t) {
       if (!top_keys.count(std::string(k.str()))) {
-        fail("unknown key '" + std::string(k.str()) + "' (known: description, presets, tasks, seeds, set, vary, group)");
+        fail("unknown key '" + std::string(k.str()) +
+             "' (known: description, presets, tasks, seeds, set, vary, group, figure)");
       }
     }
     if (const auto* d = t.get("description")) {
@@ -168,12 +170,54 @@ class SweepReader {
       if (!names.insert(r.name).second) fail("two runs are both named '" + r.name + "'");
     }
     check_tasks(out.runs);
+    read_figures(t, out);
     return out;
   }
 
  private:
   [[noreturn]] void fail(const std::string& what) const {
     throw std::runtime_error("sweep file " + file_.string() + ": " + what);
+  }
+
+  // [[figure]] name = "...", title = "...", methods = [...]: methods must be the sweep's.
+  void read_figures(const toml::table& t, SweepFile& out) const {
+    const auto* f = t.get("figure");
+    if (!f) return;
+    const auto* arr = f->as_array();
+    if (!arr || arr->empty()) fail("figure must be an array of tables ([[figure]])");
+    std::set<std::string> methods, names;
+    for (const auto& r : out.runs) {
+      const std::string prefix = r.group.rfind(name_part(r.task) + "/", 0) == 0 ? name_part(r.task) + "/" : "";
+      methods.insert(r.group.substr(prefix.size()));
+    }
+    for (size_t i = 0; i < arr->size(); ++i) {
+      const std::string where = "figure " + std::to_string(i + 1) + ": ";
+      const auto* ft = arr->get(i)->as_table();
+      if (!ft) fail(where + "not a table ([[figure]])");
+      for (const auto& [k, v] : *ft) {
+        const std::string key(k.str());
+        if (key != "name" && key != "title" && key != "methods") {
+          fail(where + "unknown key '" + key + "' (known: name, title, methods)");
+        }
+      }
+      SweepFigure fig;
+      const auto* name = ft->get("name");
+      if (!name || !name->is_string() || name->as_string()->get().empty()) fail(where + "needs name = \"...\"");
+      fig.name = name->as_string()->get();
+      if (fig.name.find_first_of("/ \t") != std::string::npos) fail(where + "name '" + fig.name + "' has a / or a blank");
+      if (!names.insert(fig.name).second) fail(where + "a second figure named '" + fig.name + "'");
+      if (const auto* title = ft->get("title")) {
+        if (!title->is_string()) fail(where + "title must be a string");
+        fig.title = title->as_string()->get();
+      }
+      const auto* ms = ft->get("methods");
+      if (!ms) fail(where + "needs methods = [...]");
+      fig.methods = strings(*ms, where + "methods");
+      for (const auto& m : fig.methods) {
+        if (!methods.count(m)) fail(where + "method '" + m + "' is none of the sweep's (" + join(methods) + ")");
+      }
+      out.figures.push_back(fig);
+    }
   }
 
   std::vector<std::string> strings(const toml::node& n, const std::string& key) const {
@@ -837,6 +881,9 @@ void write_sweep_index(const SweepFile& sweep, const fs::path& dir, const std::s
                     {"steps", r.steps}});
   }
   j["runs"] = runs;
+  nlohmann::json figures = nlohmann::json::array();
+  for (const auto& f : sweep.figures) figures.push_back({{"name", f.name}, {"title", f.title}, {"methods", f.methods}});
+  j["figures"] = figures;
   const fs::path copy = dir / "sweep.toml";
   if (fs::absolute(sweep.file).lexically_normal() != fs::absolute(copy).lexically_normal()) {
     write_file_atomic(copy, read_text_file(sweep.file));
@@ -864,6 +911,10 @@ SweepFile read_sweep_index(const fs::path& dir) {
       run.episodes = r.at("episodes").get<int64_t>();
       run.steps = r.at("steps").get<int64_t>();
       s.runs.push_back(run);
+    }
+    for (const auto& f : j.value("figures", nlohmann::json::array())) {
+      s.figures.push_back({f.at("name").get<std::string>(), f.value("title", ""),
+                           f.at("methods").get<std::vector<std::string>>()});
     }
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(f.string() + " cannot be read: " + e.what());

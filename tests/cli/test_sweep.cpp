@@ -127,6 +127,8 @@ TEST_F(Sweep, BadSweepFilesFailBeforeAnyRunStartsNamingWhat) {
       {"presets = [\"cartpole/qr\"]\nseeds = [1, 1]\n", "listed twice"},
       {"presets = [\"cartpole/qr\", \"cartpole/qr\"]\nseeds = 1\n", "two runs are both named 'cartpole/qr/seed0'"},
       {"presets = [\"cartpole/qr\"\n", "sweep file"},
+      {"presets = [\"cartpole/qr\"]\nseeds = 1\n[[figure]]\nname = \"f\"\nmethods = [\"cartpole/spl\"]\n",
+       "figure 1: method 'cartpole/spl' is none of the sweep's (cartpole/qr)"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     const fs::path f = write(d / ("bad" + std::to_string(i) + ".toml"), cases[i].text);
@@ -349,7 +351,8 @@ TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
              "\", \"seed\": " + std::to_string(r.seed) + ", \"sets\": [], \"episodes\": " +
              std::to_string(r.budget_episodes) + ", \"steps\": " + std::to_string(r.budget_steps) + "}";
   }
-  write(d / "sweep.json", index + "]}\n");
+  write(d / "sweep.json", index + "], \"figures\": [{\"name\": \"sub\", \"title\": \"Only SPL\", \"methods\": "
+                                 "[\"ddpg/spl\", \"cartpole/qr\"]}]}\n");
   const Result r = run("report " + d.string() + " --no-plots --threshold 2 --points 3");
   ASSERT_EQ(r.code, 0) << r.output;
   const std::string md = slurp(d / "report.md");
@@ -377,6 +380,12 @@ TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
   EXPECT_NE(curves.find("HalfCheetahBullet,ddpg/spl,steps,200,0.05,0,2\n"), std::string::npos) << curves;
   EXPECT_NE(slurp(d / "runs_table.csv").find("cartpole/qr/seed1,CartPole,cartpole/qr,1,finished,3,60,5,5,nan,10,100\n"),
             std::string::npos);
+  // The [[figure]] subset, on each task where it has methods.
+  EXPECT_EQ(slurp(d / "figures.csv"),
+            "task,name,title,file,methods\n"
+            "CartPole,sub,\"Only SPL\",curves_CartPole_sub.png,cartpole/qr\n"
+            "HalfCheetahBullet,sub,\"Only SPL\",curves_HalfCheetahBullet_sub.png,ddpg/spl\n");
+  EXPECT_NE(md.find("![Only SPL](curves_HalfCheetahBullet_sub.png)"), std::string::npos) << md;
   // A damaged file is named.
   write(d / "runs" / "cartpole" / "qr" / "seed0" / "episodes.csv", lead + "1,10,10,abc,0.3,10,0\n");
   const Result bad = run("report " + d.string() + " --no-plots");

@@ -8,7 +8,9 @@
 //   report.md         the tables, the figures and how every number was made
 //   curves.csv        task,group,unit,x,mean,se,n: the curves the figures draw
 //   runs_table.csv    one line per run: its numbers in the report's every-run table
-//   curves_<task>.png one figure per task (scripts/plot_sweep.py, python3-matplotlib)
+//   figures.csv       task,name,title,file,methods: the sweep file's [[figure]] subsets
+//   curves_<task>.png one figure per task (scripts/plot_sweep.py, python3-matplotlib), and
+//                     curves_<task>_<name>.png per [[figure]] with methods on that task
 #pragma once
 
 #include <cstdint>

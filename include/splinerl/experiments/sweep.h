@@ -47,10 +47,18 @@ struct SweepRun {
   std::string config_toml;             // the resolved configuration it is trained with
 };
 
+// A figure the report draws besides the one of every method: a subset of the methods (a
+// run's group without its task), e.g. the paper's Figure 7 among the CartPole presets.
+struct SweepFigure {
+  std::string name, title;
+  std::vector<std::string> methods;
+};
+
 struct SweepFile {
   std::filesystem::path file;
   std::string description;
   std::vector<SweepRun> runs;          // in the order they are started: seed by seed
+  std::vector<SweepFigure> figures;    // [[figure]] tables
 };
 
 // Reads a sweep file (docs/sweeps.md has the format) and expands it into its runs. Presets

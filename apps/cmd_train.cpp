@@ -49,6 +49,12 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
     }
     std::string out = a->out;
     if (out.empty()) out = "runs/" + cfg.run.env + "-" + cfg.head.kind + "-seed" + std::to_string(cfg.run.seed);
+    // Say when the kernels are not splinerl's pinned ones: the run's bytes then depend on
+    // the CPU (README, "Reproducibility"); summary.json records them either way.
+    if (!a->quiet && cpu_kernels().mode != "pinned") {
+      std::cerr << "splinerl: note: CPU kernels " << cpu_kernels().mode << " (" << cpu_kernels().note
+                << "): OpenBLAS " << cpu_kernels().openblas << ", ATEN_CPU_CAPABILITY " << cpu_kernels().aten << "\n";
+    }
     train::TrainOptions opt;
     opt.out_dir = out;
     opt.resume = a->resume;

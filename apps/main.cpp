@@ -23,6 +23,8 @@ std::vector<Command>& commands() {
 }  // namespace splinerl::cli
 
 int main(int argc, char** argv) {
+  // Before anything computes: the same CPU kernels on every x86-64 machine (runtime.h).
+  splinerl::pin_cpu_kernels(argc, argv);
   // LibTorch's per-step temporaries would otherwise be mmapped and unmapped every step.
   splinerl::configure_allocator();
 
@@ -32,6 +34,10 @@ int main(int argc, char** argv) {
   app.add_option("--threads", g.threads, "LibTorch intra-op threads")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
+  bool native_kernels = false;  // read by pin_cpu_kernels() before parsing; declared here for --help
+  app.add_flag("--native-kernels", native_kernels,
+               "Use the CPU's own OpenBLAS/ATen kernels instead of the pinned AVX2 ones (faster on some "
+               "machines; the bytes of a run then depend on the CPU). Same as SPLINERL_NATIVE_KERNELS=1");
   app.fallthrough();
 
   std::function<int()> action;

@@ -5,7 +5,7 @@ add_library(splinerl_envs STATIC ${SPLINERL_ENV_SOURCES})
 target_include_directories(splinerl_envs PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_options(splinerl_envs PRIVATE ${SPLINERL_WARNINGS})
 target_compile_definitions(splinerl_envs PUBLIC SPLINERL_MODEL_DIR="${PROJECT_SOURCE_DIR}/models")
-target_link_libraries(splinerl_envs PUBLIC mujoco::mujoco fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(splinerl_envs PUBLIC mujoco::mujoco fmt::fmt nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 
 # splinerl_core: everything that needs tensors.
 set(SPLINERL_TORCH_DIRS distributions losses heads nets agents replay train experiments config)

@@ -3,6 +3,7 @@
 #include "splinerl/common/files.h"
 
 #include <ATen/CPUGeneratorImpl.h>
+#include <ATen/Version.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "splinerl/agents/agent.h"
+#include "splinerl/common/runtime.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/envs/env.h"
 #include "splinerl/train/progress.h"
@@ -95,6 +97,23 @@ struct LoopState {
   double q_absmax = -INFINITY;  // the largest |predicted value| of any update so far
 };
 
+// The CPU kernels this process computes with (runtime.h): OpenBLAS's core as OpenBLAS
+// reports it and ATen's capability as ATen chose it, e.g. "OpenBLAS Haswell, ATen avx2".
+std::string kernels_in_use() {
+  // ATen does not export its choice; its configuration text names it ("CPU capability
+  // usage: AVX2"), computed once, at the first use, from ATEN_CPU_CAPABILITY or the CPU.
+  static const std::string aten = [] {
+    const std::string cfg = at::show_config();
+    const std::string key = "CPU capability usage: ";
+    const size_t at = cfg.find(key);
+    if (at == std::string::npos) return std::string("unknown");
+    std::string v = cfg.substr(at + key.size(), cfg.find('\n', at) - at - key.size());
+    for (char& c : v) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return v == "no avx" ? std::string("default") : v;  // ATEN_CPU_CAPABILITY's own name for it
+  }();
+  return "OpenBLAS " + openblas_core_now() + ", ATen " + aten;
+}
+
 constexpr const char* kEvalCsvHeader = "episode,total_steps,mean_return,std_return,min_return,max_return";
 
 // Writes `ar` to dir/name through a temporary file and a rename (DESIGN.md).
@@ -116,6 +135,7 @@ void save_checkpoint(const fs::path& dir, const agents::Agent& agent, const envs
                                    static_cast<double>(s.best_eval_episode), s.q_absmax},
                                   torch::kFloat64));
   ar.write("format", c10::IValue(std::string("splinerl-checkpoint-1")));
+  ar.write("cpu_kernels", c10::IValue(kernels_in_use()));
   save_atomic(ar, dir, "latest.pt");
 }
 
@@ -151,6 +171,15 @@ void load_checkpoint(const fs::path& file, agents::Agent& agent, envs::Env& env,
       s.best_eval_episode = static_cast<int64_t>(stats[5].item<double>());
     }
     if (stats.numel() >= 7) s.q_absmax = stats[6].item<double>();  // older ones: unknown
+    // Kernels other than those that trained it give other bytes from here on (one thread
+    // still reproduces itself); older checkpoints do not say.
+    c10::IValue kernels;
+    if (ar.try_read("cpu_kernels", kernels) && kernels.isString() && kernels.toStringRef() != kernels_in_use()) {
+      std::cerr << "splinerl: warning: " << file.string() << " was written with the CPU kernels "
+                << kernels.toStringRef() << "; this process uses " << kernels_in_use()
+                << ", so the resumed run's bytes will differ from an uninterrupted run's (README, "
+                   "\"Reproducibility\")\n";
+    }
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " +
@@ -595,7 +624,10 @@ TrainSummary write_summary(const config::RunConfig& cfg, const RunFiles& f, cons
                       {"wall_seconds", sum.wall_seconds},
                       {"updates_per_second", sum.updates_per_second},
                       {"steps_per_second", sum.steps_per_second},
-                      {"threads", torch::get_num_threads()}};
+                      {"threads", torch::get_num_threads()},
+                      {"cpu_kernels", {{"in_use", kernels_in_use()},
+                                       {"mode", cpu_kernels().mode},
+                                       {"note", cpu_kernels().note}}}};
   if (s.best_eval_episode > 0) {
     j["best_eval_return"] = sum.best_eval_return;
     j["best_eval_episode"] = sum.best_eval_episode;

@@ -23,9 +23,11 @@ struct Result {
   std::string output;  // stdout and stderr together
 };
 
-// Runs `splinerl --threads 1 ARGS` (the binary this build made) and captures its output.
-inline Result run(const std::string& args) {
-  const std::string cmd = std::string(SPLINERL_BINARY) + " --threads 1 " + args + " 2>&1";
+// Runs `splinerl --threads 1 ARGS` (the binary this build made) and captures its output;
+// `env` (e.g. "A=1 B=2") is put before it in the environment.
+inline Result run(const std::string& args, const std::string& env = "") {
+  const std::string cmd = (env.empty() ? "" : "env " + env + " ") + std::string(SPLINERL_BINARY) + " --threads 1 " +
+                          args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return {-1, "popen failed"};
   std::string out;

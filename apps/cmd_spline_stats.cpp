@@ -62,7 +62,7 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
       const std::string file = *run + "/checkpoints/latest.pt";
       try {
         torch::serialize::InputArchive ar, agent_ar, rep;
-        ar.load_from(file);
+        splinerl::train::read_checkpoint(file, ar);
         ar.read("agent", agent_ar);
         agent_ar.read("replay", rep);
         rep.read("obs", obs);

@@ -33,7 +33,6 @@ def main():
     tasks = OrderedDict()
     for r in rows:
         tasks.setdefault(r["task"], OrderedDict()).setdefault(r["group"], []).append(r)
-    cmap = plt.get_cmap("tab20" if max((len(m) for m in tasks.values()), default=0) > 10 else "tab10")
     jobs = [(task, methods, f"curves_{task.replace('/', '_')}.png", f"{task}: mean over seeds, band = one standard error")
             for task, methods in tasks.items()]
     fpath = os.path.join(d, "figures.csv")
@@ -46,6 +45,7 @@ def main():
                     title = (r["title"] or r["name"]) + f" ({r['task']}; band = one standard error)"
                     jobs.append((r["task"], sub, r["file"], title))
     for task, methods, filename, title in jobs:
+        cmap = plt.get_cmap("tab20" if len(methods) > 10 else "tab10")
         fig, ax = plt.subplots(figsize=(8, 5))
         unit = "episodes"
         for i, (method, pts) in enumerate(methods.items()):

@@ -20,17 +20,109 @@ std::string read_text_file(const std::filesystem::path& path) {
   return ss.str();
 }
 
+namespace {
+
+void sync_path(const std::filesystem::path& p, bool directory) {
+  const int fd = ::open(p.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error("cannot open " + p.string() + " to sync it: " + std::strerror(errno));
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  // Some file systems cannot sync a directory (EINVAL); the rename is then as durable as
+  // they make it.
+  if (rc != 0 && !(directory && (err == EINVAL || err == EROFS))) {
+    throw std::runtime_error("cannot sync " + p.string() + ": " + std::strerror(err));
+  }
+}
+
+}  // namespace
+
+void sync_file_and_directory(const std::filesystem::path& path) {
+  sync_path(path, false);
+  const auto parent = path.parent_path();
+  sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
+}
+
 void write_file_atomic(const std::filesystem::path& path, const std::string& content) {
   std::filesystem::path tmp = path;
   tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot write " + tmp.string());
-    out << content;
-    out.flush();
-    if (!out) throw std::runtime_error("failed writing " + tmp.string());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(errno));
+  size_t done = 0;
+  while (done < content.size()) {
+    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = errno;
+      ::close(fd);
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);  // nothing half-written is left behind
+      throw std::runtime_error("failed writing " + tmp.string() + ": " + std::strerror(err));
+    }
+    done += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    const int err = errno;
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error("failed writing " + tmp.string() + ": " + std::strerror(err));
   }
   std::filesystem::rename(tmp, path);
+  const auto parent = path.parent_path();
+  sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
+}
+
+uint64_t hash_bytes(const void* data, size_t size, uint64_t h) {
+  constexpr uint64_t kPrime = 1099511628211ull;
+  const auto* p = static_cast<const unsigned char*>(data);
+  size_t i = 0;
+  for (; i + 8 <= size; i += 8) {
+    uint64_t w;
+    std::memcpy(&w, p + i, 8);
+    h = (h ^ w) * kPrime;
+    h ^= h >> 29;
+  }
+  for (; i < size; ++i) h = (h ^ p[i]) * kPrime;
+  return h;
+}
+
+namespace {
+constexpr char kMagic[9] = "SPLCKPT2";
+void put_u64(std::string& s, uint64_t v) {
+  for (int i = 0; i < 8; ++i) s += static_cast<char>((v >> (8 * i)) & 0xff);
+}
+uint64_t get_u64(const std::string& s, size_t at) {
+  uint64_t v = 0;
+  for (int i = 7; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(s[at + static_cast<size_t>(i)]);
+  return v;
+}
+}  // namespace
+
+std::string checkpoint_trailer(uint64_t size, uint64_t h) {
+  std::string t(kMagic, 8);
+  put_u64(t, size);
+  put_u64(t, h);
+  return t;
+}
+
+size_t verify_checkpoint_bytes(const std::string& bytes, const std::filesystem::path& file) {
+  if (bytes.empty()) throw std::runtime_error("checkpoint " + file.string() + " is empty (0 bytes)");
+  if (bytes.size() < kCheckpointTrailer ||
+      bytes.compare(bytes.size() - kCheckpointTrailer, 8, kMagic, 8) != 0) {
+    throw std::runtime_error("checkpoint " + file.string() + " has no checksum trailer (" +
+                             std::to_string(bytes.size()) + " bytes): it is truncated or damaged, or not a "
+                             "splinerl checkpoint, or was written before checkpoints carried one");
+  }
+  const size_t n = bytes.size() - kCheckpointTrailer;
+  const uint64_t len = get_u64(bytes, n + 8), h = get_u64(bytes, n + 16);
+  if (len != n) {
+    throw std::runtime_error("checkpoint " + file.string() + " is damaged: its trailer says " + std::to_string(len) +
+                             " bytes of archive, the file has " + std::to_string(n));
+  }
+  if (hash_bytes(bytes.data(), n) != h) {
+    throw std::runtime_error("checkpoint " + file.string() + " is damaged: its contents do not match its checksum");
+  }
+  return n;
 }
 
 FileLock::FileLock(const std::filesystem::path& path, const std::string& busy_message) {

@@ -6,6 +6,7 @@
 
 #include <toml++/toml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <variant>
 #include <fstream>
@@ -493,6 +494,32 @@ RunConfig load_config(const std::string& path, const std::vector<std::string>& o
   std::stringstream ss;
   ss << in.rdbuf();
   return parse_config(ss.str(), overrides, path);
+}
+
+std::pair<std::vector<std::string>, std::vector<std::string>> differing_lines(const RunConfig& a, const RunConfig& b) {
+  const auto lines = [](const std::string& text) {
+    std::vector<std::string> out;
+    std::string section, line;
+    std::istringstream in(text);
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      if (line[0] == '[') {
+        section = line.substr(1, line.find(']') - 1) + ".";
+      } else {
+        out.push_back(section + line);
+      }
+    }
+    return out;
+  };
+  const auto la = lines(to_toml(a)), lb = lines(to_toml(b));
+  std::pair<std::vector<std::string>, std::vector<std::string>> d;
+  for (const auto& x : la) {
+    if (std::find(lb.begin(), lb.end(), x) == lb.end()) d.first.push_back(x);
+  }
+  for (const auto& x : lb) {
+    if (std::find(la.begin(), la.end(), x) == la.end()) d.second.push_back(x);
+  }
+  return d;
 }
 
 std::string to_toml(const RunConfig& c) {

@@ -475,22 +475,6 @@ DiskState disk_state(const SweepRun& r, const fs::path& dir) {
   return d;
 }
 
-// The lines of a configuration's TOML as section.key = value, comments left out.
-std::vector<std::string> config_lines(const std::string& text) {
-  std::vector<std::string> out;
-  std::string section, line;
-  std::istringstream in(text);
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    if (line[0] == '[') {
-      section = line.substr(1, line.find(']') - 1) + ".";
-    } else {
-      out.push_back(section + line);
-    }
-  }
-  return out;
-}
-
 // A run directory that exists must hold this run (its seed and budget aside: a resume may
 // extend a run); otherwise resuming it would continue another experiment under this name.
 void check_run_config(const SweepRun& r, const fs::path& dir, const std::string& label) {
@@ -505,14 +489,7 @@ void check_run_config(const SweepRun& r, const fs::path& dir, const std::string&
   want = config::parse_config(r.config_toml, {}, "the sweep's configuration of " + r.name);
   have.run.episodes = want.run.episodes;
   have.run.steps = want.run.steps;
-  const auto a = config_lines(config::to_toml(have)), b = config_lines(config::to_toml(want));
-  std::vector<std::string> differ, expected;
-  for (const auto& x : a) {
-    if (std::find(b.begin(), b.end(), x) == b.end()) differ.push_back(x);
-  }
-  for (const auto& x : b) {
-    if (std::find(a.begin(), a.end(), x) == a.end()) expected.push_back(x);
-  }
+  const auto [differ, expected] = config::differing_lines(have, want);
   if (differ.empty() && expected.empty()) return;
   throw std::runtime_error(label + ": run " + r.name + " in " + dir.string() +
                            " was trained with another configuration than this one's (" + r.preset_file.string() +

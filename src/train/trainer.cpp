@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -21,6 +23,7 @@
 
 #include "splinerl/agents/agent.h"
 #include "splinerl/common/runtime.h"
+#include "splinerl/common/strings.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/envs/env.h"
 #include "splinerl/train/progress.h"
@@ -116,14 +119,46 @@ std::string kernels_in_use() {
 
 constexpr const char* kEvalCsvHeader = "episode,total_steps,mean_return,std_return,min_return,max_return";
 
-// Writes `ar` to dir/name through a temporary file and a rename (DESIGN.md).
+// Writes `ar` to dir/name through a temporary file and a rename (DESIGN.md), with the
+// checksum trailer (files.h), synced before the rename and the directory after it: the
+// previous checkpoint is replaced only by a complete, durable one.
 void save_atomic(torch::serialize::OutputArchive& ar, const fs::path& dir, const std::string& name) {
   const fs::path tmp = dir / (name + ".tmp");
-  ar.save_to(tmp.string());
+  std::FILE* out = std::fopen(tmp.c_str(), "wb");
+  if (!out) throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(errno));
+  uint64_t h = kHashSeed, size = 0;
+  bool ok = true;
+  // The archive writer hands over its bytes in pieces: hash them as they go; FNV over
+  // 8-byte words needs the pieces joined, so they are kept until a whole word is there.
+  std::string pending;
+  ar.save_to([&](const void* buf, size_t n) -> size_t {
+    if (std::fwrite(buf, 1, n, out) != n) ok = false;
+    pending.append(static_cast<const char*>(buf), n);
+    const size_t whole = pending.size() / 8 * 8;
+    h = hash_bytes(pending.data(), whole, h);
+    pending.erase(0, whole);
+    size += n;
+    return n;
+  });
+  h = hash_bytes(pending.data(), pending.size(), h);
+  const std::string trailer = checkpoint_trailer(size, h);
+  if (std::fwrite(trailer.data(), 1, trailer.size(), out) != trailer.size()) ok = false;
+  if (std::fflush(out) != 0) ok = false;
+  if (ok && ::fsync(fileno(out)) != 0) ok = false;
+  const int err = errno;
+  if (std::fclose(out) != 0) ok = false;
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);  // nothing half-written is left behind; the previous one stays
+    throw std::runtime_error("cannot write checkpoint " + tmp.string() + ": " + std::strerror(err) +
+                             "; the previous checkpoint is kept");
+  }
   fs::rename(tmp, dir / name);
+  sync_file_and_directory(dir / name);
 }
 
-void save_checkpoint(const fs::path& dir, const agents::Agent& agent, const envs::Env& env, const LoopState& s) {
+void save_checkpoint(const fs::path& dir, const config::RunConfig& cfg, const agents::Agent& agent,
+                     const envs::Env& env, const LoopState& s) {
   torch::serialize::OutputArchive ar;
   torch::serialize::OutputArchive agent_ar;
   agent.save(agent_ar);
@@ -136,13 +171,35 @@ void save_checkpoint(const fs::path& dir, const agents::Agent& agent, const envs
                                   torch::kFloat64));
   ar.write("format", c10::IValue(std::string("splinerl-checkpoint-1")));
   ar.write("cpu_kernels", c10::IValue(kernels_in_use()));
+  ar.write("config", c10::IValue(config::to_toml(cfg)));  // which run it belongs to
   save_atomic(ar, dir, "latest.pt");
 }
 
-void load_checkpoint(const fs::path& file, agents::Agent& agent, envs::Env& env, LoopState& s) {
+void load_checkpoint(const fs::path& file, const config::RunConfig& cfg, agents::Agent& agent, envs::Env& env,
+                     LoopState& s) {
+  torch::serialize::InputArchive ar;
+  read_checkpoint(file, ar);
+  // A checkpoint of another run (another preset, agent or head) copied here is refused,
+  // naming what differs, before anything of it is loaded (the budget may differ: resumes
+  // extend runs). Checkpoints before this check carried no configuration.
+  c10::IValue saved_config;
+  if (ar.try_read("config", saved_config) && saved_config.isString()) {
+    config::RunConfig have;
+    try {
+      have = config::parse_config(saved_config.toStringRef(), {}, file.string());
+    } catch (const std::exception& e) {
+      throw std::runtime_error("checkpoint " + file.string() + " holds a configuration that does not parse: " +
+                               e.what());
+    }
+    have.run.episodes = cfg.run.episodes;
+    have.run.steps = cfg.run.steps;
+    const auto [extra, missing] = config::differing_lines(have, cfg);
+    if (!extra.empty() || !missing.empty()) {
+      throw std::runtime_error("checkpoint " + file.string() + " belongs to a run with another configuration: it has " +
+                               join(extra, "; ") + " where this run has " + join(missing, "; "));
+    }
+  }
   try {
-    torch::serialize::InputArchive ar;
-    ar.load_from(file.string());
     c10::IValue format;
     ar.read("format", format);
     if (!format.isString() || format.toStringRef() != "splinerl-checkpoint-1") {
@@ -316,6 +373,26 @@ void save_best(const fs::path& dir, const agents::Agent& agent, int64_t episode,
   save_atomic(ar, dir, "best.pt");
 }
 
+}  // namespace
+
+void read_checkpoint(const fs::path& file, torch::serialize::InputArchive& ar) {
+  std::string bytes;
+  try {
+    bytes = read_text_file(file);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("checkpoint " + file.string() + " cannot be read: " + e.what());
+  }
+  const size_t n = verify_checkpoint_bytes(bytes, file);
+  try {
+    ar.load_from(bytes.data(), n);
+  } catch (const c10::Error& e) {
+    std::string what = e.what_without_backtrace();
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + what.substr(0, what.find('\n')));
+  }
+}
+
+namespace {
+
 // ---- train() in its parts --------------------------------------------------------------
 
 // The files of a run directory.
@@ -364,7 +441,7 @@ void prepare_logs(const config::RunConfig& cfg, const TrainOptions& opt, const R
   if (opt.resume) {
     const fs::path latest = f.ckpt_dir / "latest.pt";
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
-    load_checkpoint(latest, agent, env, s);
+    load_checkpoint(latest, cfg, agent, env, s);
     agent.set_progress(s.total_steps, s.episode);
     const std::string episodes_text = kept_episodes(f.csv, s.episode, header);
     const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(f.eval_csv);
@@ -426,7 +503,7 @@ class TrainingLoop {
       if (due(cfg_.run.checkpoint_interval, steps_before) || done() || stop != 0) {
         LoopState snap = s_;
         snap.wall_seconds = s_.wall_seconds + elapsed();
-        save_checkpoint(f_.ckpt_dir, agent_, env_, snap);
+        save_checkpoint(f_.ckpt_dir, cfg_, agent_, env_, snap);
       }
       // Asked to stop: the checkpoint above holds this episode's end.
       if (stop != 0 && !done()) {
@@ -716,9 +793,10 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, co
     }
     throw std::runtime_error("run " + dir.string() + " has no checkpoint (" + latest.string() + ")");
   }
+  torch::serialize::InputArchive ar;
+  read_checkpoint(latest, ar);
   try {
-    torch::serialize::InputArchive ar, agent_ar;
-    ar.load_from(latest.string());
+    torch::serialize::InputArchive agent_ar;
     ar.read("agent", agent_ar);
     run.agent->load_policy(agent_ar);
     torch::Tensor episode;  // best.pt: [episode]; latest.pt: [episode, total_steps]

@@ -456,7 +456,7 @@ TEST(Eval, BestCheckpointIsThePolicyOfTheBestEvaluation) {
   { std::ofstream(d / "checkpoints" / "best.pt", std::ios::trunc) << "not a checkpoint"; }
   r = run("eval --run " + d.string() + " --checkpoint best");
   EXPECT_NE(r.code, 0);
-  EXPECT_NE(r.output.find("best.pt is unreadable"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("best.pt has no checksum trailer"), std::string::npos) << r.output;
   // A run without evaluations has no best checkpoint, and says why.
   ASSERT_EQ(run(quick("qr") + " --set run.eval_interval=0 --episodes 2 --out " + none.string()).code, 0);
   r = run("eval --run " + none.string() + " --checkpoint best");

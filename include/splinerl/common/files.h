@@ -1,6 +1,8 @@
 // Whole-file text I/O shared by the training loop and the experiments.
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -9,9 +11,31 @@ namespace splinerl {
 // The whole file as a string; raises std::runtime_error "cannot read PATH".
 std::string read_text_file(const std::filesystem::path& path);
 
-// Writes `content` to PATH.tmp and renames it over `path`, so a reader (or a run cut off
-// mid-write) never sees half a file; raises std::runtime_error naming the file.
+// Writes `content` to PATH.tmp, syncs it, renames it over `path` and syncs the directory,
+// so a reader (or a run cut off mid-write, or a machine that loses power) never sees half a
+// file, and the previous version stays until the new one is complete; raises
+// std::runtime_error naming the file.
 void write_file_atomic(const std::filesystem::path& path, const std::string& content);
+
+// Makes a file's contents and its directory entry durable (fsync of both); raises
+// std::runtime_error naming the file.
+void sync_file_and_directory(const std::filesystem::path& path);
+
+// Checkpoint files: the bytes of a LibTorch archive followed by a 24-byte trailer, the
+// magic "SPLCKPT2", the archive's length and a 64-bit hash of it (both little endian), so
+// that a truncated, zeroed or bit-flipped file is refused on load instead of being
+// trained on. kCheckpointTrailer is the trailer's size.
+constexpr size_t kCheckpointTrailer = 24;
+// A hash of `size` bytes, continued from `h` (start from kHashSeed): 64-bit FNV-1a over
+// 8-byte words, then the tail byte by byte.
+constexpr uint64_t kHashSeed = 1469598103934665603ull;
+uint64_t hash_bytes(const void* data, size_t size, uint64_t h = kHashSeed);
+// The trailer for an archive of `size` bytes with hash `h`.
+std::string checkpoint_trailer(uint64_t size, uint64_t h);
+// Checks the trailer of a checkpoint file's bytes: returns the archive's length (the bytes
+// before the trailer), or raises std::runtime_error naming `file` and what is wrong (no
+// trailer: "has no checksum"; a length or hash that does not match: damaged).
+size_t verify_checkpoint_bytes(const std::string& bytes, const std::filesystem::path& file);
 
 // An exclusive advisory lock (flock) on PATH, created if missing, held for the object's
 // lifetime and released by the kernel if the process dies. Raises std::runtime_error with

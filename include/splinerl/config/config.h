@@ -6,6 +6,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "splinerl/config/agent_config.h"
@@ -61,6 +62,10 @@ RunConfig load_config(const std::string& path, const std::vector<std::string>& o
 // The resolved configuration as TOML (every key, defaults included); parse_config of it
 // gives the same RunConfig.
 std::string to_toml(const RunConfig& config);
+
+// The lines (section.key = value, as to_toml writes them) in which two configurations
+// differ: those only `a` has, and those only `b` has.
+std::pair<std::vector<std::string>, std::vector<std::string>> differing_lines(const RunConfig& a, const RunConfig& b);
 
 // The discount of the agent run.agent names.
 double discount(const RunConfig& config);

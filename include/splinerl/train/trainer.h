@@ -18,6 +18,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <string>
@@ -26,6 +27,11 @@
 #include "splinerl/config/config.h"
 
 namespace splinerl::train {
+
+// Reads a checkpoint file (latest.pt or best.pt) into `ar` after checking its checksum
+// trailer (common/files.h); raises std::runtime_error naming the file and the problem
+// (empty, truncated, damaged, not a checkpoint) before anything uses its contents.
+void read_checkpoint(const std::filesystem::path& file, torch::serialize::InputArchive& ar);
 
 struct TrainOptions {
   std::string out_dir;     // run directory

@@ -325,30 +325,8 @@ class Study {
     config::RunConfig want = presets_.at(r.method);
     want.run.seed = r.seed;
     have.run.episodes = want.run.episodes;
-    const auto lines = [](const std::string& text) {
-      std::vector<std::string> out;
-      std::string section, line;
-      std::istringstream in(text);
-      while (std::getline(in, line)) {
-        if (line.empty() || line[0] == '#') continue;
-        if (line[0] == '[') {
-          section = line.substr(1, line.find(']') - 1) + ".";
-        } else {
-          out.push_back(section + line);
-        }
-      }
-      return out;
-    };
-    const auto a = lines(config::to_toml(have)), b = lines(config::to_toml(want));
-    std::vector<std::string> differ;
-    for (const auto& x : a) {
-      if (std::find(b.begin(), b.end(), x) == b.end()) differ.push_back(x);
-    }
-    if (differ.empty() && a.size() == b.size()) return;
-    std::vector<std::string> expected;
-    for (const auto& x : b) {
-      if (std::find(a.begin(), a.end(), x) == a.end()) expected.push_back(x);
-    }
+    const auto [differ, expected] = config::differing_lines(have, want);
+    if (differ.empty() && expected.empty()) return;
     throw std::runtime_error("study gridworld: " + r.method + " seed " + std::to_string(r.seed) + " in " +
                              r.dir.string() + " was trained with another configuration than this study's preset (" +
                              preset_paths_.at(r.method).string() + ") and --set overrides: it has " +

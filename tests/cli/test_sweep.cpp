@@ -48,14 +48,19 @@ std::map<std::string, std::string> episode_logs(const fs::path& dir) {
   return out;
 }
 
-// The smoke sweep trained once with --jobs 1: the reference the other tests compare with.
+// The smoke sweep trained once with --jobs 1: the reference the other tests compare with,
+// trained on first use (ctest runs each test in a process of its own; the tests that need
+// no reference do not pay for it).
 class Sweep : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
+  static void TearDownTestSuite() {
+    if (!ref_.empty()) fs::remove_all(ref_);
+  }
+  static void train_reference() {
+    if (!ref_.empty()) return;
     ref_ = temp_dir("ref");
     ref_run_ = run("sweep " + kSmoke + " --out " + ref_.string() + " --jobs 1");
   }
-  static void TearDownTestSuite() { fs::remove_all(ref_); }
   static fs::path ref_;
   static Result ref_run_;
 };
@@ -142,6 +147,7 @@ TEST_F(Sweep, BadSweepFilesFailBeforeAnyRunStartsNamingWhat) {
 }
 
 TEST_F(Sweep, JobsOneJobsTwoAndTwoMpiRanksGiveTheSameBytes) {
+  train_reference();
   ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
   const auto ref = episode_logs(ref_);
   ASSERT_EQ(ref.size(), 4u);
@@ -173,6 +179,7 @@ TEST_F(Sweep, JobsOneJobsTwoAndTwoMpiRanksGiveTheSameBytes) {
 }
 
 TEST_F(Sweep, KilledOutrightAndStartedAgainFinishesEveryRunOnceWithTheSameBytes) {
+  train_reference();
   ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
   const fs::path d = temp_dir("kill");
   const std::string log = (d / "first.log").string();
@@ -237,6 +244,7 @@ seeds = 2
 }
 
 TEST_F(Sweep, ARunTrainedWithAnotherConfigurationIsRefused) {
+  train_reference();
   ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
   const fs::path d = temp_dir("other");
   fs::copy(ref_, d, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
@@ -258,6 +266,7 @@ seeds = 1
 }
 
 TEST_F(Sweep, StatusOnlyAndTheSlurmScript) {
+  train_reference();
   ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
   const Result s = run("sweep --status " + ref_.string());
   ASSERT_EQ(s.code, 0) << s.output;

@@ -58,3 +58,10 @@ add_test(NAME slurm_sweep_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/slurm_sweep_test.sh ${PROJECT_BINARY_DIR}/splinerl
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(slurm_sweep_test PROPERTIES LABELS slow TIMEOUT 600)
+
+# Fault injection: DQN+SPL, DDPG+SPL and SAC+QR runs killed with SIGKILL at 20 random
+# instants each and resumed, against runs never interrupted (about 5 minutes).
+add_test(NAME kill_resume_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/kill_resume_test.sh ${PROJECT_BINARY_DIR}/splinerl
+                 ${PROJECT_SOURCE_DIR} 20)
+set_tests_properties(kill_resume_test PROPERTIES LABELS slow TIMEOUT 1800)

@@ -10,7 +10,7 @@ namespace {
 struct ReportArgs {
   std::string dir;
   double threshold = 0.0;
-  bool has_threshold = false, no_plots = false;
+  bool has_threshold = false, no_plots = false, finished_only = false;
   int points = 200;
 };
 
@@ -24,15 +24,18 @@ splinerl::cli::RegisterCommand reg({"report", "Write the report of a sweep direc
       ->check(CLI::Range(2, 100000))
       ->capture_default_str();
   sub.add_flag("--no-plots", a->no_plots, "Do not draw the PNG figures");
+  sub.add_flag("--finished-only", a->finished_only, "Leave out the runs that have not finished (named in report.md)");
   return [a, t]() -> int {
     splinerl::experiments::ReportOptions o;
     o.dir = a->dir;
     if (t->count() > 0) o.threshold = a->threshold;
     o.points = a->points;
+    o.finished_only = a->finished_only;
     if (!a->no_plots) o.plot_script = std::string(SPLINERL_SOURCE_DIR) + "/scripts/plot_sweep.py";
     o.command_line = "splinerl report " + a->dir;
     if (t->count() > 0) o.command_line += " --threshold " + std::to_string(a->threshold);
     if (a->no_plots) o.command_line += " --no-plots";
+    if (a->finished_only) o.command_line += " --finished-only";
     splinerl::experiments::write_sweep_report(o);
     std::cout << "report written to " << a->dir << "/report.md\n";
     return 0;

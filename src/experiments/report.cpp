@@ -186,11 +186,16 @@ void write_sweep_report(const ReportOptions& opt) {
   const fs::path& dir = opt.dir;
   const SweepFile sweep = read_sweep_index(dir);
   std::vector<RunData> runs;
+  std::vector<std::string> left_out;
   for (const auto& r : sweep.runs) {
     RunData d;
     d.run = r;
     const fs::path rd = dir / "runs" / r.name;
     d.status = run_status(r, dir / "runs");
+    if (opt.finished_only && d.status.state != RunState::finished && d.status.state != RunState::diverged) {
+      left_out.push_back(r.name);
+      continue;
+    }
     const std::string prefix = r.group.rfind(r.task + "/", 0) == 0 ? r.task + "/" : "";
     d.method = r.group.substr(prefix.size());
     if (fs::exists(rd / "config.toml")) {
@@ -239,8 +244,13 @@ void write_sweep_report(const ReportOptions& opt) {
   md << "Written by `" << (opt.command_line.empty() ? "splinerl report " + dir.string() : opt.command_line)
      << "` from `sweep.json` (sweep file `" << sweep.file.string() << "`). " << runs.size() << " runs: "
      << count["finished"] << " finished, " << count["running"] << " running, " << count["failed"] << " failed, "
-     << count["diverged"] << " diverged, " << count["pending"] << " pending. Runs that have not finished enter "
-     << "the curves and tables with the episodes they have logged; the every-run table says how far each got.\n\n"
+     << count["diverged"] << " diverged, " << count["pending"] << " pending"
+     << (opt.finished_only ? " of those reported; " + std::to_string(left_out.size()) +
+                                 " unfinished runs are left out (--finished-only)" +
+                                 (left_out.empty() ? "" : ": " + join(left_out)) + ".\n\n"
+                           : std::string(". Runs that have not finished enter the curves and tables with the episodes "
+                                         "they have logged; the every-run table says how far each got.\n\n"));
+  md
      << "Curves: the running score (Eq. 19, `episodes.csv`'s running_score) per episode (per env step for "
      << "budgets in steps, sampled at " << opt.points << " points: the score of the last episode ended by then), "
      << "mean over seeds with a band of one standard error of the mean (not a bootstrap). Final: the running "

@@ -395,6 +395,16 @@ TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
             "CartPole,sub,\"Only SPL\",curves_CartPole_sub.png,cartpole/qr\n"
             "HalfCheetahBullet,sub,\"Only SPL\",curves_HalfCheetahBullet_sub.png,ddpg/spl\n");
   EXPECT_NE(md.find("![Only SPL](curves_HalfCheetahBullet_sub.png)"), std::string::npos) << md;
+  // --finished-only leaves out a run without its summary, and names it.
+  fs::remove(d / "runs" / "HalfCheetahBullet/ddpg/spl/seed1" / "summary.json");
+  const Result fo = run("report " + d.string() + " --no-plots --finished-only");
+  ASSERT_EQ(fo.code, 0) << fo.output;
+  const std::string md2 = slurp(d / "report.md");
+  EXPECT_NE(md2.find("1 unfinished runs are left out (--finished-only): HalfCheetahBullet/ddpg/spl/seed1."),
+            std::string::npos)
+      << md2;
+  EXPECT_NE(md2.find("| HalfCheetahBullet | ddpg/spl | 1.500 | 3.004 | 300.0 (1) | 200.0 (2) |"), std::string::npos)
+      << md2;
   // A damaged file is named.
   write(d / "runs" / "cartpole" / "qr" / "seed0" / "episodes.csv", lead + "1,10,10,abc,0.3,10,0\n");
   const Result bad = run("report " + d.string() + " --no-plots");

@@ -30,6 +30,9 @@ struct ReportOptions {
   std::string plot_script;                  // scripts/plot_sweep.py; empty: no figures
   std::string python = "/usr/bin/python3";
   std::string command_line;                 // recorded in report.md
+  // Leave out runs that have not finished (a look at a sweep still training, at the runs
+  // it has finished); they are counted and named in report.md.
+  bool finished_only = false;
 };
 
 // Eq. 20: a method's raw test score divided by its host's (DDPG or SAC) on the same task.

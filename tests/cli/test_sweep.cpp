@@ -39,11 +39,15 @@ fs::path write(const fs::path& p, const std::string& text) {
   return p;
 }
 
-// Every episodes.csv under DIR/runs, by its path relative to DIR/runs.
+// Every run's episodes.csv under DIR/runs, by its path relative to DIR/runs. A run cut off
+// before its first checkpoint is moved aside (NAME.incomplete, kept, not a run): left out.
 std::map<std::string, std::string> episode_logs(const fs::path& dir) {
   std::map<std::string, std::string> out;
   for (const auto& e : fs::recursive_directory_iterator(dir / "runs")) {
-    if (e.path().filename() == "episodes.csv") out[fs::relative(e.path(), dir / "runs").string()] = slurp(e.path());
+    const std::string rel = fs::relative(e.path(), dir / "runs").string();
+    if (e.path().filename() == "episodes.csv" && rel.find(".incomplete") == std::string::npos) {
+      out[rel] = slurp(e.path());
+    }
   }
   return out;
 }

@@ -169,7 +169,7 @@ class SweepReader {
     for (const auto& r : out.runs) {
       if (!names.insert(r.name).second) fail("two runs are both named '" + r.name + "'");
     }
-    check_tasks(out.runs);
+    check_tasks();
     read_figures(t, out);
     return out;
   }
@@ -389,7 +389,7 @@ class SweepReader {
 
   // Every distinct task and its options, built once: an option the task does not have, or
   // a value out of its range, fails here rather than when that run starts.
-  void check_tasks(const std::vector<SweepRun>&) {
+  void check_tasks() {
     for (const auto& [key, check] : env_checks_) {
       try {
         envs::make_env(check.task, check.options);

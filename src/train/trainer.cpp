@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -128,19 +129,34 @@ void save_atomic(torch::serialize::OutputArchive& ar, const fs::path& dir, const
   if (!out) throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(errno));
   uint64_t h = kHashSeed, size = 0;
   bool ok = true;
-  // The archive writer hands over its bytes in pieces: hash them as they go; FNV over
-  // 8-byte words needs the pieces joined, so they are kept until a whole word is there.
-  std::string pending;
+  // The archive writer hands over its bytes in pieces: hash them as they go. The hash
+  // runs over 8-byte words, so a piece's last few bytes wait in `carry` for the next one;
+  // everything else is hashed in place (no copy of the archive).
+  char carry[8];
+  size_t carried = 0;
   ar.save_to([&](const void* buf, size_t n) -> size_t {
     if (std::fwrite(buf, 1, n, out) != n) ok = false;
-    pending.append(static_cast<const char*>(buf), n);
-    const size_t whole = pending.size() / 8 * 8;
-    h = hash_bytes(pending.data(), whole, h);
-    pending.erase(0, whole);
+    const char* p = static_cast<const char*>(buf);
+    size_t left = n;
+    if (carried > 0) {
+      const size_t take = std::min(left, 8 - carried);
+      std::memcpy(carry + carried, p, take);
+      carried += take;
+      p += take;
+      left -= take;
+      if (carried == 8) {
+        h = hash_bytes(carry, 8, h);
+        carried = 0;
+      }
+    }
+    const size_t whole = left / 8 * 8;
+    h = hash_bytes(p, whole, h);
+    std::memcpy(carry + carried, p + whole, left - whole);
+    carried += left - whole;
     size += n;
     return n;
   });
-  h = hash_bytes(pending.data(), pending.size(), h);
+  h = hash_bytes(carry, carried, h);
   const std::string trailer = checkpoint_trailer(size, h);
   if (std::fwrite(trailer.data(), 1, trailer.size(), out) != trailer.size()) ok = false;
   if (std::fflush(out) != 0) ok = false;

@@ -5,8 +5,10 @@
 // the ranges docs/envs.md records.
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <limits>
 #include <map>
+#include <random>
 
 #include "mujoco_test_util.h"
 #include "splinerl/envs/mujoco/ant_bullet.h"
@@ -237,6 +239,103 @@ TEST(BulletContract, RandomAndZeroActionReturnsFallInDocumentedRanges) {
       RecordProperty(task + (random ? "_random_return" : "_zero_return"), std::to_string(mean));
     }
   }
+}
+
+// A Bullet substep skips the kinematics (and centres of mass) that the last observation
+// computed (BulletEnv::step1_after). On every state a random rollout visits, the substep
+// that reuses them must give the same bits as the one that runs mj_step1 whole, in the
+// next state and in everything the step derives. Ant shows why models with a free joint
+// never reuse them: mj_kinematics normalizes qpos's quaternions in place, so running it
+// twice is not running it once.
+using mujoco::BulletEnv;
+using mujoco::MujocoEnv;
+using Stage = MujocoEnv::PositionStage;
+
+// Arrays a substep writes or reads (by name), each as its doubles.
+std::vector<std::pair<std::string, std::vector<double>>> substep_arrays(const mjModel* m, const mjData* d) {
+  auto take = [](const char* name, const double* p, int n) {
+    return std::make_pair(std::string(name), std::vector<double>(p, p + n));
+  };
+  return {take("qpos", d->qpos, m->nq),          take("qvel", d->qvel, m->nv),
+          take("qacc", d->qacc, m->nv),          take("qacc_warmstart", d->qacc_warmstart, m->nv),
+          take("xpos", d->xpos, 3 * m->nbody),   take("xipos", d->xipos, 3 * m->nbody),
+          take("ximat", d->ximat, 9 * m->nbody), take("subtree_com", d->subtree_com, 3 * m->nbody),
+          take("cdof", d->cdof, 6 * m->nv),      take("cinert", d->cinert, 10 * m->nbody),
+          take("cvel", d->cvel, 6 * m->nbody),   take("qM", d->qM, m->nM),
+          take("qfrc_bias", d->qfrc_bias, m->nv), take("qfrc_constraint", d->qfrc_constraint, m->nv),
+          take("efc_force", d->efc_force, d->nefc)};
+}
+
+// From the state of `d`, the observation's kinematics and then a substep, both ways: with
+// mj_step1 whole (as before the reuse) into `whole` and with step1_after into `reused`.
+// Returns the arrays that differ.
+void copy_state(const mjModel* m, const mjData* from, mjData* to) {
+  to->time = from->time;
+  std::copy(from->qpos, from->qpos + m->nq, to->qpos);
+  std::copy(from->qvel, from->qvel + m->nv, to->qvel);
+  std::copy(from->qacc_warmstart, from->qacc_warmstart + m->nv, to->qacc_warmstart);
+  std::copy(from->ctrl, from->ctrl + m->nu, to->ctrl);
+  std::copy(from->qfrc_applied, from->qfrc_applied + m->nv, to->qfrc_applied);
+}
+
+std::vector<std::string> reuse_differs(const mjModel* m, const mjData* d, Stage stage, mjData* whole,
+                                       mjData* reused) {
+  copy_state(m, d, whole);
+  copy_state(m, d, reused);
+  mj_kinematics(m, whole);
+  if (stage == Stage::kComPos) mj_comPos(m, whole);
+  mj_step1(m, whole);
+  mj_step2(m, whole);
+  mj_kinematics(m, reused);
+  if (stage == Stage::kComPos) mj_comPos(m, reused);
+  BulletEnv::step1_after(m, reused, stage);
+  mj_step2(m, reused);
+  std::vector<std::string> differ;
+  if (whole->ncon != reused->ncon || whole->nefc != reused->nefc) differ.push_back("ncon/nefc");
+  const auto a = substep_arrays(m, whole), b = substep_arrays(m, reused);
+  for (size_t i = 0; i < a.size() && differ.empty(); ++i) {
+    if (std::memcmp(a[i].second.data(), b[i].second.data(), sizeof(double) * a[i].second.size()) != 0) {
+      differ.push_back(a[i].first);
+    }
+  }
+  return differ;
+}
+
+template <class Task>
+int differing_states(Stage stage, int steps, int* contacts) {
+  Task env;
+  env.seed(5);
+  env.reset();
+  std::mt19937_64 g(6);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  mjData* whole = mj_makeData(env.model());
+  mjData* reused = mj_makeData(env.model());
+  int bad = 0;
+  for (int k = 0; k < steps; ++k) {
+    if (!reuse_differs(env.model(), env.data(), stage, whole, reused).empty()) ++bad;
+    *contacts += env.data()->ncon > 0;
+    Action a(env.action_space().n);
+    for (double& x : a) x = u(g);
+    if (env.step(a).done()) env.reset();
+  }
+  mj_deleteData(whole);
+  mj_deleteData(reused);
+  return bad;
+}
+
+TEST(BulletContract, ReusedKinematicsGiveTheBitsOfAWholeStep1) {
+  ASSERT_TRUE(BulletEnv::reuses_positions()) << "MuJoCo " << mj_version() << ": every substep runs mj_step1 whole";
+  int contacts = 0;
+  EXPECT_EQ(differing_states<mujoco::ReacherBullet>(Stage::kKinematics, 300, &contacts), 0);
+  EXPECT_EQ(differing_states<mujoco::InvertedDoublePendulumBullet>(Stage::kKinematics, 300, &contacts), 0);
+  EXPECT_EQ(differing_states<mujoco::Walker2DBullet>(Stage::kComPos, 300, &contacts), 0);
+  EXPECT_EQ(differing_states<mujoco::HopperBullet>(Stage::kComPos, 300, &contacts), 0);
+  EXPECT_EQ(differing_states<mujoco::HalfCheetahBullet>(Stage::kComPos, 300, &contacts), 0);
+  EXPECT_GT(contacts, 100) << "the states must include contacts with the floor";
+  int ant_contacts = 0;
+  EXPECT_GT(differing_states<mujoco::AntBullet>(Stage::kComPos, 300, &ant_contacts), 0)
+      << "kinematics run twice on Ant's free joint should differ somewhere (this is why the "
+         "models with quaternions never reuse them)";
 }
 
 }  // namespace

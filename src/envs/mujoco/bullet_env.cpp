@@ -42,10 +42,46 @@ std::array<double, 2> BulletEnv::relative_joint(int j) const {
   return {2.0 * (q - mid) / (upper - lower), 0.1 * qdot};
 }
 
+// mj_step1 of MuJoCo 2.2.2 with its first stages already done: the same calls in the same
+// order (mj_fwdPosition is mj_kinematics, mj_comPos, mj_camlight, mj_tendon, mj_crb,
+// mj_factorM, mj_collision, mj_makeConstraint, mj_transmission, mj_projectConstraint; its
+// other work is timers), so the results are the same bits. The checks come after the
+// kinematics here instead of before: a bad state raises the same warning either way.
+void BulletEnv::step1_after(const mjModel* m, mjData* d, PositionStage done) {
+  mj_checkPos(m, d);
+  mj_checkVel(m, d);
+  if (done == PositionStage::kKinematics) mj_comPos(m, d);
+  mj_camlight(m, d);
+  mj_tendon(m, d);
+  mj_crb(m, d);
+  mj_factorM(m, d);
+  mj_collision(m, d);
+  mj_makeConstraint(m, d);
+  mj_transmission(m, d);
+  mj_projectConstraint(m, d);
+  mj_sensorPos(m, d);
+  mj_energyPos(m, d);
+  mj_fwdVelocity(m, d);
+  mj_sensorVel(m, d);
+  mj_energyVel(m, d);
+  if (mjcb_control) mjcb_control(m, d);
+}
+
+bool BulletEnv::reuses_positions() { return mj_version() == kStep1Version; }
+
 void BulletEnv::physics_substep() {
   const mjModel* m = model();
   mjData* d = data();
-  mj_step1(m, d);  // positions and velocities of the state this substep starts from
+  // Positions and velocities of the state this substep starts from. The observation of the
+  // last step computed its kinematics already (refresh_derived); a step costs 2.5-3 us on
+  // the pendulums and Reacher, of which mj_kinematics is about 0.35 us.
+  const PositionStage done = reuses_positions() ? positions_derived() : PositionStage::kNone;
+  forget_positions_derived();
+  if (done == PositionStage::kNone) {
+    mj_step1(m, d);
+  } else {
+    step1_after(m, d, done);
+  }
   apply_link_damping();
   mj_step2(m, d);
   // btMultiBody::applyDeltaVeeMultiDof clamps every generalized velocity (the base's six and

@@ -33,6 +33,7 @@ BulletWalker::BulletWalker(const std::string& name, const Spec& spec, int max_st
 void BulletWalker::refresh_derived() {
   mj_kinematics(model(), data());
   mj_comPos(model(), data());
+  note_positions_derived(PositionStage::kComPos);
   mj_comVel(model(), data());
 }
 

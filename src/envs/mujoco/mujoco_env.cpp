@@ -162,6 +162,9 @@ MujocoEnv::MujocoEnv(std::string name, const std::string& model_file, int frame_
     action_space_.low.push_back(m_->actuator_ctrlrange[2 * i]);
     action_space_.high.push_back(m_->actuator_ctrlrange[2 * i + 1]);
   }
+  for (int j = 0; j < m_->njnt; ++j) {
+    quaternion_joints_ = quaternion_joints_ || m_->jnt_type[j] == mjJNT_FREE || m_->jnt_type[j] == mjJNT_BALL;
+  }
   qpos_before_.resize(m_->nq);
   action_.resize(m_->nu);
   seed(0);
@@ -175,6 +178,7 @@ MujocoEnv::~MujocoEnv() {
 void MujocoEnv::seed(std::uint64_t seed) { rng_.seed(derive_seed(seed, 1)); }
 
 Observation MujocoEnv::reset() {
+  forget_positions_derived();
   mj_resetData(m_, d_);
   reset_model(rng_);
   clear_warnings();
@@ -191,6 +195,7 @@ void MujocoEnv::set_state(const std::vector<double>& qpos, const std::vector<dou
     throw EnvError(name_ + ": set_state needs qpos of size " + std::to_string(m_->nq) +
                    " and qvel of size " + std::to_string(m_->nv));
   }
+  forget_positions_derived();
   std::copy(qpos.begin(), qpos.end(), d_->qpos);
   std::copy(qvel.begin(), qvel.end(), d_->qvel);
   clear_warnings();
@@ -270,6 +275,20 @@ Observation MujocoEnv::planar_observation() const {
   return obs;
 }
 
+void MujocoEnv::note_positions_derived(PositionStage stage) {
+  // mj_kinematics normalizes the quaternions of free and ball joints in qpos, so a second
+  // call can change their last bits: only hinge and slide joints make it repeatable. Mocap
+  // bodies move without qpos.
+  positions_stage_ = (m_->nmocap > 0 || quaternion_joints_) ? PositionStage::kNone : stage;
+  positions_qpos_.assign(d_->qpos, d_->qpos + m_->nq);
+}
+
+MujocoEnv::PositionStage MujocoEnv::positions_derived() const {
+  if (positions_stage_ == PositionStage::kNone) return PositionStage::kNone;
+  const bool same = std::memcmp(positions_qpos_.data(), d_->qpos, sizeof(double) * m_->nq) == 0;
+  return same ? positions_stage_ : PositionStage::kNone;
+}
+
 int MujocoEnv::body_id(const char* body) const {
   const int id = mj_name2id(m_, mjOBJ_BODY, body);
   if (id < 0) throw EnvError(name_ + ": model has no body '" + body + "'");
@@ -341,6 +360,7 @@ void MujocoEnv::load_state(const std::string& state) {
   Rng rng;
   rng.load(name_, rng_text);
 
+  forget_positions_derived();
   mj_resetData(m_, d_);
   d_->time = time[0];
   std::copy(qpos.begin(), qpos.end(), d_->qpos);

@@ -54,6 +54,14 @@ class BulletEnv : public MujocoEnv {
   // Bullet's link damping of the current state as generalized forces (nv values into
   // `qfrc`); needs positions and velocities computed (mj_step1 or mj_forward).
   void link_damping(double* qfrc) const;
+  // Whether a substep reuses the kinematics the last observation computed instead of
+  // running mj_step1 whole: only on the MuJoCo version whose mj_step1 it was checked
+  // against (mj_version() 222, MuJoCo 2.2.2; tests/core/test_bullet_envs.cpp holds the two
+  // paths to the same bits). Elsewhere every substep runs mj_step1.
+  static constexpr int kStep1Version = 222;
+  static bool reuses_positions();
+  // The rest of mj_step1 when `done` (kKinematics or kComPos) of it was computed already.
+  static void step1_after(const mjModel* m, mjData* d, PositionStage done);
 
  protected:
   void physics_substep() override;

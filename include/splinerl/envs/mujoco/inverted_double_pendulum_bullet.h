@@ -29,7 +29,10 @@ class InvertedDoublePendulumBullet final : public BulletEnv {
                                         int max_steps = 1000);
   // World x and z of the second pole's centre of mass (needs refresh_derived()).
   std::array<double, 2> pole2_xz() const;
-  void refresh_derived() override { mj_kinematics(model(), data()); }
+  void refresh_derived() override {
+    mj_kinematics(model(), data());
+    note_positions_derived(PositionStage::kKinematics);
+  }
 
  protected:
   void reset_model(Rng& rng) override;

@@ -119,6 +119,11 @@ class MujocoEnv : public Env {
     int nv = 0;
   };
   virtual RobotDofs robot_dofs() const { return {m_->nq, m_->nv}; }
+  // What a refresh_derived() computed of MuJoCo's position stage for the current qpos, so
+  // that the next step need not compute it again: kKinematics (mj_kinematics), kComPos
+  // (and mj_comPos after it). Forgotten by reset(), set_state() and load_state(), and
+  // worthless as soon as qpos (compared bit for bit with the copy taken then) changes.
+  enum class PositionStage { kNone = 0, kKinematics = 1, kComPos = 2 };
   // Raises EnvError if MuJoCo raised a warning since the last clear_warnings().
   void check_warnings(const char* where) const;
   void clear_warnings();
@@ -170,6 +175,11 @@ class MujocoEnv : public Env {
   int body_id(const char* body) const;
   int site_id(const char* site) const;
 
+  // Records what a refresh_derived() computed (see PositionStage) for the current qpos.
+  void note_positions_derived(PositionStage stage);
+  PositionStage positions_derived() const;
+  void forget_positions_derived() { positions_stage_ = PositionStage::kNone; }
+
  private:
   std::string name_;
   mjModel* m_ = nullptr;
@@ -184,6 +194,9 @@ class MujocoEnv : public Env {
   bool done_ = false;             // the last step ended the episode
   std::vector<double> qpos_before_;
   std::vector<double> action_;
+  PositionStage positions_stage_ = PositionStage::kNone;
+  std::vector<double> positions_qpos_;  // qpos when positions_stage_ was noted
+  bool quaternion_joints_ = false;      // the model has a free or ball joint
 };
 
 }  // namespace splinerl::envs::mujoco

@@ -33,7 +33,10 @@ class ReacherBullet final : public BulletEnv {
   static constexpr double kStuckTolerance = 0.01;
 
   explicit ReacherBullet(const std::string& name = "ReacherBullet", int max_steps = 150);
-  void refresh_derived() override { mj_kinematics(model(), data()); }
+  void refresh_derived() override {
+    mj_kinematics(model(), data());
+    note_positions_derived(PositionStage::kKinematics);
+  }
   // The arm's two joints only: the state noise leaves the target alone.
   RobotDofs robot_dofs() const override { return {2, 2}; }
   // fingertip - target (centres of mass) and the potential -100 |that|.

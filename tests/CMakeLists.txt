@@ -65,3 +65,11 @@ add_test(NAME kill_resume_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/kill_resume_test.sh ${PROJECT_BINARY_DIR}/splinerl
                  ${PROJECT_SOURCE_DIR} 20)
 set_tests_properties(kill_resume_test PROPERTIES LABELS slow TIMEOUT 1800)
+
+# Disk full (a tmpfs too small for the log, then for the checkpoints) and a read-only run
+# directory: clear errors naming the path, whole rows, an exact resume once space is freed.
+# About 5 s; needs root to mount the tmpfs and is skipped (exit 77) without it.
+add_test(NAME disk_full_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/disk_full_test.sh ${PROJECT_BINARY_DIR}/splinerl
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(disk_full_test PROPERTIES LABELS unit TIMEOUT 120 SKIP_RETURN_CODE 77)

@@ -142,4 +142,45 @@ FileLock::~FileLock() {
   if (fd_ >= 0) ::close(fd_);
 }
 
+AppendFile::AppendFile(const std::filesystem::path& path) : path_(path) {
+  fd_ = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw std::runtime_error("cannot append to " + path.string() + ": " + std::strerror(errno));
+}
+
+AppendFile::~AppendFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+AppendFile::AppendFile(AppendFile&& other) noexcept : path_(std::move(other.path_)), fd_(other.fd_) { other.fd_ = -1; }
+
+AppendFile& AppendFile::operator=(AppendFile&& other) noexcept {
+  if (this != &other) {
+    if (fd_ >= 0) ::close(fd_);
+    path_ = std::move(other.path_);
+    fd_ = other.fd_;
+    other.fd_ = -1;
+  }
+  return *this;
+}
+
+void AppendFile::append(const std::string& text) {
+  if (fd_ < 0) throw std::runtime_error("AppendFile: append to a file that is not open");
+  const off_t before = ::lseek(fd_, 0, SEEK_END);
+  size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd_, text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : EIO;
+      // Cut back the part of the row that was written; the file ends with a whole row.
+      if (before >= 0 && ::ftruncate(fd_, before) != 0) {
+        throw std::runtime_error("cannot append to " + path_.string() + ": " + std::strerror(err) +
+                                 "; and cutting off the half-written row failed: " + std::strerror(errno));
+      }
+      throw std::runtime_error("cannot append to " + path_.string() + ": " + std::strerror(err));
+    }
+    done += static_cast<size_t>(n);
+  }
+}
+
 }  // namespace splinerl

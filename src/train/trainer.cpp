@@ -167,7 +167,8 @@ void save_atomic(torch::serialize::OutputArchive& ar, const fs::path& dir, const
     std::error_code ec;
     fs::remove(tmp, ec);  // nothing half-written is left behind; the previous one stays
     throw std::runtime_error("cannot write checkpoint " + tmp.string() + ": " + std::strerror(err) +
-                             "; the previous checkpoint is kept");
+                             (fs::exists(dir / name) ? "; the previous checkpoint is kept"
+                                                     : "; there is no earlier checkpoint to resume from"));
   }
   fs::rename(tmp, dir / name);
   sync_file_and_directory(dir / name);
@@ -487,12 +488,8 @@ class TrainingLoop {
         start_updates_(agent.updates()), start_steps_(s.total_steps), t0_(std::chrono::steady_clock::now()) {
     // The statistics run.max_abs_value bounds: the loss and the largest |predicted value|.
     for (const StatSpec& spec : specs_) bounded_.push_back(spec.name == "loss" || spec.name == "q_absmax");
-    log_.open(f.csv, std::ios::app);
-    if (!log_) throw std::runtime_error("cannot append to " + f.csv.string());
-    if (cfg.run.eval_interval > 0) {
-      eval_log_.open(f.eval_csv, std::ios::app);
-      if (!eval_log_) throw std::runtime_error("cannot append to " + f.eval_csv.string());
-    }
+    log_ = AppendFile(f.csv);
+    if (cfg.run.eval_interval > 0) eval_log_ = AppendFile(f.eval_csv);
   }
 
   bool done() const {
@@ -622,23 +619,24 @@ class TrainingLoop {
   // some, gradient norms of 0, and nan for the other statistics.
   void log_episode(int64_t steps, double ret, double eps_start, const EpisodeStats& ep_stats) {
     const bool updated = ep_stats.updates > 0;
-    log_ << s_.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s_.running_score) << ','
+    std::ostringstream row;
+    row << s_.episode << ',' << steps << ',' << format_double(ret) << ',' << format_double(s_.running_score) << ','
          << format_double(eps_start) << ',' << s_.total_steps << ',' << agent_.updates();
     for (size_t i = 0; i < specs_.size(); ++i) {
       const std::string& name = specs_[i].name;
       if (name == "loss") {
-        log_ << ',' << format_double(s_.last_loss);
+        row << ',' << format_double(s_.last_loss);
       } else if (!updated) {
         const char* none = name == "grad_norm" ? "0" : "nan";
-        log_ << ',' << none;
-        if (specs_[i].reduce == Reduce::MeanAndMax) log_ << ',' << none;
+        row << ',' << none;
+        if (specs_[i].reduce == Reduce::MeanAndMax) row << ',' << none;
       } else {
-        log_ << ',' << format_double(ep_stats.value(i, specs_[i].reduce));
-        if (specs_[i].reduce == Reduce::MeanAndMax) log_ << ',' << format_double(ep_stats.value(i, Reduce::Max));
+        row << ',' << format_double(ep_stats.value(i, specs_[i].reduce));
+        if (specs_[i].reduce == Reduce::MeanAndMax) row << ',' << format_double(ep_stats.value(i, Reduce::Max));
       }
     }
-    log_ << '\n';
-    log_.flush();
+    row << '\n';
+    log_.append(row.str());
   }
 
   // An evaluation of the current policy: a row of eval.csv, and best.pt when it is the best.
@@ -646,10 +644,9 @@ class TrainingLoop {
     const auto eval_start = std::chrono::steady_clock::now();
     const EvalResult e = evaluate_during_training(cfg_, opt_, agent_, s_.episode);
     eval_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - eval_start).count();
-    eval_log_ << s_.episode << ',' << s_.total_steps << ',' << format_double(e.mean_return) << ','
-              << format_double(e.std_return) << ',' << format_double(e.min_return) << ','
-              << format_double(e.max_return) << '\n';
-    eval_log_.flush();
+    eval_log_.append(std::to_string(s_.episode) + ',' + std::to_string(s_.total_steps) + ',' +
+                     format_double(e.mean_return) + ',' + format_double(e.std_return) + ',' +
+                     format_double(e.min_return) + ',' + format_double(e.max_return) + '\n');
     if (e.mean_return > s_.best_eval) {
       s_.best_eval = e.mean_return;
       s_.best_eval_episode = s_.episode;
@@ -669,7 +666,7 @@ class TrainingLoop {
   Progress progress_;
   const int64_t start_updates_, start_steps_;
   const std::chrono::steady_clock::time_point t0_;
-  std::ofstream log_, eval_log_;
+  AppendFile log_, eval_log_;  // episodes.csv, eval.csv: whole rows or an error
   double eval_seconds_ = 0.0;              // this invocation's time in evaluations
   std::optional<EpisodeStats> last_stats_;  // the last episode of this invocation with updates
   std::string diverged_;                    // what the divergence watch found; empty: nothing

@@ -52,4 +52,26 @@ class FileLock {
   int fd_ = -1;
 };
 
+// A log file that grows by whole lines (episodes.csv, eval.csv). append() writes a row
+// completely or not at all: when the write fails (disk full, I/O error) the file is cut
+// back to its length before the row and std::runtime_error names the file and the
+// reason, so no half-written row is left and the failure is not silent.
+class AppendFile {
+ public:
+  AppendFile() = default;
+  // Opens (creating if missing) PATH for appending; raises std::runtime_error naming it.
+  explicit AppendFile(const std::filesystem::path& path);
+  ~AppendFile();
+  AppendFile(AppendFile&& other) noexcept;
+  AppendFile& operator=(AppendFile&& other) noexcept;
+  AppendFile(const AppendFile&) = delete;
+  AppendFile& operator=(const AppendFile&) = delete;
+  void append(const std::string& text);
+  bool is_open() const { return fd_ >= 0; }
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+};
+
 }  // namespace splinerl

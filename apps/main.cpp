@@ -1,15 +1,19 @@
 // splinerl command-line entry point: allocator and thread set-up, then the subcommand.
 #include <malloc.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 #include <iostream>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include <c10/util/Exception.h>
 
 #include "command.h"
 #include "splinerl/common/runtime.h"
+#include "splinerl/common/strings.h"
 
 namespace splinerl::cli {
 GlobalOptions& global_options() {
@@ -50,6 +54,23 @@ int main(int argc, char** argv) {
   }
   try {
     app.parse(argc, argv);
+  } catch (const CLI::RequiredError& e) {
+    // CLI11 reads a mistyped command as a missing one; name the word it did not know.
+    for (int i = 1; i < argc; ++i) {
+      const std::string word = argv[i];
+      if (word.empty() || word[0] == '-') {
+        if (word == "--threads") ++i;  // its value
+        continue;
+      }
+      std::vector<std::string> known;
+      for (const auto& c : cmds) known.push_back(c.name);
+      // A known command: the missing piece is one of its own required options.
+      if (std::find(known.begin(), known.end(), word) != known.end()) break;
+      std::cerr << "splinerl: error: unknown command '" << word << "' (commands: " << splinerl::join(known, ", ")
+                << "; see splinerl --help)\n";
+      return 2;
+    }
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }

@@ -106,6 +106,7 @@ class SweepReader {
 
   SweepFile read() {
     toml::table t;
+    if (!fs::is_regular_file(file_)) fail(fs::exists(file_) ? "not a regular file" : "no such file");
     try {
       t = toml::parse_file(file_.string());
     } catch (const toml::parse_error& e) {

@@ -755,9 +755,19 @@ TrainSummary write_summary(const config::RunConfig& cfg, const RunFiles& f, cons
 TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) {
   const RunFiles f(opt.out_dir);
   std::optional<FileLock> lock;
+  // A fresh run builds its task and agent first, so that a configuration they refuse (an
+  // option the task lacks, an agent for the other kind of actions) leaves no directory.
+  std::unique_ptr<envs::Env> env;
+  std::unique_ptr<agents::Agent> agent;
+  if (!opt.resume) {
+    env = make_run_env(requested, opt, 10);
+    agent = build_agent(requested, opt, *env);
+  }
   const config::RunConfig cfg = open_run_directory(requested, opt, f, lock);
-  auto env = make_run_env(cfg, opt, 10);
-  auto agent = build_agent(cfg, opt, *env);
+  if (opt.resume) {
+    env = make_run_env(cfg, opt, 10);
+    agent = build_agent(cfg, opt, *env);
+  }
   LoopState s;
   prepare_logs(cfg, opt, f, *agent, *env, s);
   TrainingLoop loop(cfg, opt, f, *agent, *env, s);

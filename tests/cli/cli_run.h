@@ -67,6 +67,15 @@ inline bool wait_until(const std::function<bool()>& ready, double seconds) {
   return ready();
 }
 
+// An empty path under the temp directory for one test's files, named after the test and
+// this process (so that tests running side by side never share one); removed if present.
+inline std::filesystem::path fresh_dir(const std::string& name) {
+  const std::filesystem::path d =
+      std::filesystem::temp_directory_path() / ("splinerl_test_" + name + "_" + std::to_string(getpid()));
+  std::filesystem::remove_all(d);
+  return d;
+}
+
 inline std::string slurp(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);
   std::stringstream ss;

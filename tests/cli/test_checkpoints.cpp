@@ -21,11 +21,7 @@ using splinerl::testing::Result;
 using splinerl::testing::run;
 using splinerl::testing::slurp;
 
-fs::path temp(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("splinerl_test_ckpt_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  return d;
-}
+fs::path temp(const std::string& name) { return splinerl::testing::fresh_dir("ckpt_" + name); }
 
 void put(const fs::path& p, const std::string& bytes) {
   std::ofstream(p, std::ios::binary | std::ios::trunc) << bytes;

@@ -19,11 +19,7 @@ using splinerl::testing::Result;
 using splinerl::testing::run;
 using splinerl::testing::slurp;
 
-fs::path fresh(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("splinerl_test_kernels_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  return d;
-}
+fs::path fresh(const std::string& name) { return splinerl::testing::fresh_dir("kernels_" + name); }
 
 // The first `lines` lines of `text`, each cut to its first `columns` cells.
 std::string head(const std::string& text, size_t lines, size_t columns) {

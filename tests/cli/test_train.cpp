@@ -26,11 +26,7 @@ using splinerl::testing::Result;
 using splinerl::testing::run;
 using splinerl::testing::slurp;
 
-fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("splinerl_test_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  return d;
-}
+using splinerl::testing::fresh_dir;
 
 // Resuming the run in `d` must fail with `needle` in its message and leave episodes.csv
 // exactly as `csv`.

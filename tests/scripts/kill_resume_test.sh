@@ -2,7 +2,8 @@
 # Fault injection (issue 20): a run killed with SIGKILL at random instants and resumed each
 # time ends with the same episodes.csv, eval.csv, summary.json (its wall times and rates
 # aside) and the same critic (its values at start states) as the run never interrupted:
-# DQN+SPL on CartPole, DDPG+SPL and SAC+QR on PointReach, KILLS (20) kills each.
+# DQN+SPL on CartPole, DDPG+SPL and SAC+QR on PointReach, KILLS (20) kills each; then a
+# sweep process, KILLS kills of its whole process group.
 # Checkpoints every episode (or every 200 steps) and evaluations every 2 make kills during a
 # checkpoint write, a log append and an evaluation likely. The kill instants come from a
 # seed the script prints; pass it back to replay a failure.
@@ -92,4 +93,30 @@ for c in "${cases[@]}"; do
   cmp -s "$t/$name-ref.values" "$t/$name.values" || fail "$name: the final critic's values differ"
   echo "kill_resume_test: $name: $survived kills of a running process ($fresh_starts fresh starts before a first checkpoint), same episodes.csv, eval.csv, summary.json and critic values; episodes logged at each kill:$at"
 done
+# A sweep process (the smoke sweep, 4 CartPole runs at --jobs 2, in its own process group),
+# SIGKILLed as a whole at KILLS random instants and started again each time: every run's
+# episodes.csv equals that of a sweep never interrupted, and a last start trains nothing.
+sweep=$src/configs/sweeps/smoke.toml
+"$bin" --threads 1 sweep "$sweep" --out "$t/sweep-ref" --jobs 2 > "$t/sweep-ref.log" 2>&1 ||
+  fail "sweep: the uninterrupted sweep failed: $(tail -3 "$t/sweep-ref.log")"
+logs() { (cd "$1/runs" && find . -name episodes.csv | sort | xargs sha256sum); }
+survived=0 tries=0
+while [ "$survived" -lt "$kills" ] && [ "$tries" -lt $((3 * kills)) ]; do
+  tries=$((tries + 1))
+  setsid "$bin" --threads 1 sweep "$sweep" --out "$t/sweep" --jobs 2 >> "$t/sweep.log" 2>&1 &
+  pid=$!
+  delay=$(/usr/bin/python3 -c "print(0.3 + ($RANDOM / 32767.0) * 3.0)")
+  sleep "$delay"
+  if kill -9 -- -"$pid" 2> /dev/null; then survived=$((survived + 1)); fi
+  wait "$pid" 2> /dev/null || true
+  # Every process of the group is gone before the next start (children die with it).
+  for _ in $(seq 100); do kill -0 -- -"$pid" 2> /dev/null || break; sleep 0.05; done
+  grep -q "4 of 4 runs already complete" "$t/sweep.log" && break
+done
+"$bin" --threads 1 sweep "$sweep" --out "$t/sweep" --jobs 2 >> "$t/sweep.log" 2>&1 ||
+  fail "sweep: the final start failed: $(tail -3 "$t/sweep.log")"
+[ "$(logs "$t/sweep-ref")" = "$(logs "$t/sweep")" ] || fail "sweep: episodes.csv differ after $survived kills"
+"$bin" --threads 1 sweep "$sweep" --out "$t/sweep" --jobs 2 > "$t/sweep-last.log" 2>&1
+grep -q "4 of 4 runs already complete; 0 to train" "$t/sweep-last.log" || fail "sweep: a finished sweep trained again"
+echo "kill_resume_test: sweep: $survived kills of the whole process group, every run's episodes.csv the same"
 echo "kill_resume_test: OK (seed $seed)"

@@ -5,6 +5,7 @@
 // "noise" is its sigma (0: the noiseless task) and "max_steps" its time limit.
 #include <cmath>
 #include <functional>
+#include <sstream>
 #include <string>
 
 #include "splinerl/envs/mujoco/ant.h"
@@ -60,13 +61,15 @@ RegistryEntry entry(const std::string& name, const std::string& summary, int obs
   e.make = [name, make](const EnvOptions& options) -> std::unique_ptr<Env> {
     const double noise = options.at("noise");
     if (noise < 0.0 || noise > kMaxNoise) {
-      throw EnvError(name + ": option 'noise' = " + std::to_string(noise) +
-                     " is outside [0, " + std::to_string(kMaxNoise) + "]");
+      std::ostringstream m;
+      m << name << ": option 'noise' = " << noise << " is outside [0, " << kMaxNoise << "]";
+      throw EnvError(m.str());
     }
     const double max_steps = options.at("max_steps");
     if (max_steps < 1 || max_steps > kMaxSteps || max_steps != std::floor(max_steps)) {
-      throw EnvError(name + ": option 'max_steps' = " + std::to_string(max_steps) +
-                     " is not an integer in [1, 1e7]");
+      std::ostringstream m;
+      m << name << ": option 'max_steps' = " << max_steps << " is not an integer in [1, 1e7]";
+      throw EnvError(m.str());
     }
     return std::make_unique<mujoco::NoisyEnv>(make(name, static_cast<int>(max_steps)), noise);
   };

@@ -770,6 +770,14 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   }
   LoopState s;
   prepare_logs(cfg, opt, f, *agent, *env, s);
+  if (opt.resume) {
+    // The budget the run now trains to goes into its config.toml (once the checkpoint and
+    // the logs were accepted: a refused resume changes nothing), so that the directory says
+    // what it holds; nothing else in the file can change on a resume.
+    const fs::path file = f.dir / "config.toml";
+    const std::string text = config::to_toml(cfg);
+    if (read_text_file(file) != text) write_file_atomic(file, text);
+  }
   TrainingLoop loop(cfg, opt, f, *agent, *env, s);
   const int stop = loop.run();
   if (!loop.diverged().empty()) {

@@ -74,6 +74,8 @@ TEST(Train, ResumeEqualsUninterruptedRunForEveryHead) {
     Result r = run("train --resume --quiet --episodes 24 --out " + split.string());
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << head;
+    // The extended budget is in the run's config.toml, which then equals the whole run's.
+    EXPECT_EQ(slurp(whole / "config.toml"), slurp(split / "config.toml")) << head;
     fs::remove_all(whole);
     fs::remove_all(split);
   }

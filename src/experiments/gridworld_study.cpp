@@ -1,10 +1,7 @@
 // The Windy Gridworld study: see include/splinerl/experiments/gridworld_study.h.
 #include "splinerl/experiments/gridworld_study.h"
 
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -26,6 +23,7 @@
 
 #include "splinerl/common/episode_log.h"
 #include "splinerl/common/files.h"
+#include "splinerl/common/process.h"
 #include "splinerl/common/strings.h"
 #include "splinerl/config/config.h"
 #include "splinerl/envs/gridworld_analysis.h"
@@ -33,7 +31,6 @@
 #include "splinerl/experiments/sweep.h"
 #include "splinerl/train/trainer.h"
 
-extern char** environ;
 
 namespace splinerl::experiments {
 namespace {
@@ -130,25 +127,6 @@ int64_t finished_episodes(const fs::path& dir) {
   } catch (const std::exception&) {
     return -1;
   }
-}
-
-// Starts `binary args...` with stdout and stderr appended to `log`; returns its pid. The
-// child stays in the study's process group, so that a Ctrl-C, a hangup or a kill of the
-// group reaches it too.
-pid_t spawn(const std::string& binary, const std::vector<std::string>& args, const fs::path& log) {
-  std::vector<char*> argv;
-  argv.push_back(const_cast<char*>(binary.c_str()));
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, binary.c_str(), &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) throw std::runtime_error("cannot start " + binary + ": " + std::strerror(rc));
-  return pid;
 }
 
 class Study {
@@ -578,12 +556,7 @@ class Study {
       plot_note_ = "Figures not drawn: " + opt_.plot_script + " not found.";
       return;
     }
-    const fs::path log = dir_ / "plot.log";
-    pid_t pid = spawn(opt_.python, {opt_.plot_script, dir_.string()}, log);
-    int status = 0;
-    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0)) {
+    if (run_process(opt_.python, {opt_.plot_script, dir_.string()}, dir_ / "plot.log") != 0) {
       plot_note_ = "Figures not drawn: " + opt_.python + " " + opt_.plot_script + " failed (see plot.log).";
       std::cerr << "[study] warning: " << plot_note_ << "\n";
     }

@@ -2,8 +2,6 @@
 #include "splinerl/experiments/report.h"
 
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -19,11 +17,11 @@
 
 #include "splinerl/common/episode_log.h"
 #include "splinerl/common/files.h"
+#include "splinerl/common/process.h"
 #include "splinerl/common/strings.h"
 #include "splinerl/config/config.h"
 #include "splinerl/experiments/sweep.h"
 
-extern char** environ;
 
 namespace splinerl::experiments {
 namespace {
@@ -440,19 +438,7 @@ void write_sweep_report(const ReportOptions& opt) {
   if (opt.plot_script.empty()) md << "\n(No figures: written with --no-plots.)\n";
   write_file_atomic(dir / "report.md", md.str());
   if (opt.plot_script.empty()) return;
-  std::vector<std::string> args = {opt.python, opt.plot_script, dir.string()};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  pid_t pid = 0;
-  if (posix_spawn(&pid, opt.python.c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
-    throw std::runtime_error("report: cannot start " + opt.python);
-  }
-  int status = 0;
-  while (waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error("report: waitpid failed");
-  }
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+  if (run_process(opt.python, {opt.plot_script, dir.string()}) != 0) {
     throw std::runtime_error("report: " + opt.plot_script + " failed (report.md and curves.csv are written)");
   }
 }

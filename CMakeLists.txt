@@ -14,6 +14,7 @@ option(SPLINERL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SPLINERL_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(SPLINERL_CCACHE "Use ccache when it is installed" ON)
 option(SPLINERL_CHECK_BLAS "Fail configuration when BLAS resolves to the reference implementation" ON)
+option(SPLINERL_PYTHON "Build the Python module (python/) when python3-torch and pybind11 are found" ON)
 
 include(cmake/Ccache.cmake)
 include(cmake/Sanitizers.cmake)
@@ -27,6 +28,9 @@ find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 
 include(cmake/CheckBlas.cmake)
+if(SPLINERL_PYTHON)
+  include(cmake/Python.cmake)  # before any target: it compiles the libraries with -fPIC
+endif()
 
 # Warnings for our own code only.
 set(SPLINERL_WARNINGS -Wall -Wextra -Wno-unused-parameter)
@@ -46,6 +50,9 @@ add_subdirectory(apps)
 if(SPLINERL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SPLINERL_PYTHON_ENABLED)
+  add_subdirectory(python)  # `import splinerl`, its pytest suite (tests/python/)
 endif()
 if(SPLINERL_BUILD_BENCH)
   find_package(benchmark QUIET)

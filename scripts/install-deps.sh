@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Installs every dependency of splinerl from Debian packages. Idempotent: when all
 # packages are already present it runs no apt command and returns in about a second.
-#   bash scripts/install-deps.sh           what the build and the tests need
-#   bash scripts/install-deps.sh --bench   also PyTorch-Python (python3-torch, the same
-#                                          LibTorch 1.13), for bench/python/ only
+#   bash scripts/install-deps.sh           what the build and the tests need, the Python
+#                                          package's too (python/: python3-torch, the same
+#                                          LibTorch 1.13, pybind11, pytest; about 30 s more
+#                                          on a fresh machine)
+#   bash scripts/install-deps.sh --bench   the same (kept for older instructions: the
+#                                          default set now has python3-torch)
 #   bash scripts/install-deps.sh --cluster also Slurm and munge (slurm-wlm), for the slow
 #                                          test of `splinerl sweep --slurm` on this machine
 set -euo pipefail
@@ -15,12 +18,13 @@ PACKAGES=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libfmt-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3-matplotlib python3-numpy
+  python3-dev python3-torch pybind11-dev python3-pybind11 python3-pytest
   libosmesa6-dev ffmpeg
   openmpi-bin
 )
 for arg in "$@"; do
   case "$arg" in
-    --bench) PACKAGES+=(python3-torch) ;;
+    --bench) ;;  # python3-torch is in the default set now (import splinerl, tests/python/)
     --cluster) PACKAGES+=(slurm-wlm munge) ;;
     *) echo "install-deps: unknown option '$arg' (known: --bench, --cluster)" >&2; exit 2 ;;
   esac

@@ -44,7 +44,8 @@ def _pin_at_import():
     if chosen["mode"] != "native" and wanted not in ("native", chosen["aten_in_use"]):
         warnings.warn(
             f"splinerl: ATen already runs its {chosen['aten_in_use']} kernels (a torch operation "
-            f"ran before `import splinerl`), not the {wanted} kernels the splinerl CLI pins; "
+            f"ran before `import splinerl`), not the {wanted} kernels the splinerl CLI would use "
+            f"here (ATEN_CPU_CAPABILITY={wanted}); "
             "a loaded policy's numbers may then differ from the CLI's in the last bits. Import "
             f"splinerl first, or start Python with ATEN_CPU_CAPABILITY={wanted}.",
             RuntimeWarning, stacklevel=3)

@@ -9,11 +9,11 @@ task), stepped three ways with a reset after every ended episode, all from the s
   binding     a Python loop over the extension's Env.step (action in, NumPy observation,
               reward and flags out: what crossing the boundary costs);
   Gymnasium   a Python loop over splinerl.make_env(...).step, the 5-tuple API.
-Prints a markdown table: steps per second (median of --repeats) and the microseconds the
-Python side adds per step.
+The three alternate, run by run, and each is timed on this thread's CPU clock; the table
+takes each one's fastest of --repeats runs (other processes on the machine then cost little),
+as steps per CPU second, and the microseconds the Python side adds per step.
 """
 import argparse
-import statistics
 import time
 
 import numpy as np
@@ -33,21 +33,21 @@ def actions_for(env, n, rng):
 
 
 def python_loop(step, reset, actions):
-    t = time.perf_counter()
+    t = time.thread_time()
     for a in actions:
         out = step(a)
         if out[2] or out[3]:
             reset()
-    return time.perf_counter() - t
+    return time.thread_time() - t
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=20000)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--tasks", default=",".join(TASKS))
     args = ap.parse_args()
-    print(f"{args.steps} steps per run, median of {args.repeats} runs\n")
+    print(f"{args.steps} steps per run, fastest of {args.repeats} runs (thread CPU time)\n")
     print("| task | C++ (steps/s) | binding (steps/s) | Gymnasium API (steps/s) | Gymnasium / C++ "
           "| Python adds per step (us) |")
     print("|---|---|---|---|---|---|")
@@ -64,7 +64,7 @@ def main():
             binding.append(python_loop(core.step, core.reset, actions))
             env.reset(seed=r)
             gym.append(python_loop(env.step, env.reset, actions))
-        c, b, g = (statistics.median(x) for x in (cpp, binding, gym))
+        c, b, g = (min(x) for x in (cpp, binding, gym))
         n = args.steps
         print(f"| {task} | {n / c:,.0f} | {n / b:,.0f} | {n / g:,.0f} | {c / g:.0%} | {(g - c) / n * 1e6:.2f} |",
               flush=True)

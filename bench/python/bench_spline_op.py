@@ -11,12 +11,11 @@ N = 32), plus a larger batch. "ours" is splinerl.spline_quantiles / spline_mean 
 kernel and its analytic backward, one autograd node); "plain" is Eq. 11-13 and the
 closed-form bin integral written with PyTorch operators, autograd for the backward
 (bench/python/bench_update.py's spline_quantiles / spline_mean, which its --check-spline
-compares with `splinerl spline-eval`). One thread. Prints a markdown table of the median
-microseconds per call over --repeats runs of --calls calls.
+compares with `splinerl spline-eval`). One thread. Prints a markdown table of microseconds
+per call: the fastest of --repeats runs of --calls calls, on this thread's CPU clock.
 """
 import argparse
 import os
-import statistics
 import sys
 import time
 
@@ -39,11 +38,11 @@ def timed(fn, calls, repeats, warmup=20):
         fn()
     runs = []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = time.thread_time()
         for _ in range(calls):
             fn()
-        runs.append((time.perf_counter() - t) / calls * 1e6)
-    return statistics.median(runs)
+        runs.append((time.thread_time() - t) / calls * 1e6)
+    return min(runs)
 
 
 def main():
@@ -53,7 +52,7 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(1)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, kernels {splinerl.cpu_kernels()['openblas']}"
-          f"/{splinerl.cpu_kernels()['aten_in_use']}, median of {args.repeats} x {args.calls} calls\n")
+          f"/{splinerl.cpu_kernels()['aten_in_use']}, fastest of {args.repeats} x {args.calls} calls (thread CPU time)\n")
     print("| case | params [B, A, 3K+1] | N | quantiles: ours (us) | plain (us) | plain / ours "
           "| mean: ours (us) | plain (us) | plain / ours | max abs difference |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -5,7 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <chrono>
+#include <time.h>
+
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -66,6 +67,12 @@ envs::Action to_action(const Env& env, bool discrete, const py::handle& a) {
   return envs::Action(arr.data(), arr.data() + arr.size());
 }
 
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 }  // namespace
 
 void bind_envs(py::module_& m) {
@@ -123,14 +130,14 @@ void bind_envs(py::module_& m) {
       [](Task& t, const std::vector<std::vector<double>>& actions, std::uint64_t seed) {
         t.env->seed(seed);
         t.env->reset();
-        const auto start = std::chrono::steady_clock::now();
+        const double start = thread_cpu_seconds();
         for (const auto& a : actions) {
           if (t.env->step(a).done()) t.env->reset();
         }
-        return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        return thread_cpu_seconds() - start;
       },
       py::arg("env"), py::arg("actions"), py::arg("seed"),
-      "Seconds the C++ loop takes for these actions (benchmark baseline)");
+      "CPU seconds (this thread's) the C++ loop takes for these actions (benchmark baseline)");
   m.def("list_envs", [] {
     py::list out;
     for (const auto& info : envs::list_envs()) {

@@ -35,17 +35,20 @@ set(SPLINERL_PYTHON_INSTALL_DIR ${_py_platlib} CACHE PATH
 install(DIRECTORY ${SPLINERL_PYTHON_PACKAGE_DIR} DESTINATION ${SPLINERL_PYTHON_INSTALL_DIR}
         COMPONENT python EXCLUDE_FROM_ALL PATTERN __pycache__ EXCLUDE)
 
-# tests/python/: pytest, one ctest test per file, in the default suite. The tests compare
-# with the CLI, so they run with the kernels the CLI pins (docs/python.md, "CPU kernels").
+# tests/python/: pytest, one ctest test per file, in the default suite, each with its own
+# temporary directory (ctest -j runs them side by side). The tests compare with the CLI; the
+# package pins the CPU kernels at import by the CLI's own rule (docs/python.md, "CPU
+# kernels"), so the environment is left as it is.
 if(SPLINERL_BUILD_TESTS AND SPLINERL_PYTEST_FOUND)
   file(GLOB _py_tests CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/python/test_*.py)
   foreach(_t ${_py_tests})
     get_filename_component(_name ${_t} NAME_WE)
     add_test(NAME python_${_name}
-             COMMAND ${SPLINERL_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${_t}
+             COMMAND ${SPLINERL_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                     --basetemp=${PROJECT_BINARY_DIR}/pytest-${_name} ${_t}
              WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/tests/python)
     set_tests_properties(python_${_name} PROPERTIES
         LABELS "integration;python" TIMEOUT 300
-        ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;SPLINERL_BINARY=${PROJECT_BINARY_DIR}/splinerl;SPLINERL_SOURCE_DIR=${PROJECT_SOURCE_DIR};OPENBLAS_CORETYPE=Haswell;ATEN_CPU_CAPABILITY=avx2;PYTHONDONTWRITEBYTECODE=1")
+        ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;SPLINERL_BINARY=${PROJECT_BINARY_DIR}/splinerl;SPLINERL_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
   endforeach()
 endif()

@@ -18,6 +18,7 @@ Options (keyword-only, the C++ SplineOptions; defaults from spline_default_optio
   scale_map ("exp": Eq. 13's exp(alpha), or "softplus"), derivative_scale ("range" or
   "absolute"). Bad arguments raise ValueError with the C++ message, which names the argument.
 """
+import numbers
 from collections import namedtuple
 
 import torch
@@ -120,7 +121,7 @@ def spline_mean(params, **options):
 def spline_cvar(params, alpha, **options):
     """The lower-tail CVaR at level alpha in (0, 1] [...]: (1/alpha) * the integral of F^{-1}
     over [0, alpha] (the mean of the worst alpha of returns; alpha = 1 is the mean)."""
-    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)):
+    if isinstance(alpha, bool) or not isinstance(alpha, numbers.Real):
         raise TypeError(f"spline: alpha must be a number in (0, 1], got {type(alpha).__name__}")
     tau = torch.empty(0, dtype=_dtype_of(params) if _is_tensorish(params) else torch.float64)
     return _forward(params, tau, mean=False, cvar_alpha=alpha, slopes=False, knots=False,

@@ -44,17 +44,23 @@ class OffscreenGL {
       throw std::runtime_error(std::string("render: cannot load OSMesa (install libosmesa6): ") + dlerror());
     }
     auto create = reinterpret_cast<CreateContextExtFn>(dlsym(lib_, "OSMesaCreateContextExt"));
-    auto make_current = reinterpret_cast<MakeCurrentFn>(dlsym(lib_, "OSMesaMakeCurrent"));
+    make_current_ = reinterpret_cast<MakeCurrentFn>(dlsym(lib_, "OSMesaMakeCurrent"));
     destroy_ = reinterpret_cast<DestroyContextFn>(dlsym(lib_, "OSMesaDestroyContext"));
-    if (!create || !make_current || !destroy_) throw std::runtime_error("render: OSMesa lacks its API");
+    if (!create || !make_current_ || !destroy_) throw std::runtime_error("render: OSMesa lacks its API");
     ctx_ = create(kOSMesaRGBA, 24, 8, 0, nullptr);
     if (!ctx_) throw std::runtime_error("render: OSMesaCreateContextExt failed");
-    if (!make_current(ctx_, buffer_.data(), kGLUnsignedByte, width, height)) {
+    if (!make_current_(ctx_, buffer_.data(), kGLUnsignedByte, width, height)) {
+      destroy_(ctx_);
+      ctx_ = nullptr;
       throw std::runtime_error("render: OSMesaMakeCurrent failed");
     }
   }
   ~OffscreenGL() {
-    if (ctx_) destroy_(ctx_);
+    if (!ctx_) return;
+    // Unbound before it is destroyed. (OSMesa itself still keeps 480 bytes of the
+    // framebuffer OSMesaMakeCurrent made, unbound or not; tests/lsan.supp.)
+    make_current_(nullptr, nullptr, 0, 0, 0);
+    destroy_(ctx_);
   }
   OffscreenGL(const OffscreenGL&) = delete;
   OffscreenGL& operator=(const OffscreenGL&) = delete;
@@ -62,6 +68,7 @@ class OffscreenGL {
  private:
   void* lib_ = nullptr;
   OSMesaContextT ctx_ = nullptr;
+  MakeCurrentFn make_current_ = nullptr;
   DestroyContextFn destroy_ = nullptr;
   std::vector<unsigned char> buffer_;
 };

@@ -294,7 +294,8 @@ std::vector<std::string> reuse_differs(const mjModel* m, const mjData* d, Stage 
   if (whole->ncon != reused->ncon || whole->nefc != reused->nefc) differ.push_back("ncon/nefc");
   const auto a = substep_arrays(m, whole), b = substep_arrays(m, reused);
   for (size_t i = 0; i < a.size() && differ.empty(); ++i) {
-    if (std::memcmp(a[i].second.data(), b[i].second.data(), sizeof(double) * a[i].second.size()) != 0) {
+    if (!a[i].second.empty() &&  // memcmp of an empty vector's null data() is undefined
+        std::memcmp(a[i].second.data(), b[i].second.data(), sizeof(double) * a[i].second.size()) != 0) {
       differ.push_back(a[i].first);
     }
   }

@@ -99,13 +99,17 @@ done
 sweep=$src/configs/sweeps/smoke.toml
 "$bin" --threads 1 sweep "$sweep" --out "$t/sweep-ref" --jobs 2 > "$t/sweep-ref.log" 2>&1 ||
   fail "sweep: the uninterrupted sweep failed: $(tail -3 "$t/sweep-ref.log")"
-logs() { (cd "$1/runs" && find . -name episodes.csv | sort | xargs sha256sum); }
+# Every run's log; a run cut off before its first checkpoint is moved aside as
+# NAME.incomplete and restarted, and is not one of the sweep's runs.
+logs() { (cd "$1/runs" && find . -name episodes.csv -not -path '*.incomplete*' | sort | xargs sha256sum); }
 survived=0 tries=0
 while [ "$survived" -lt "$kills" ] && [ "$tries" -lt $((3 * kills)) ]; do
   tries=$((tries + 1))
   setsid "$bin" --threads 1 sweep "$sweep" --out "$t/sweep" --jobs 2 >> "$t/sweep.log" 2>&1 &
   pid=$!
-  delay=$(/usr/bin/python3 -c "print(0.3 + ($RANDOM / 32767.0) * 3.0)")
+  # 0.3 to 1.2 s: start-up takes about 0.5 s, so each start gets a little further and the
+  # 10-second sweep is killed at least 20 times before it finishes (16 with up to 1.5 s).
+  delay=$(/usr/bin/python3 -c "print(0.3 + ($RANDOM / 32767.0) * 0.9)")
   sleep "$delay"
   if kill -9 -- -"$pid" 2> /dev/null; then survived=$((survived + 1)); fi
   wait "$pid" 2> /dev/null || true

@@ -24,14 +24,8 @@ fail() { echo "disk_full_test: FAIL: $*" >&2; exit 1; }
 
 cfg=$src/configs/cartpole/spl.toml
 sets=(--set run.checkpoint_interval=10 --set run.eval_interval=20 --set run.eval_episodes=2)
-strip_summary() {  # summary.json without the fields that measure time
-  /usr/bin/python3 -c "
-import json, sys
-j = json.load(open(sys.argv[1]))
-for k in ('wall_seconds', 'updates_per_second', 'steps_per_second'):
-    j.pop(k, None)
-print(json.dumps(j, sort_keys=True))" "$1"
-}
+# shellcheck source=lib.sh
+. "$(dirname "$0")/lib.sh"  # strip_summary
 digest() { (cd "$1" && find . -type f ! -name .lock | sort | xargs sha256sum); }
 
 "$bin" --threads 1 train --quiet --config "$cfg" --seed 3 --episodes 60 "${sets[@]}" --out "$t/ref" \

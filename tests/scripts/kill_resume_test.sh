@@ -27,14 +27,8 @@ cases=(
   "sac-qr|sac/qr|--steps 6000|--set run.env=PointReach --set agent.learning_starts=300 --set agent.random_steps=300 --set agent.replay_capacity=5000 --set run.checkpoint_interval=200 --set run.eval_interval=400 --set run.eval_episodes=2"
 )
 
-strip_summary() {  # summary.json without the fields that measure time
-  /usr/bin/python3 -c "
-import json, sys
-j = json.load(open(sys.argv[1]))
-for k in ('wall_seconds', 'updates_per_second', 'steps_per_second'):
-    j.pop(k, None)
-print(json.dumps(j, sort_keys=True))" "$1"
-}
+# shellcheck source=lib.sh
+. "$(dirname "$0")/lib.sh"  # strip_summary
 
 for c in "${cases[@]}"; do
   IFS='|' read -r name preset budget sets <<< "$c"

@@ -12,7 +12,8 @@
 // Profile one update's operators (self time per operator, from ATen's RecordFunction
 // callbacks; the shares, not the absolute times, are what to read, since the callbacks
 // themselves cost time):
-//   ./build/bench/bench_agents --profile ddpg/spl [--updates 2000]
+//   ./build/bench/bench_agents --profile ddpg/spl [--updates 2000]   [--by-caller]
+//     (cartpole/<preset>: a DQN preset; --by-caller keys each operator by its outermost caller)
 // docs/benchmarks.md ("DDPG and SAC updates against PyTorch-Python") has the figures;
 // bench/python/bench_update.py is the same update in PyTorch-Python.
 #include <ATen/record_function.h>
@@ -42,20 +43,33 @@ std::unique_ptr<splinerl::agents::Agent> make_filled_agent(const std::string& ag
   const std::string path = std::string(SPLINERL_SOURCE_DIR) + "/configs/" + agent + "/" + head + ".toml";
   // The replay buffer holds what is filled (the preset's 1,000,000 would only cost memory).
   auto cfg = splinerl::config::load_config(path, {"agent.replay_capacity=" + std::to_string(kFill)});
+  // "cartpole/<preset>": the DQN presets at bench_dqn's sizes (4 observations, 2 actions),
+  // for --profile; otherwise the continuous sizes above.
+  const bool discrete = agent == "cartpole";
+  const int64_t obs_dim = discrete ? 4 : kObs;
   splinerl::envs::ActionSpace space;
-  space.kind = splinerl::envs::ActionSpace::Kind::Box;
-  space.n = kAct;
-  space.low.assign(kAct, -1.0);
-  space.high.assign(kAct, 1.0);
-  auto a = splinerl::agents::make_agent(cfg, kObs, space);
+  if (discrete) {
+    space.kind = splinerl::envs::ActionSpace::Kind::Discrete;
+    space.n = 2;
+  } else {
+    space.kind = splinerl::envs::ActionSpace::Kind::Box;
+    space.n = kAct;
+    space.low.assign(kAct, -1.0);
+    space.high.assign(kAct, 1.0);
+  }
+  auto a = splinerl::agents::make_agent(cfg, obs_dim, space);
   std::mt19937_64 rng(1);
   std::normal_distribution<double> n(0.0, 1.0);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<double> s(kObs), s2(kObs), act(kAct);
+  std::vector<double> s(obs_dim), s2(obs_dim), act(discrete ? 1 : kAct);
   for (int i = 0; i < kFill; ++i) {
     for (auto& x : s) x = n(rng);
     for (auto& x : s2) x = n(rng);
-    for (auto& x : act) x = u(rng);
+    if (discrete) {
+      act[0] = i % 2;
+    } else {
+      for (auto& x : act) x = u(rng);
+    }
     a->observe(s, act, n(rng), s2, i % 200 == 199);
   }
   return a;
@@ -85,6 +99,7 @@ struct Frame {
 
 struct Recorder {
   bool record_gemms = false, time_ops = false;
+  bool by_caller = false;  // --by-caller: each operator keyed by the outermost one it runs in
   std::vector<Gemm> gemms;
   std::map<std::string, OpTime> ops;
   std::vector<Frame> stack;
@@ -110,7 +125,11 @@ std::unique_ptr<at::ObserverContext> on_start(const at::RecordFunction& fn) {
       }
     }
   }
-  if (g_rec->time_ops) g_rec->stack.push_back({name, std::chrono::steady_clock::now(), 0.0});
+  if (g_rec->time_ops) {
+    std::string key = name;
+    if (g_rec->by_caller && !g_rec->stack.empty()) key = g_rec->stack.front().name + " > " + key;
+    g_rec->stack.push_back({std::move(key), std::chrono::steady_clock::now(), 0.0});
+  }
   return nullptr;
 }
 
@@ -191,7 +210,7 @@ void BM_GemmFloor(benchmark::State& state, std::string agent, std::string head) 
 }
 
 // --profile AGENT/HEAD: self time per operator over `updates` updates.
-int profile(const std::string& which, int updates) {
+int profile(const std::string& which, int updates, bool by_caller) {
   torch::set_num_threads(1);
   const auto slash = which.find('/');
   if (slash == std::string::npos) {
@@ -207,6 +226,7 @@ int profile(const std::string& which, int updates) {
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / updates;
   Recorder rec;
   rec.time_ops = true;
+  rec.by_caller = by_caller;
   t0 = std::chrono::steady_clock::now();
   recording(rec, [&] {
     for (int i = 0; i < updates; ++i) a->update();
@@ -242,17 +262,20 @@ int main(int argc, char** argv) {
   splinerl::configure_allocator();
   std::string which;
   int updates = 2000;
+  bool by_caller = false;
   std::vector<char*> rest;
   for (int i = 0; i < argc; ++i) {
     if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc) {
       which = argv[++i];
+    } else if (std::strcmp(argv[i], "--by-caller") == 0) {
+      by_caller = true;
     } else if (std::strcmp(argv[i], "--updates") == 0 && i + 1 < argc) {
       updates = std::max(1, std::atoi(argv[++i]));
     } else {
       rest.push_back(argv[i]);
     }
   }
-  if (!which.empty()) return profile(which, updates);
+  if (!which.empty()) return profile(which, updates, by_caller);
   for (const auto& [agent, heads] : kCombos) {
     for (const auto& head : heads) {
       benchmark::RegisterBenchmark(("update/" + agent + "/" + head).c_str(), BM_Update, agent, head)

@@ -9,6 +9,7 @@
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
 #include "splinerl/nets/mlp.h"
+#include "splinerl/nets/optim.h"
 
 namespace {
 
@@ -50,6 +51,50 @@ void BM_GradNorm(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(splinerl::nets::grad_norm(params));
 }
 
+// One optimizer step (zero_grad + step; the gradients are fixed) over the parameters the
+// update/qr row trains, with LibTorch's Adam and with the flat-buffer FusedAdam that the
+// agents use (issue 19). The two give the same bits (tests/core/test_optim.cpp).
+template <bool kFused>
+void BM_AdamStep(benchmark::State& state) {
+  torch::set_num_threads(1);
+  torch::manual_seed(0);
+  splinerl::nets::Mlp mlp(4, std::vector<int64_t>{128, 128});
+  torch::nn::Linear out(128, 16);
+  std::vector<torch::Tensor> params = mlp->parameters();
+  for (const auto& p : out->parameters()) params.push_back(p);
+  auto grads = [&] {
+    torch::Tensor y = out->forward(mlp->forward(torch::randn({32, 4})));
+    y.pow(2).mean().backward();
+  };
+  if constexpr (kFused) {
+    splinerl::nets::FusedAdam adam(params, splinerl::nets::FusedAdamOptions{});
+    grads();
+    for (auto _ : state) adam.step();
+  } else {
+    torch::optim::Adam adam(params, torch::optim::AdamOptions(1e-3));
+    grads();
+    for (auto _ : state) adam.step();
+  }
+}
+
+void BM_ZeroGrad(benchmark::State& state, bool fused) {
+  torch::set_num_threads(1);
+  splinerl::nets::Mlp mlp(4, std::vector<int64_t>{128, 128});
+  torch::nn::Linear out(128, 16);
+  std::vector<torch::Tensor> params = mlp->parameters();
+  for (const auto& p : out->parameters()) params.push_back(p);
+  out->forward(mlp->forward(torch::randn({32, 4}))).sum().backward();
+  splinerl::nets::FusedAdam fa(params, splinerl::nets::FusedAdamOptions{});
+  torch::optim::Adam ta(params, torch::optim::AdamOptions(1e-3));
+  for (auto _ : state) {
+    if (fused) {
+      fa.zero_grad();
+    } else {
+      ta.zero_grad();
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -59,6 +104,10 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark(("act/" + p).c_str(), BM_Act, p)->Unit(benchmark::kMicrosecond);
   }
   benchmark::RegisterBenchmark("grad_norm/qr", BM_GradNorm)->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("adam_step/qr/torch", BM_AdamStep<false>)->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("adam_step/qr/fused", BM_AdamStep<true>)->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("zero_grad/qr/torch", BM_ZeroGrad, false)->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("zero_grad/qr/fused", BM_ZeroGrad, true)->Unit(benchmark::kMicrosecond);
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
 }

@@ -19,3 +19,11 @@ target_include_directories(splinerl_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_options(splinerl_core PRIVATE ${SPLINERL_WARNINGS})
 target_link_libraries(splinerl_core PUBLIC splinerl_envs tomlplusplus::tomlplusplus)
 splinerl_use_torch(splinerl_core)
+
+# The optimizer and loss loops must round where LibTorch rounds (*_kernels.cpp): no
+# multiply-add fused by the compiler, sqrt without errno (so that it vectorizes); torch-free,
+# so no precompiled header.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/nets/optim_kernels.cpp
+                            ${CMAKE_CURRENT_SOURCE_DIR}/losses/loss_kernels.cpp PROPERTIES
+  COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno"
+  SKIP_PRECOMPILE_HEADERS ON)

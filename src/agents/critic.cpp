@@ -22,19 +22,23 @@ Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_
   // fraction proposal) gets its own RMSProp (Appendix A.2).
   std::vector<Tensor> main = online_->body->parameters();
   for (auto& p : online_->head->main_parameters()) main.push_back(p);
-  optimizer_ = std::make_unique<torch::optim::Adam>(
-      main, torch::optim::AdamOptions(o.lr).eps(o.adam_eps).weight_decay(o.weight_decay));
+  nets::FusedAdamOptions adam;
+  adam.lr = o.lr;
+  adam.eps = o.adam_eps;
+  adam.weight_decay = o.weight_decay;
+  optimizer_ = std::make_unique<nets::FusedAdam>(main, adam);
   auto aux = online_->head->auxiliary_parameters();
   if (!aux.empty()) {
-    aux_optimizer_ =
-        std::make_unique<torch::optim::RMSprop>(aux, torch::optim::RMSpropOptions(online_->head->auxiliary_lr()));
+    nets::FusedRmspropOptions rms;
+    rms.lr = online_->head->auxiliary_lr();
+    aux_optimizer_ = std::make_unique<nets::FusedRmsprop>(aux, rms);
   }
 }
 
 double Critic::step(const Tensor& loss) {
   optimizer_->zero_grad();
   loss.backward();
-  const std::vector<Tensor>& params = optimizer_->param_groups()[0].params();
+  const std::vector<Tensor>& params = optimizer_->params();
   double norm;
   if (options_.max_grad_norm > 0) {
     norm = torch::nn::utils::clip_grad_norm_(params, options_.max_grad_norm);  // the norm before clipping

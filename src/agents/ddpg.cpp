@@ -39,8 +39,7 @@ DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, in
   target_actor_ = nets::DeterministicActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
   nets::hard_update(*target_actor_, *actor_);
   for (auto& p : target_actor_->parameters()) p.set_requires_grad(false);
-  actor_optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(),
-                                                          torch::optim::AdamOptions(config.actor_lr).eps(config.adam_eps));
+  actor_optimizer_ = std::make_unique<nets::FusedAdam>(actor_->parameters(), adam_options(config.actor_lr, config.adam_eps));
   CriticOptions co;
   co.input_dim = obs_dim + action_dim_;
   co.num_actions = 1;

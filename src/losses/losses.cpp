@@ -1,10 +1,21 @@
 #include "splinerl/losses/losses.h"
 
+#include "loss_kernels.h"
+
+#include <torch/csrc/autograd/function.h>
+#include <torch/csrc/autograd/functions/utils.h>
+
+#include <cmath>
+
 namespace splinerl::losses {
 
 using torch::Tensor;
+using torch::autograd::variable_list;
 
-Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& target, double kappa) {
+namespace {
+
+// The checks both versions of the quantile Huber loss make; returns taus as [1 or B, N].
+Tensor checked_taus(const Tensor& pred, const Tensor& taus, const Tensor& target, double kappa) {
   TORCH_CHECK(pred.dim() == 2, "quantile_huber: pred must be [B, N], got ", pred.sizes());
   TORCH_CHECK(target.dim() == 2 && target.size(0) == pred.size(0),
               "quantile_huber: target must be [B, M] with B = ", pred.size(0), ", got ", target.sizes());
@@ -14,6 +25,13 @@ Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& targ
   TORCH_CHECK(t.dim() == 2 && t.size(-1) == pred.size(1) && (t.size(0) == 1 || t.size(0) == pred.size(0)),
               "quantile_huber: taus must be [B, N], [1, N] or [N] with N = ", pred.size(1), ", got ",
               taus.sizes());
+  return t;
+}
+
+}  // namespace
+
+Tensor quantile_huber_reference(const Tensor& pred, const Tensor& taus, const Tensor& target, double kappa) {
+  const Tensor t = checked_taus(pred, taus, target, kappa);
   // delta_ij = target_j - pred_i : [B, N, M]
   Tensor delta = target.detach().unsqueeze(1) - pred.unsqueeze(2);
   Tensor abs_delta = delta.abs();
@@ -21,6 +39,68 @@ Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& targ
   Tensor huber = torch::where(abs_delta <= kappa, 0.5 * delta * delta, kappa * (abs_delta - 0.5 * kappa));
   Tensor weight = (t.unsqueeze(2) - (delta.detach() < 0).to(pred.scalar_type())).abs();
   return (weight * huber).mean(2).sum(1);
+}
+
+namespace {
+
+// The fused loss's one autograd node: from the saved delta and taus, the gradient of pred
+// as the reference's graph computes it (its elementwise steps in loss_kernels.cpp; the sum
+// over the M targets by ATen's own reduction, the one the reference's broadcast backward
+// runs).
+struct QuantileHuberBackward : public torch::autograd::Node {
+  Tensor delta, taus;
+  double kappa = 1.0;
+  std::string name() const override { return "QuantileHuberBackward"; }
+  void release_variables() override {
+    delta.reset();
+    taus.reset();
+  }
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(delta.defined(), "quantile_huber: backward through the graph a second time; use retain_graph=true");
+    const Tensor g = grads[0].contiguous();
+    const int64_t B = delta.size(0), N = delta.size(1), M = delta.size(2);
+    Tensor minus_grad_delta = torch::empty_like(delta);
+    AT_DISPATCH_FLOATING_TYPES(delta.scalar_type(), "quantile_huber_backward", [&] {
+      kernels::quantile_huber_backward<scalar_t>(delta.data_ptr<scalar_t>(), taus.data_ptr<scalar_t>(),
+                                                 g.data_ptr<scalar_t>(), B, N, M, taus.size(0), kappa,
+                                                 minus_grad_delta.data_ptr<scalar_t>());
+    });
+    return {minus_grad_delta.sum(2)};
+  }
+};
+
+}  // namespace
+
+Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& target, double kappa) {
+  const Tensor t0 = checked_taus(pred, taus, target, kappa);
+  const auto type = pred.scalar_type();
+  // Mixed dtypes promote in the reference (a float64 tau makes the loss float64): those, and
+  // anything but CPU floating point, take it.
+  if ((type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() ||
+      t0.scalar_type() != type || target.scalar_type() != type) {
+    return quantile_huber_reference(pred, taus, target, kappa);
+  }
+  const Tensor p = pred.detach().contiguous();
+  const Tensor t = t0.contiguous();
+  const Tensor z = target.detach().contiguous();
+  const int64_t B = p.size(0), N = p.size(1), M = z.size(1);
+  Tensor delta = torch::empty({B, N, M}, p.options());
+  Tensor weighted = torch::empty({B, N, M}, p.options());
+  AT_DISPATCH_FLOATING_TYPES(type, "quantile_huber", [&] {
+    kernels::quantile_huber_forward<scalar_t>(p.data_ptr<scalar_t>(), t.data_ptr<scalar_t>(), z.data_ptr<scalar_t>(),
+                                              B, N, M, t.size(0), kappa, delta.data_ptr<scalar_t>(),
+                                              weighted.data_ptr<scalar_t>());
+  });
+  Tensor loss = weighted.mean(2).sum(1);  // the reference's own reductions, on the same numbers
+  if (torch::autograd::compute_requires_grad(pred)) {
+    auto node = std::shared_ptr<QuantileHuberBackward>(new QuantileHuberBackward(), torch::autograd::deleteNode);
+    node->set_next_edges(torch::autograd::collect_next_edges(pred));
+    node->delta = std::move(delta);
+    node->taus = t;
+    node->kappa = kappa;
+    torch::autograd::set_history(loss, node);
+  }
+  return loss;
 }
 
 Tensor mmd_unrectified(const Tensor& pred, const Tensor& target) {

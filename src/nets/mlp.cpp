@@ -1,10 +1,15 @@
 #include "splinerl/nets/mlp.h"
 
 #include "splinerl/common/strings.h"
+#include "splinerl/nets/optim.h"
+
+#include "optim_kernels.h"
 
 #include <stdexcept>
 
 namespace splinerl::nets {
+
+using torch::Tensor;
 
 MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation)
     : output_dim_(input_dim) {
@@ -49,7 +54,21 @@ void soft_update(torch::nn::Module& to, const torch::nn::Module& from, double si
   torch::NoGradGuard ng;
   auto tp = to.parameters(), fp = from.parameters();
   TORCH_CHECK(tp.size() == fp.size(), "soft_update: modules differ in parameter count");
-  for (size_t i = 0; i < tp.size(); ++i) tp[i].mul_(1.0 - sigma).add_(fp[i], sigma);
+  const bool fused = aten_fuses_multiply_add();
+  const float keep = static_cast<float>(1.0 - sigma), s = static_cast<float>(sigma);
+  for (size_t i = 0; i < tp.size(); ++i) {
+    Tensor& t = tp[i];
+    const Tensor& f = fp[i];
+    TORCH_CHECK(t.sizes() == f.sizes(), "soft_update: parameter ", i, " has shape ", t.sizes(), " in the target and ",
+                f.sizes(), " in the source");
+    if (t.scalar_type() == torch::kFloat32 && f.scalar_type() == torch::kFloat32 && t.is_contiguous() &&
+        f.is_contiguous() && t.device().is_cpu() && f.device().is_cpu()) {
+      // One loop, the bits of the two ATen operations below (issue 19: no per-tensor dispatch).
+      kernels::soft_update(t.data_ptr<float>(), f.data_ptr<float>(), t.numel(), keep, s, fused);
+    } else {
+      t.mul_(1.0 - sigma).add_(f, sigma);
+    }
+  }
 }
 
 double grad_norm(const std::vector<torch::Tensor>& params) {

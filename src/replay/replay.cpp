@@ -1,5 +1,6 @@
 #include "splinerl/replay/replay.h"
 
+#include <algorithm>
 #include <sstream>
 #include <stdexcept>
 
@@ -38,12 +39,26 @@ void ReplayBuffer::add(const std::vector<double>& obs, const std::vector<double>
 
 Batch ReplayBuffer::sample(int64_t batch_size) {
   TORCH_CHECK(size_ > 0, "replay: cannot sample from an empty buffer");
-  torch::Tensor idx = torch::empty({batch_size}, torch::kLong);
-  int64_t* p = idx.data_ptr<int64_t>();
+  TORCH_CHECK(batch_size >= 1, "replay: batch size must be >= 1, got ", batch_size);
+  // The rows are copied straight into the batch's tensors (five index_select calls cost
+  // more than the copying here, issue 19); the same indices, from the same draws.
+  auto f = torch::TensorOptions().dtype(torch::kFloat32);
+  Batch b{torch::empty({batch_size, obs_dim_}, f), torch::empty({batch_size, action_dim_}, f),
+          torch::empty({batch_size}, f), torch::empty({batch_size, obs_dim_}, f), torch::empty({batch_size}, f)};
+  const float *obs = obs_.data_ptr<float>(), *next = next_obs_.data_ptr<float>(), *act = actions_.data_ptr<float>();
+  const float *rew = rewards_.data_ptr<float>(), *term = terminated_.data_ptr<float>();
+  float *bo = b.obs.data_ptr<float>(), *bn = b.next_obs.data_ptr<float>(), *ba = b.actions.data_ptr<float>();
+  float *br = b.rewards.data_ptr<float>(), *bt = b.terminated.data_ptr<float>();
   std::uniform_int_distribution<int64_t> pick(0, size_ - 1);
-  for (int64_t i = 0; i < batch_size; ++i) p[i] = pick(rng_);
-  return {obs_.index_select(0, idx), actions_.index_select(0, idx), rewards_.index_select(0, idx),
-          next_obs_.index_select(0, idx), terminated_.index_select(0, idx)};
+  for (int64_t i = 0; i < batch_size; ++i) {
+    const int64_t k = pick(rng_);
+    std::copy_n(obs + k * obs_dim_, obs_dim_, bo + i * obs_dim_);
+    std::copy_n(next + k * obs_dim_, obs_dim_, bn + i * obs_dim_);
+    std::copy_n(act + k * action_dim_, action_dim_, ba + i * action_dim_);
+    br[i] = rew[k];
+    bt[i] = term[k];
+  }
+  return b;
 }
 
 void ReplayBuffer::save(torch::serialize::OutputArchive& ar) const {

@@ -107,3 +107,66 @@ TEST(Losses, ShapeErrorsNameTheArgument) {
   EXPECT_THROW(sl::quantile_huber(torch::zeros({2, 3}), torch::zeros({4}), torch::zeros({2, 1})), c10::Error);
   EXPECT_THROW(sl::mmd_unrectified(torch::zeros({2, 3}), torch::zeros({3, 3})), c10::Error);
 }
+
+// The fused quantile Huber loss (one loop, one autograd node) against the reference made
+// of tensor operations: the same bits, value and gradient, over shapes, taus layouts, both
+// float types, the threshold's two sides (many |delta| near kappa) and two incoming
+// gradients (the batch mean an update takes, and random weights).
+TEST(QuantileHuber, FusedGivesTheReferencesBitsValueAndGradient) {
+  torch::manual_seed(21);
+  struct Case {
+    int64_t B, N, M;
+    int tau_layout;  // 0: [N], 1: [1, N], 2: [B, N]
+    double kappa;
+  };
+  const std::vector<Case> cases = {{32, 8, 8, 1, 1.0},  {32, 8, 8, 2, 1.0}, {64, 32, 32, 0, 1.0}, {7, 5, 3, 2, 0.5},
+                                   {16, 24, 24, 1, 2.0}, {3, 1, 40, 0, 1.0}, {5, 17, 9, 2, 1e-3}};
+  int compared = 0;
+  for (const auto dtype : {torch::kFloat32, torch::kFloat64}) {
+    for (const Case& c : cases) {
+      for (int upstream = 0; upstream < 2; ++upstream) {
+        const auto opts = torch::TensorOptions().dtype(dtype);
+        Tensor base = torch::randn({c.B, c.N}, opts) * 1.5;
+        Tensor target = torch::randn({c.B, c.M}, opts) * 1.5;
+        // A quarter of the targets at exactly kappa from a prediction, and some just beyond.
+        target.narrow(1, 0, std::min<int64_t>(c.M, 2)).copy_(base.narrow(1, 0, 1) + c.kappa);
+        Tensor taus;
+        if (c.tau_layout == 2) {
+          taus = torch::rand({c.B, c.N}, opts);
+        } else {
+          taus = (torch::arange(c.N, opts) + 0.5) / static_cast<double>(c.N);
+          if (c.tau_layout == 1) taus = taus.unsqueeze(0);
+        }
+        Tensor weights = torch::rand({c.B}, opts);
+        Tensor p1 = base.clone().requires_grad_(true), p2 = base.clone().requires_grad_(true);
+        Tensor l1 = sl::quantile_huber(p1, taus, target, c.kappa);
+        Tensor l2 = sl::quantile_huber_reference(p2, taus, target, c.kappa);
+        ASSERT_EQ(l1.scalar_type(), dtype);
+        ASSERT_TRUE(torch::equal(l1, l2)) << "value, B " << c.B << " N " << c.N << " M " << c.M << " kappa "
+                                          << c.kappa << ": largest difference " << (l1 - l2).abs().max().item<double>();
+        if (upstream == 0) {
+          l1.mean().backward();
+          l2.mean().backward();
+        } else {
+          (l1 * weights).sum().backward();
+          (l2 * weights).sum().backward();
+        }
+        ASSERT_TRUE(torch::equal(p1.grad(), p2.grad()))
+            << "gradient, B " << c.B << " N " << c.N << " M " << c.M << " kappa " << c.kappa << " upstream "
+            << upstream << ": largest difference " << (p1.grad() - p2.grad()).abs().max().item<double>();
+        ASSERT_GT(p1.grad().abs().max().item<double>(), 0.0);
+        ++compared;
+      }
+    }
+  }
+  EXPECT_EQ(compared, 28);
+}
+
+TEST(QuantileHuber, FusedLossWithoutGradientAndTwiceBackward) {
+  Tensor p = torch::randn({4, 3}), taus = torch::rand({3}), target = torch::randn({4, 5});
+  EXPECT_FALSE(sl::quantile_huber(p, taus, target).requires_grad());
+  Tensor q = p.clone().requires_grad_(true);
+  Tensor l = sl::quantile_huber(q, taus, target).sum();
+  l.backward();
+  EXPECT_THROW(l.backward(), c10::Error);
+}

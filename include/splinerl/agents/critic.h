@@ -1,7 +1,8 @@
 // The critic unit that DQN's, DDPG's and SAC's critics share (DESIGN.md): a feature
 // extractor and a return-distribution head (QNetwork), fed the state (DQN: one output per
 // action) or the state with the action (DDPG, SAC: one output), its target copy, its Adam
-// optimizer and the head's own auxiliary optimizer (FQF's fraction network, RMSProp),
+// optimizer and the head's own auxiliary optimizer (FQF's fraction network, RMSProp), both
+// one pass over flat buffers (nets/optim.h),
 // hard and soft target updates, and its part of a checkpoint.
 #pragma once
 
@@ -13,6 +14,7 @@
 
 #include "splinerl/heads/head.h"
 #include "splinerl/nets/mlp.h"
+#include "splinerl/nets/optim.h"
 
 namespace splinerl::agents {
 
@@ -68,9 +70,18 @@ class Critic {
  private:
   CriticOptions options_;
   QNetwork online_{nullptr}, target_{nullptr};
-  std::unique_ptr<torch::optim::Adam> optimizer_;
-  std::unique_ptr<torch::optim::RMSprop> aux_optimizer_;
+  std::unique_ptr<nets::FusedAdam> optimizer_;
+  std::unique_ptr<nets::FusedRmsprop> aux_optimizer_;
 };
+
+// Adam with a learning rate and epsilon, LibTorch's defaults otherwise (the agents' actor,
+// value and temperature optimizers).
+inline nets::FusedAdamOptions adam_options(double lr, double eps) {
+  nets::FusedAdamOptions o;
+  o.lr = lr;
+  o.eps = eps;
+  return o;
+}
 
 // Mean, min, max and largest absolute value of a tensor's elements (the value watch).
 std::vector<double> value_summary(const torch::Tensor& values);

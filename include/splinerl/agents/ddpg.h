@@ -79,7 +79,7 @@ class DdpgAgent : public Agent {
   int64_t action_dim_;
   envs::ActionSpace space_;
   nets::DeterministicActor actor_{nullptr}, target_actor_{nullptr};
-  std::unique_ptr<torch::optim::Adam> actor_optimizer_;
+  std::unique_ptr<nets::FusedAdam> actor_optimizer_;
   std::unique_ptr<Critic> critic_;
   replay::ReplayBuffer replay_;
   OrnsteinUhlenbeck noise_;

@@ -108,7 +108,7 @@ class SacAgent : public Agent {
   std::array<std::unique_ptr<Critic>, 2> critics_;
   ValueNetwork value_{nullptr}, target_value_{nullptr};  // paper variant only
   torch::Tensor log_alpha_;
-  std::unique_ptr<torch::optim::Adam> actor_optimizer_, value_optimizer_, alpha_optimizer_;
+  std::unique_ptr<nets::FusedAdam> actor_optimizer_, value_optimizer_, alpha_optimizer_;
   replay::ReplayBuffer replay_;
   std::mt19937_64 explore_rng_;
   heads::RiskMeasure risk_;  // agent.risk: the policy objective's measure

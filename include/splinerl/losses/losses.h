@@ -12,8 +12,14 @@ namespace splinerl::losses {
 //   taus   [B, N] or [1, N] or [N]  fractions in [0, 1] (no gradient flows into them)
 //   target [B, M]  target samples (treated as constants)
 //   kappa  > 0: the Huber threshold eta of Eq. 7.
+// Fused (issue 19): one loop forward and one autograd node backward instead of about 25
+// tensor operations, with the bits of quantile_huber_reference, its value and its gradient
+// (tests/core/test_losses.cpp holds them together).
 torch::Tensor quantile_huber(const torch::Tensor& pred, const torch::Tensor& taus,
                              const torch::Tensor& target, double kappa = 1.0);
+// The same loss written with tensor operations and autograd: the reference.
+torch::Tensor quantile_huber_reference(const torch::Tensor& pred, const torch::Tensor& taus,
+                                       const torch::Tensor& target, double kappa = 1.0);
 
 // Squared MMD of Eq. 9 with the unrectified kernel k(x, y) = -|x - y| (Section 4):
 //   (1/N^2) sum k(p_i, p_j) + (1/M^2) sum k(t_i, t_j) - (2/NM) sum k(p_i, t_j).

@@ -1,0 +1,70 @@
+// Fused quantile Huber loops (loss_kernels.h). Compiled with -ffp-contract=off: every
+// product and sum below is rounded on its own, as the ATen operation it stands for.
+#include "loss_kernels.h"
+
+#include <cmath>
+
+namespace splinerl::losses::kernels {
+
+template <typename T>
+void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64_t B, int64_t N, int64_t M,
+                            int64_t tau_rows, double kappa, T* delta, T* weighted) {
+  // The scalars as ATen's kernels receive them (double Scalars cast to the tensor type).
+  const T k = static_cast<T>(kappa), half = static_cast<T>(0.5), half_k = static_cast<T>(0.5 * kappa);
+  for (int64_t b = 0; b < B; ++b) {
+    const T* tau = taus + (tau_rows == 1 ? 0 : b * N);
+    for (int64_t i = 0; i < N; ++i) {
+      const T p = pred[b * N + i];
+      T* d_out = delta + (b * N + i) * M;
+      T* w_out = weighted + (b * N + i) * M;
+      for (int64_t j = 0; j < M; ++j) {
+        const T d = target[b * M + j] - p;                          // target.unsqueeze(1) - pred.unsqueeze(2)
+        const T a = std::abs(d);                                     // delta.abs()
+        const T huber = a <= k ? (half * d) * d : k * (a - half_k);  // where(|d| <= kappa, 0.5 d d, kappa (|d| - kappa/2))
+        const T w = std::abs(tau[i] - (d < 0 ? T(1) : T(0)));        // (tau - 1{d < 0}).abs()
+        d_out[j] = d;
+        w_out[j] = w * huber;                                        // weight * huber
+      }
+    }
+  }
+}
+
+template <typename T>
+void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64_t B, int64_t N, int64_t M,
+                             int64_t tau_rows, double kappa, T* minus_grad_delta) {
+  const T k = static_cast<T>(kappa), m = static_cast<T>(M);
+  for (int64_t b = 0; b < B; ++b) {
+    const T* tau = taus + (tau_rows == 1 ? 0 : b * N);
+    const T g = grad[b] / m;  // sum(1) backward expands; mean(2) backward divides by M
+    for (int64_t i = 0; i < N; ++i) {
+      const T* d_in = delta + (b * N + i) * M;
+      T* out = minus_grad_delta + (b * N + i) * M;
+      for (int64_t j = 0; j < M; ++j) {
+        const T d = d_in[j];
+        const T w = std::abs(tau[i] - (d < 0 ? T(1) : T(0)));
+        const T gh = g * w;  // MulBackward0: grad * weight
+        T gd;
+        if (std::abs(d) <= k) {
+          // (0.5 d) d: d receives gh (0.5 d) and (gh d) 0.5, two equal halves of gh d.
+          gd = gh * d;
+        } else {
+          // kappa (|d| - kappa/2): (gh kappa) sgn(d).
+          const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
+          gd = (gh * k) * sgn;
+        }
+        out[j] = -gd;  // SubBackward0: the gradient of -pred
+      }
+    }
+  }
+}
+
+template void quantile_huber_forward<float>(const float*, const float*, const float*, int64_t, int64_t, int64_t,
+                                            int64_t, double, float*, float*);
+template void quantile_huber_forward<double>(const double*, const double*, const double*, int64_t, int64_t, int64_t,
+                                             int64_t, double, double*, double*);
+template void quantile_huber_backward<float>(const float*, const float*, const float*, int64_t, int64_t, int64_t,
+                                             int64_t, double, float*);
+template void quantile_huber_backward<double>(const double*, const double*, const double*, int64_t, int64_t,
+                                              int64_t, int64_t, double, double*);
+
+}  // namespace splinerl::losses::kernels

@@ -1,0 +1,26 @@
+// The elementwise loops of the fused quantile Huber loss (losses.cpp), free of torch so
+// that their translation unit has its own floating-point flags (src/CMakeLists.txt: no
+// multiply-add fused by the compiler). Each step is one ATen operation of
+// losses::quantile_huber_reference, rounded as ATen rounds it.
+#pragma once
+
+#include <cstdint>
+
+namespace splinerl::losses::kernels {
+
+// pred [B, N], taus [tau_rows, N] (tau_rows 1 or B), target [B, M], all contiguous.
+// Writes delta [B, N, M] = target_j - pred_i and weighted [B, N, M] =
+// |tau_i - 1{delta < 0}| L_kappa(delta), the tensor whose mean over j and sum over i is
+// the loss.
+template <typename T>
+void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64_t B, int64_t N, int64_t M,
+                            int64_t tau_rows, double kappa, T* delta, T* weighted);
+
+// From the saved delta and taus and the loss's incoming gradient grad [B], the gradient
+// of the loss with respect to delta, negated (what SubBackward passes to pred before the
+// sum over j): minus_grad_delta [B, N, M].
+template <typename T>
+void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64_t B, int64_t N, int64_t M,
+                             int64_t tau_rows, double kappa, T* minus_grad_delta);
+
+}  // namespace splinerl::losses::kernels

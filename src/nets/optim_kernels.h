@@ -1,0 +1,33 @@
+// The loops of the flat-buffer optimizers (optim.h), free of torch so that their
+// translation unit can be compiled with its own floating-point flags (src/CMakeLists.txt:
+// -ffp-contract=off, -fno-math-errno, no precompiled header).
+#pragma once
+
+#include <cstdint>
+
+namespace splinerl::nets::kernels {
+
+struct AdamScalars {
+  float beta1, one_minus_beta1, beta2, one_minus_beta2;
+  float sqrt_bias_correction2, eps, neg_step_size, weight_decay;
+};
+
+// One Adam step over n elements of parameters p, gradients g, moments m and v.
+// fused: the multiply-adds of add-with-alpha and addcmul are one rounding (fmaf).
+void adam(float* p, const float* g, float* m, float* v, int64_t n, const AdamScalars& s, bool decay, bool fused);
+
+struct RmspropScalars {
+  float alpha, one_minus_alpha, eps, neg_lr;
+};
+
+void rmsprop(float* p, const float* g, float* square_avg, int64_t n, const RmspropScalars& s, bool fused);
+
+// to <- keep to + sigma from, as to.mul_(keep).add_(from, sigma) rounds it.
+void soft_update(float* to, const float* from, int64_t n, float keep, float sigma, bool fused);
+
+// a + alpha b and a + (alpha b) c, each rounded once (fused) or twice: what the probe of
+// ATen's kernels compares with.
+float multiply_add(float a, float alpha, float b, bool fused);
+float multiply_multiply_add(float a, float alpha, float b, float c, bool fused);
+
+}  // namespace splinerl::nets::kernels

@@ -1,0 +1,293 @@
+// The flat-buffer optimizers (nets/optim.h) against LibTorch's own Adam and RMSprop:
+// same bits, step for step, on random problems; checkpoints readable both ways.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <sstream>
+
+#include "splinerl/nets/mlp.h"
+#include "splinerl/nets/optim.h"
+
+namespace {
+
+using splinerl::nets::FlatParameters;
+using splinerl::nets::FusedAdam;
+using splinerl::nets::FusedAdamOptions;
+using splinerl::nets::FusedRmsprop;
+using splinerl::nets::FusedRmspropOptions;
+using torch::Tensor;
+
+// A small network with odd sizes, so that every tensor has a tail outside ATen's vector
+// loop, and a tanh so that gradients change from step to step.
+struct Net : torch::nn::Module {
+  Net() {
+    a = register_module("a", torch::nn::Linear(5, 13));
+    b = register_module("b", torch::nn::Linear(13, 7));
+    c = register_module("c", torch::nn::Linear(7, 3));
+  }
+  Tensor forward(Tensor x) { return c(torch::tanh(b(torch::relu(a(x))))); }
+  torch::nn::Linear a{nullptr}, b{nullptr}, c{nullptr};
+};
+
+void copy_params(Net& to, Net& from) {
+  torch::NoGradGuard ng;
+  auto t = to.parameters(), f = from.parameters();
+  for (size_t i = 0; i < t.size(); ++i) t[i].copy_(f[i]);
+}
+
+// Bitwise equality of two parameter lists; names the first tensor that differs.
+::testing::AssertionResult same_bits(const std::vector<Tensor>& x, const std::vector<Tensor>& y) {
+  if (x.size() != y.size()) return ::testing::AssertionFailure() << "different counts";
+  for (size_t i = 0; i < x.size(); ++i) {
+    const Tensor a = x[i].detach().contiguous(), b = y[i].detach().contiguous();
+    if (a.sizes() != b.sizes() ||
+        std::memcmp(a.data_ptr<float>(), b.data_ptr<float>(), sizeof(float) * static_cast<size_t>(a.numel())) != 0) {
+      return ::testing::AssertionFailure() << "tensor " << i << " differs; largest difference "
+                                           << (a - b).abs().max().item<double>();
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+double loss_of(Net& net, const Tensor& x, const Tensor& y) {
+  Tensor loss = (net.forward(x) - y).pow(2).mean();
+  loss.backward();
+  return loss.item<double>();
+}
+
+struct AdamCase {
+  double lr, eps, weight_decay, beta1, beta2;
+};
+
+class FusedAdamMatchesTorch : public ::testing::TestWithParam<AdamCase> {};
+
+TEST_P(FusedAdamMatchesTorch, StepForStepToTheLastBit) {
+  const AdamCase c = GetParam();
+  torch::manual_seed(7);
+  Net ref, ours;
+  copy_params(ours, ref);
+  torch::optim::Adam torch_adam(ref.parameters(), torch::optim::AdamOptions(c.lr)
+                                                      .betas(std::make_tuple(c.beta1, c.beta2))
+                                                      .eps(c.eps)
+                                                      .weight_decay(c.weight_decay));
+  FusedAdamOptions o;
+  o.lr = c.lr;
+  o.eps = c.eps;
+  o.weight_decay = c.weight_decay;
+  o.beta1 = c.beta1;
+  o.beta2 = c.beta2;
+  FusedAdam fused(ours.parameters(), o);
+  ASSERT_TRUE(same_bits(ours.parameters(), ref.parameters()));  // flattening keeps the values
+  for (int step = 0; step < 200; ++step) {
+    const Tensor x = torch::randn({17, 5}), y = torch::randn({17, 3});
+    torch_adam.zero_grad();
+    fused.zero_grad();
+    const double l1 = loss_of(ref, x, y), l2 = loss_of(ours, x, y);
+    ASSERT_EQ(l1, l2) << "step " << step;
+    torch_adam.step();
+    fused.step();
+    ASSERT_TRUE(same_bits(ours.parameters(), ref.parameters())) << "after step " << step;
+  }
+  // The parameters moved (the test compares something).
+  Net fresh;
+  EXPECT_FALSE(same_bits(ours.parameters(), fresh.parameters()));
+}
+
+INSTANTIATE_TEST_SUITE_P(Options, FusedAdamMatchesTorch,
+                         ::testing::Values(AdamCase{1e-3, 1e-8, 0.0, 0.9, 0.999},     // the presets
+                                           AdamCase{1e-2, 0.01 / 32, 0.0, 0.9, 0.999},  // a large eps
+                                           AdamCase{3e-4, 1e-8, 1e-2, 0.9, 0.999},    // DDPG's critic decay
+                                           AdamCase{5e-2, 1e-6, 0.1, 0.5, 0.9}));
+
+TEST(FusedRmsprop, MatchesTorchStepForStepToTheLastBit) {
+  torch::manual_seed(8);
+  Net ref, ours;
+  copy_params(ours, ref);
+  torch::optim::RMSprop torch_rms(ref.parameters(), torch::optim::RMSpropOptions(1e-3));
+  FusedRmspropOptions o;
+  o.lr = 1e-3;
+  FusedRmsprop fused(ours.parameters(), o);
+  for (int step = 0; step < 200; ++step) {
+    const Tensor x = torch::randn({9, 5}), y = torch::randn({9, 3});
+    torch_rms.zero_grad();
+    fused.zero_grad();
+    loss_of(ref, x, y);
+    loss_of(ours, x, y);
+    torch_rms.step();
+    fused.step();
+    ASSERT_TRUE(same_bits(ours.parameters(), ref.parameters())) << "after step " << step;
+  }
+}
+
+// A plain loop of Adam's formula in double, without LibTorch's float rounding: the fused
+// step stays within float precision of it (a check of the formula that does not lean on
+// LibTorch's implementation).
+TEST(FusedAdam, FollowsAdamsFormula) {
+  Tensor p = torch::tensor({0.5f, -1.0f, 2.0f}).requires_grad_(true);
+  FusedAdamOptions o;
+  o.lr = 0.1;
+  FusedAdam adam({p}, o);
+  double q[3] = {0.5, -1.0, 2.0}, m[3] = {0, 0, 0}, v[3] = {0, 0, 0};
+  for (int t = 1; t <= 20; ++t) {
+    adam.zero_grad();
+    (p * p).sum().backward();  // gradient 2p
+    adam.step();
+    for (int i = 0; i < 3; ++i) {
+      const double g = 2 * q[i];
+      m[i] = 0.9 * m[i] + 0.1 * g;
+      v[i] = 0.999 * v[i] + 0.001 * g * g;
+      const double mh = m[i] / (1 - std::pow(0.9, t)), vh = v[i] / (1 - std::pow(0.999, t));
+      q[i] -= 0.1 * mh / (std::sqrt(vh) + 1e-8);
+    }
+  }
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(p[i].item<double>(), q[i], 1e-5) << i;
+  EXPECT_EQ(adam.steps(), 20);
+}
+
+// Module::load replaces a parameter's storage (InputArchive::read calls set_): the next
+// step ties it to the flat buffer again, and updates the loaded values.
+TEST(FlatParameters, StepAfterModuleLoadUpdatesTheLoadedParameters) {
+  torch::manual_seed(9);
+  Net a, b;
+  FusedAdam adam(a.parameters(), FusedAdamOptions{});
+  std::stringstream buf;
+  {
+    torch::serialize::OutputArchive ar;
+    b.save(ar);
+    ar.save_to(buf);
+  }
+  torch::serialize::InputArchive in;
+  in.load_from(buf);
+  a.load(in);
+  ASSERT_TRUE(same_bits(a.parameters(), b.parameters()));
+  const Tensor x = torch::randn({4, 5}), y = torch::randn({4, 3});
+  adam.zero_grad();
+  loss_of(a, x, y);
+  adam.step();
+  EXPECT_FALSE(same_bits(a.parameters(), b.parameters()));
+  // LibTorch's own zero_grad works on the flat gradients (they are not autograd views),
+  // and a Module::zero_grad that drops them is mended at the next step.
+  torch::optim::SGD sgd(a.parameters(), torch::optim::SGDOptions(0.1));
+  EXPECT_NO_THROW(sgd.zero_grad());
+  a.zero_grad();
+  loss_of(a, x, y);
+  adam.step();
+  // The flat buffer holds the module's parameters again.
+  FlatParameters& flat = adam.flat();
+  EXPECT_FALSE(flat.bind());
+  EXPECT_EQ(a.parameters()[0].data_ptr(), static_cast<void*>(flat.value_data()));
+}
+
+// Checkpoints: a FusedAdam archive loads into torch::optim::Adam and the other way
+// round (checkpoints from before the fused optimizer), and the runs go on identically.
+TEST(FusedAdam, CheckpointsAreTorchAdamArchivesBothWays) {
+  torch::manual_seed(10);
+  Net ref, ours;
+  copy_params(ours, ref);
+  torch::optim::Adam torch_adam(ref.parameters(), torch::optim::AdamOptions(1e-2));
+  FusedAdamOptions o;
+  o.lr = 1e-2;
+  FusedAdam fused(ours.parameters(), o);
+  auto run = [&](int steps) {
+    for (int s = 0; s < steps; ++s) {
+      const Tensor x = torch::randn({6, 5}), y = torch::randn({6, 3});
+      torch_adam.zero_grad();
+      fused.zero_grad();
+      loss_of(ref, x, y);
+      loss_of(ours, x, y);
+      torch_adam.step();
+      fused.step();
+    }
+  };
+  run(15);
+  // Swap states through archives: torch's into a new FusedAdam, ours into a new torch Adam.
+  std::stringstream from_torch, from_fused;
+  {
+    torch::serialize::OutputArchive a, b;
+    torch_adam.save(a);
+    a.save_to(from_torch);
+    fused.save(b);
+    b.save_to(from_fused);
+  }
+  Net ref2, ours2;
+  copy_params(ref2, ours);
+  copy_params(ours2, ref);
+  torch::optim::Adam torch_adam2(ref2.parameters(), torch::optim::AdamOptions(1e-2));
+  FusedAdam fused2(ours2.parameters(), o);
+  {
+    torch::serialize::InputArchive a, b;
+    a.load_from(from_torch);
+    fused2.load(a);
+    b.load_from(from_fused);
+    torch_adam2.load(b);
+  }
+  EXPECT_EQ(fused2.steps(), 15);
+  for (int s = 0; s < 10; ++s) {
+    const Tensor x = torch::randn({6, 5}), y = torch::randn({6, 3});
+    for (auto* n : {&ref, &ours, &ref2, &ours2}) n->zero_grad();
+    torch_adam.zero_grad();
+    fused.zero_grad();
+    torch_adam2.zero_grad();
+    fused2.zero_grad();
+    for (auto* n : {&ref, &ours, &ref2, &ours2}) loss_of(*n, x, y);
+    torch_adam.step();
+    fused.step();
+    torch_adam2.step();
+    fused2.step();
+  }
+  EXPECT_TRUE(same_bits(ours2.parameters(), ref.parameters()));
+  EXPECT_TRUE(same_bits(ref2.parameters(), ours.parameters()));
+  EXPECT_TRUE(same_bits(ours.parameters(), ref.parameters()));
+}
+
+TEST(FusedAdam, RefusesACheckpointOfAnotherNetworkWithAMessage) {
+  torch::manual_seed(11);
+  Net net;
+  FusedAdam adam(net.parameters(), FusedAdamOptions{});
+  adam.zero_grad();
+  loss_of(net, torch::randn({2, 5}), torch::randn({2, 3}));
+  adam.step();
+  std::stringstream buf;
+  {
+    torch::serialize::OutputArchive ar;
+    adam.save(ar);
+    ar.save_to(buf);
+  }
+  // Same number of tensors, other shapes.
+  std::vector<Tensor> other;
+  for (const auto& p : net.parameters()) other.push_back(torch::zeros({p.numel() + 1}).requires_grad_(true));
+  FusedAdam wrong(other, FusedAdamOptions{});
+  torch::serialize::InputArchive in;
+  in.load_from(buf);
+  try {
+    wrong.load(in);
+    FAIL() << "a checkpoint of other shapes loaded";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("exp_avg for parameter 0 has shape"), std::string::npos) << e.what();
+  }
+}
+
+// nets::soft_update's loop against the two ATen operations it replaces.
+TEST(SoftUpdate, GivesTheBitsOfMulThenAddWithAlpha) {
+  torch::manual_seed(12);
+  Net target, online, expected;
+  copy_params(expected, target);
+  for (const double sigma : {0.005, 0.3}) {
+    splinerl::nets::soft_update(target, online, sigma);
+    {
+      torch::NoGradGuard ng;
+      auto e = expected.parameters(), o = online.parameters();
+      for (size_t i = 0; i < e.size(); ++i) e[i].mul_(1.0 - sigma).add_(o[i], sigma);
+    }
+    ASSERT_TRUE(same_bits(target.parameters(), expected.parameters())) << sigma;
+  }
+  EXPECT_FALSE(same_bits(target.parameters(), online.parameters()));
+}
+
+TEST(FlatParameters, RefusesWhatItCannotFlatten) {
+  EXPECT_THROW(FlatParameters({torch::zeros({3}, torch::kFloat64)}), std::invalid_argument);
+  Tensor p = torch::zeros({3}).requires_grad_(true);
+  EXPECT_THROW(FlatParameters({p, p}), std::invalid_argument);
+}
+
+}  // namespace

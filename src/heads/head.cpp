@@ -1,6 +1,8 @@
 #include "splinerl/heads/head.h"
 
+#include <map>
 #include <stdexcept>
+#include <utility>
 
 #include "splinerl/losses/losses.h"
 
@@ -48,6 +50,15 @@ Tensor HeadImpl::step_risk_value(const Tensor& values, const RiskMeasure& risk) 
 }
 
 Tensor uniform_taus(int64_t n, torch::TensorOptions options) {
+  // Every forward pass asks for the same few; three tensor operations each time were a
+  // measurable part of a small update (issue 19), so each thread keeps the ones it made.
+  // Callers only read them (none writes into a head's taus).
+  if (options.device().is_cpu() && !options.requires_grad()) {
+    thread_local std::map<std::pair<int64_t, c10::ScalarType>, Tensor> cache;
+    Tensor& t = cache[{n, c10::typeMetaToScalarType(options.dtype())}];
+    if (!t.defined()) t = (torch::arange(n, options) + 0.5) / static_cast<double>(n);
+    return t;
+  }
   return (torch::arange(n, options) + 0.5) / static_cast<double>(n);
 }
 

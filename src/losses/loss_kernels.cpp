@@ -58,6 +58,41 @@ void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64
   }
 }
 
+template <typename T>
+void huber_forward(const T* pred, const T* target, int64_t n, double kappa, T* delta, T* huber) {
+  const T k = static_cast<T>(kappa), half = static_cast<T>(0.5), half_k = static_cast<T>(0.5 * kappa);
+  for (int64_t i = 0; i < n; ++i) {
+    const T d = target[i] - pred[i];  // target - pred
+    const T a = std::abs(d);
+    delta[i] = d;
+    huber[i] = a <= k ? (half * d) * d : k * (a - half_k);
+  }
+}
+
+template <typename T>
+void huber_backward(const T* delta, const T* grad, int64_t rows, int64_t cols, double kappa, T* minus_grad_delta) {
+  const T k = static_cast<T>(kappa);
+  for (int64_t r = 0; r < rows; ++r) {
+    const T g = grad[r];  // sum(1) backward expands
+    for (int64_t c = 0; c < cols; ++c) {
+      const T d = delta[r * cols + c];
+      T gd;
+      if (std::abs(d) <= k) {
+        gd = g * d;
+      } else {
+        const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
+        gd = (g * k) * sgn;
+      }
+      minus_grad_delta[r * cols + c] = -gd;
+    }
+  }
+}
+
+template void huber_forward<float>(const float*, const float*, int64_t, double, float*, float*);
+template void huber_forward<double>(const double*, const double*, int64_t, double, double*, double*);
+template void huber_backward<float>(const float*, const float*, int64_t, int64_t, double, float*);
+template void huber_backward<double>(const double*, const double*, int64_t, int64_t, double, double*);
+
 template void quantile_huber_forward<float>(const float*, const float*, const float*, int64_t, int64_t, int64_t,
                                             int64_t, double, float*, float*);
 template void quantile_huber_forward<double>(const double*, const double*, const double*, int64_t, int64_t, int64_t,

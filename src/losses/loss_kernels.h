@@ -23,4 +23,12 @@ template <typename T>
 void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64_t B, int64_t N, int64_t M,
                              int64_t tau_rows, double kappa, T* minus_grad_delta);
 
+// The Huber loss of plain DQN on n = rows x cols values: delta = target - pred and
+// huber = L_kappa(delta) [rows, cols] (summed over cols by ATen), and its backward from
+// the incoming gradient per row: minus_grad_delta [rows, cols].
+template <typename T>
+void huber_forward(const T* pred, const T* target, int64_t n, double kappa, T* delta, T* huber);
+template <typename T>
+void huber_backward(const T* delta, const T* grad, int64_t rows, int64_t cols, double kappa, T* minus_grad_delta);
+
 }  // namespace splinerl::losses::kernels

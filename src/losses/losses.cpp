@@ -114,12 +114,61 @@ Tensor mmd_unrectified(const Tensor& pred, const Tensor& target) {
   return kernel_mean(pred, pred) + kernel_mean(t, t) - 2.0 * kernel_mean(pred, t);
 }
 
-Tensor huber(const Tensor& pred, const Tensor& target, double kappa) {
+Tensor huber_reference(const Tensor& pred, const Tensor& target, double kappa) {
   TORCH_CHECK(pred.sizes() == target.sizes(), "huber: pred ", pred.sizes(), " and target ",
               target.sizes(), " differ in shape");
   Tensor d = (target.detach() - pred).reshape({pred.size(0), -1});
   Tensor a = d.abs();
   return torch::where(a <= kappa, 0.5 * d * d, kappa * (a - 0.5 * kappa)).sum(1);
+}
+
+namespace {
+
+struct HuberBackward : public torch::autograd::Node {
+  Tensor delta;  // [rows, cols]
+  std::vector<int64_t> pred_sizes;
+  double kappa = 1.0;
+  std::string name() const override { return "HuberBackward"; }
+  void release_variables() override { delta.reset(); }
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(delta.defined(), "huber: backward through the graph a second time; use retain_graph=true");
+    const Tensor g = grads[0].contiguous();
+    Tensor out = torch::empty_like(delta);
+    AT_DISPATCH_FLOATING_TYPES(delta.scalar_type(), "huber_backward", [&] {
+      kernels::huber_backward<scalar_t>(delta.data_ptr<scalar_t>(), g.data_ptr<scalar_t>(), delta.size(0),
+                                        delta.size(1), kappa, out.data_ptr<scalar_t>());
+    });
+    return {out.view(pred_sizes)};
+  }
+};
+
+}  // namespace
+
+Tensor huber(const Tensor& pred, const Tensor& target, double kappa) {
+  TORCH_CHECK(pred.sizes() == target.sizes(), "huber: pred ", pred.sizes(), " and target ",
+              target.sizes(), " differ in shape");
+  const auto type = pred.scalar_type();
+  if ((type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() || target.scalar_type() != type ||
+      pred.dim() < 1) {
+    return huber_reference(pred, target, kappa);
+  }
+  const Tensor p = pred.detach().contiguous(), z = target.detach().contiguous();
+  const int64_t rows = pred.size(0), cols = rows > 0 ? pred.numel() / rows : 0;
+  Tensor delta = torch::empty({rows, cols}, p.options()), value = torch::empty({rows, cols}, p.options());
+  AT_DISPATCH_FLOATING_TYPES(type, "huber", [&] {
+    kernels::huber_forward<scalar_t>(p.data_ptr<scalar_t>(), z.data_ptr<scalar_t>(), p.numel(), kappa,
+                                     delta.data_ptr<scalar_t>(), value.data_ptr<scalar_t>());
+  });
+  Tensor loss = value.sum(1);  // the reference's reduction, on the same numbers
+  if (torch::autograd::compute_requires_grad(pred)) {
+    auto node = std::shared_ptr<HuberBackward>(new HuberBackward(), torch::autograd::deleteNode);
+    node->set_next_edges(torch::autograd::collect_next_edges(pred));
+    node->delta = std::move(delta);
+    node->pred_sizes = pred.sizes().vec();
+    node->kappa = kappa;
+    torch::autograd::set_history(loss, node);
+  }
+  return loss;
 }
 
 Tensor fqf_fraction(const Tensor& fractions, const Tensor& values_at_hats, const Tensor& values_at_inner) {

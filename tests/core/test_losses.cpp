@@ -170,3 +170,28 @@ TEST(QuantileHuber, FusedLossWithoutGradientAndTwiceBackward) {
   l.backward();
   EXPECT_THROW(l.backward(), c10::Error);
 }
+
+TEST(Huber, FusedGivesTheReferencesBitsValueAndGradient) {
+  torch::manual_seed(22);
+  int compared = 0;
+  for (const auto dtype : {torch::kFloat32, torch::kFloat64}) {
+    for (const double kappa : {1.0, 0.3}) {
+      for (const auto& shape : std::vector<std::vector<int64_t>>{{32, 1}, {64}, {5, 3, 2}}) {
+        const auto opts = torch::TensorOptions().dtype(dtype);
+        Tensor base = torch::randn(shape, opts) * 2, target = torch::randn(shape, opts) * 2;
+        target.view(-1).narrow(0, 0, 1).copy_(base.view(-1).narrow(0, 0, 1) + kappa);  // exactly at kappa
+        Tensor p1 = base.clone().requires_grad_(true), p2 = base.clone().requires_grad_(true);
+        Tensor l1 = sl::huber(p1, target, kappa), l2 = sl::huber_reference(p2, target, kappa);
+        ASSERT_TRUE(torch::equal(l1, l2)) << "value, kappa " << kappa;
+        Tensor w = torch::rand({shape[0]}, opts);
+        (l1 * w).sum().backward();
+        (l2 * w).sum().backward();
+        ASSERT_TRUE(torch::equal(p1.grad(), p2.grad()))
+            << "gradient, kappa " << kappa << ": largest difference " << (p1.grad() - p2.grad()).abs().max().item<double>();
+        ASSERT_GT(p1.grad().abs().max().item<double>(), 0.0);
+        ++compared;
+      }
+    }
+  }
+  EXPECT_EQ(compared, 12);
+}

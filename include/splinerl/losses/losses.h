@@ -27,7 +27,9 @@ torch::Tensor quantile_huber_reference(const torch::Tensor& pred, const torch::T
 torch::Tensor mmd_unrectified(const torch::Tensor& pred, const torch::Tensor& target);
 
 // Huber loss on scalar values (plain DQN): pred [B, 1] or [B], target same.
+// Fused like quantile_huber, with the bits of huber_reference.
 torch::Tensor huber(const torch::Tensor& pred, const torch::Tensor& target, double kappa = 1.0);
+torch::Tensor huber_reference(const torch::Tensor& pred, const torch::Tensor& target, double kappa = 1.0);
 
 // FQF fraction loss (Yang et al. 2019; paper Algorithm 2 line 14). `fractions` [B, N+1]
 // (tau_0 = 0 ... tau_N = 1, with gradient into the proposal network), `values_at_hats`

@@ -5,6 +5,9 @@
 
 #include "optim_kernels.h"
 
+#include <torch/csrc/autograd/function.h>
+#include <torch/csrc/autograd/functions/utils.h>
+
 #include <stdexcept>
 
 namespace splinerl::nets {
@@ -28,7 +31,76 @@ MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const st
   output_dim_ = in;
 }
 
+namespace {
+
+using torch::autograd::variable_list;
+
+// The backward pass of a ReLU MLP as one autograd node (issue 19). It makes the calls
+// that the graph of Linear + relu would make, on the same operands with the same layouts,
+// so every gradient has their bits: per layer from the top, threshold_backward as a loop
+// (grad where the layer's output is > 0, else 0), the weight's gradient as
+// grad.t().mm(input) (AddmmBackward's and TBackward's), the bias's as grad.sum(0) (the
+// broadcast's sum_to), the input's as grad.mm(weight). What it saves is the graph: three
+// nodes, transposes and views per layer, forward and backward.
+struct ReluMlpBackward : public torch::autograd::Node {
+  std::vector<Tensor> inputs;   // inputs[l]: the input of layer l (inputs[0] the MLP's)
+  std::vector<Tensor> outputs;  // outputs[l]: layer l's output after the ReLU
+  std::vector<Tensor> weights;  // the weights (for the input gradients)
+  // The version counters of the MLP's input and output when saved: the two tensors others
+  // hold (detached aliases are saved; a write into either would corrupt the gradients).
+  int64_t input_version = 0, output_version = 0;
+  std::vector<int64_t> weight_versions;
+  bool want_input = false;
+  std::string name() const override { return "ReluMlpBackward"; }
+  void release_variables() override {
+    inputs.clear();
+    outputs.clear();
+    weights.clear();
+  }
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(!outputs.empty(), "Mlp: backward through the graph a second time; use retain_graph=true");
+    const size_t L = outputs.size();
+    TORCH_CHECK(static_cast<int64_t>(inputs[0]._version()) == input_version &&
+                    static_cast<int64_t>(outputs[L - 1]._version()) == output_version,
+                "Mlp: its input or output was modified in place after the forward pass; the gradient would be wrong");
+    for (size_t k = 0; k < L; ++k) {
+      TORCH_CHECK(static_cast<int64_t>(weights[k]._version()) == weight_versions[k], "Mlp: layer ", k,
+                  "'s weight was modified in place after the forward pass; the gradient would be wrong");
+    }
+    // Edges: input (0), then weight and bias of each layer (1 + 2l, 2 + 2l).
+    variable_list out(1 + 2 * L);
+    Tensor g = grads[0];
+    for (size_t k = L; k-- > 0;) {
+      const Tensor& y = outputs[k];
+      Tensor gm = torch::empty_like(y);
+      {
+        const Tensor gc = g.contiguous();
+        const float* gp = gc.data_ptr<float>();
+        const float* yp = y.data_ptr<float>();
+        float* mp = gm.data_ptr<float>();
+        const int64_t n = y.numel();
+        for (int64_t i = 0; i < n; ++i) mp[i] = yp[i] <= 0.0f ? 0.0f : gp[i];  // threshold_backward(g, y, 0)
+      }
+      if (task_should_compute_output(1 + 2 * k)) out[1 + 2 * k] = gm.t().mm(inputs[k]);
+      if (task_should_compute_output(2 + 2 * k)) out[2 + 2 * k] = gm.sum(0);
+      if (k > 0 || (want_input && task_should_compute_output(0))) g = gm.mm(weights[k]);
+    }
+    if (want_input && task_should_compute_output(0)) out[0] = g;
+    return out;
+  }
+};
+
+}  // namespace
+
 torch::Tensor MlpImpl::forward(torch::Tensor x) {
+  if (activation_ == Activation::Relu && x.dim() == 2 && x.scalar_type() == torch::kFloat32 && x.device().is_cpu() &&
+      x.is_contiguous() && !(x.size(0) == 1 && x.size(1) == 1)) {
+    return forward_relu_fused(x);
+  }
+  return forward_unfused(std::move(x));
+}
+
+torch::Tensor MlpImpl::forward_unfused(torch::Tensor x) {
   for (auto& l : layers_) {
     x = l->forward(x);
     switch (activation_) {
@@ -39,6 +111,53 @@ torch::Tensor MlpImpl::forward(torch::Tensor x) {
     }
   }
   return x;
+}
+
+// Linear + relu per layer with the operations Linear and relu run (at::addmm with the
+// transposed weight; relu), outside autograd, and one ReluMlpBackward node for them all.
+torch::Tensor MlpImpl::forward_relu_fused(const torch::Tensor& x) {
+  const bool need_grad = torch::autograd::GradMode::is_enabled() && [&] {
+    if (x.requires_grad()) return true;
+    for (auto& l : layers_) {
+      if (l->weight.requires_grad() || l->bias.requires_grad()) return true;
+    }
+    return false;
+  }();
+  std::vector<Tensor> inputs, outputs, weights;
+  Tensor h = x;
+  {
+    torch::NoGradGuard ng;
+    for (auto& l : layers_) {
+      TORCH_CHECK(l->bias.defined(), "Mlp: a layer without bias");
+      if (need_grad) inputs.push_back(h);
+      h = at::addmm(l->bias, h, l->weight.t());
+      h.relu_();
+      if (need_grad) {
+        outputs.push_back(h);
+        weights.push_back(l->weight.detach());
+      }
+    }
+  }
+  if (!need_grad) return h;
+  auto node = std::shared_ptr<ReluMlpBackward>(new ReluMlpBackward(), torch::autograd::deleteNode);
+  std::vector<Tensor> edges_of = {x};
+  for (auto& l : layers_) {
+    edges_of.push_back(l->weight);
+    edges_of.push_back(l->bias);
+  }
+  node->set_next_edges(torch::autograd::collect_next_edges(edges_of));
+  node->want_input = x.requires_grad();
+  node->inputs = std::move(inputs);
+  node->inputs[0] = x.detach();
+  // The output gets this node as its history: the node keeps a detached alias (no cycle).
+  outputs.back() = outputs.back().detach();
+  node->input_version = static_cast<int64_t>(x._version());
+  node->output_version = static_cast<int64_t>(outputs.back()._version());
+  for (const auto& w : weights) node->weight_versions.push_back(static_cast<int64_t>(w._version()));
+  node->outputs = std::move(outputs);
+  node->weights = std::move(weights);
+  torch::autograd::set_history(h, node);
+  return h;
 }
 
 void hard_update(torch::nn::Module& to, const torch::nn::Module& from) {

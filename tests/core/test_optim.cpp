@@ -35,6 +35,12 @@ void copy_params(Net& to, Net& from) {
   for (size_t i = 0; i < t.size(); ++i) t[i].copy_(f[i]);
 }
 
+void copy_params_of(torch::nn::Module& to, torch::nn::Module& from) {
+  torch::NoGradGuard ng;
+  auto t = to.parameters(), f = from.parameters();
+  for (size_t i = 0; i < t.size(); ++i) t[i].copy_(f[i]);
+}
+
 // Bitwise equality of two parameter lists; names the first tensor that differs.
 ::testing::AssertionResult same_bits(const std::vector<Tensor>& x, const std::vector<Tensor>& y) {
   if (x.size() != y.size()) return ::testing::AssertionFailure() << "different counts";
@@ -288,6 +294,52 @@ TEST(FlatParameters, RefusesWhatItCannotFlatten) {
   EXPECT_THROW(FlatParameters({torch::zeros({3}, torch::kFloat64)}), std::invalid_argument);
   Tensor p = torch::zeros({3}).requires_grad_(true);
   EXPECT_THROW(FlatParameters({p, p}), std::invalid_argument);
+}
+
+}  // namespace
+
+namespace {
+
+// The fused ReLU MLP (one autograd node) against Linear + relu modules: the same output
+// and the same gradients, weights, biases and input, to the last bit.
+TEST(FusedMlp, GivesTheBitsOfLinearAndReluModules) {
+  for (const auto& hidden : std::vector<std::vector<int64_t>>{{128, 128}, {400, 300}, {13, 7, 5}}) {
+    for (const int64_t batch : {32, 64, 5}) {
+      torch::manual_seed(30);
+      splinerl::nets::Mlp fused(6, hidden), plain(6, hidden);
+      copy_params_of(*plain, *fused);
+      Tensor x0 = torch::randn({batch, 6});
+      Tensor x1 = x0.clone().requires_grad_(true), x2 = x0.clone().requires_grad_(true);
+      Tensor y1 = fused->forward(x1), y2 = plain->forward_unfused(x2);
+      ASSERT_TRUE(torch::equal(y1, y2));
+      ASSERT_EQ(std::string(y1.grad_fn()->name()), "ReluMlpBackward");
+      Tensor w = torch::randn(y1.sizes());
+      (y1 * w).sum().backward();
+      (y2 * w).sum().backward();
+      ASSERT_TRUE(same_bits({x1.grad()}, {x2.grad()})) << "input gradient";
+      auto g1 = fused->parameters(), g2 = plain->parameters();
+      for (size_t i = 0; i < g1.size(); ++i) {
+        ASSERT_TRUE(same_bits({g1[i].grad()}, {g2[i].grad()})) << "parameter " << i << " batch " << batch;
+      }
+    }
+  }
+}
+
+TEST(FusedMlp, NoGraphWithoutGradientAndRefusesAnInputChangedInPlace) {
+  splinerl::nets::Mlp mlp(3, std::vector<int64_t>{4});
+  {
+    torch::NoGradGuard ng;
+    EXPECT_FALSE(mlp->forward(torch::randn({2, 3})).requires_grad());
+  }
+  Tensor x = torch::randn({2, 3}).requires_grad_(true);
+  Tensor y = mlp->forward(x * 1.0);
+  Tensor z = mlp->forward(x);
+  {
+    torch::NoGradGuard ng;
+    x.mul_(2.0);
+  }
+  EXPECT_NO_THROW(y.sum().backward());  // its input was x * 1.0, untouched
+  EXPECT_THROW(z.sum().backward(), c10::Error);
 }
 
 }  // namespace

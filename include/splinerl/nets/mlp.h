@@ -15,10 +15,16 @@ namespace splinerl::nets {
 class MlpImpl : public torch::nn::Module {
  public:
   MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation = "relu");
+  // With relu on a 2-D float32 CPU input, the layers run outside autograd and one node
+  // computes their backward (the same bits, fewer operations: issue 19); otherwise
+  // Linear and the activation as modules. forward_unfused always takes the second way
+  // (the reference for tests).
   torch::Tensor forward(torch::Tensor x);
+  torch::Tensor forward_unfused(torch::Tensor x);
   int64_t output_dim() const { return output_dim_; }
 
  private:
+  torch::Tensor forward_relu_fused(const torch::Tensor& x);
   std::vector<torch::nn::Linear> layers_;
   int64_t output_dim_;
   Activation activation_ = Activation::Relu;

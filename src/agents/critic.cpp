@@ -101,17 +101,32 @@ void Critic::load(torch::serialize::InputArchive& ar) {
   }
 }
 
-std::vector<double> value_summary(const Tensor& values) {
-  const Tensor c = values.detach().to(torch::kDouble).contiguous();
-  const double* p = c.data_ptr<double>();
-  const int64_t n = c.numel();
+namespace {
+
+template <typename T>
+std::vector<double> summary_of(const T* p, int64_t n) {
   double sum = 0.0, lo = INFINITY, hi = -INFINITY;
   for (int64_t i = 0; i < n; ++i) {
-    sum += p[i];
-    lo = std::min(lo, p[i]);
-    hi = std::max(hi, p[i]);
+    const double v = static_cast<double>(p[i]);
+    sum += v;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
   }
   return {sum / static_cast<double>(n), lo, hi, std::max(std::abs(lo), std::abs(hi))};
+}
+
+}  // namespace
+
+std::vector<double> value_summary(const Tensor& values) {
+  // In double, element by element; a float32 tensor is read as it is (each element widened
+  // exactly), without the copy a conversion to double would make.
+  const Tensor v = values.detach();
+  if (v.scalar_type() == torch::kFloat32 && v.device().is_cpu()) {
+    const Tensor c = v.contiguous();
+    return summary_of(c.data_ptr<float>(), c.numel());
+  }
+  const Tensor c = v.to(torch::kDouble).contiguous();
+  return summary_of(c.data_ptr<double>(), c.numel());
 }
 
 }  // namespace splinerl::agents

@@ -87,6 +87,27 @@ TEST(UpdatePath, BellmanTargetElementForElement) {
   EXPECT_THROW(sa::bellman_target(r.narrow(0, 0, 2), term, 0.5, next, chooser), c10::Error);
 }
 
+// The fused target loop against the tensor-operation reference, to the last bit: random
+// values with ties and NaN in the chooser, terminal flags, both float types.
+TEST(UpdatePath, FusedBellmanTargetGivesTheReferencesBits) {
+  torch::manual_seed(40);
+  for (const auto dtype : {torch::kFloat32, torch::kFloat64}) {
+    for (const double gamma : {0.99, 0.9, 1.0 / 3}) {
+      const auto o = torch::TensorOptions().dtype(dtype);
+      const int64_t B = 64, A = 3, M = 17;
+      Tensor next = torch::randn({B, A, M}, o) * 30;
+      Tensor chooser = torch::randn({B, A}, o).round();  // rounding makes ties
+      chooser[5][1] = std::nan("");
+      chooser[6][0] = std::nan("");
+      chooser[6][2] = std::nan("");
+      Tensor r = torch::randn({B}, o), term = (torch::rand({B}, o) < 0.2).to(dtype);
+      Tensor a = sa::bellman_target(r, term, gamma, next, chooser);
+      Tensor b = sa::bellman_target_reference(r, term, gamma, next, chooser);
+      ASSERT_TRUE(torch::equal(a, b)) << "gamma " << gamma << ": largest difference " << (a - b).abs().max().item<double>();
+    }
+  }
+}
+
 // The agent's target on a hand-built batch equals r + gamma (1 - terminated) Z'(s', a*)
 // computed here from the target network itself: a* from the target head's mean, or from
 // the online head's with double_q; the terminated row does not bootstrap, the truncated

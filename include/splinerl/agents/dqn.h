@@ -107,6 +107,10 @@ class DqnAgent : public Agent {
 // that every agent's critic shares.
 torch::Tensor bellman_target(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
                              const torch::Tensor& next_values, const torch::Tensor& chooser);
+// The same with tensor operations (the reference of the fused loop above, and what any
+// input that needs a gradient takes).
+torch::Tensor bellman_target_reference(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
+                                       const torch::Tensor& next_values, const torch::Tensor& chooser);
 
 
 }  // namespace splinerl::agents

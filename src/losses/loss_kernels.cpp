@@ -88,6 +88,35 @@ void huber_backward(const T* delta, const T* grad, int64_t rows, int64_t cols, d
   }
 }
 
+template <typename T>
+void pairwise_distance(const T* a, const T* b, int64_t B, int64_t n, int64_t m, T* out) {
+  for (int64_t r = 0; r < B; ++r) {
+    for (int64_t i = 0; i < n; ++i) {
+      for (int64_t j = 0; j < m; ++j) out[(r * n + i) * m + j] = std::abs(a[r * n + i] - b[r * m + j]);
+    }
+  }
+}
+
+template <typename T>
+void scaled_signs(const T* a, const T* b, const T* scale, int64_t B, int64_t n, int64_t m, T* out) {
+  const T count = static_cast<T>(n * m);
+  for (int64_t r = 0; r < B; ++r) {
+    const T g = scale[r] / count;  // mean over (i, j): its backward divides by n m
+    for (int64_t i = 0; i < n; ++i) {
+      for (int64_t j = 0; j < m; ++j) {
+        const T d = a[r * n + i] - b[r * m + j];
+        const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
+        out[(r * n + i) * m + j] = g * sgn;  // abs's backward: grad * sgn(d)
+      }
+    }
+  }
+}
+
+template void pairwise_distance<float>(const float*, const float*, int64_t, int64_t, int64_t, float*);
+template void pairwise_distance<double>(const double*, const double*, int64_t, int64_t, int64_t, double*);
+template void scaled_signs<float>(const float*, const float*, const float*, int64_t, int64_t, int64_t, float*);
+template void scaled_signs<double>(const double*, const double*, const double*, int64_t, int64_t, int64_t, double*);
+
 template void huber_forward<float>(const float*, const float*, int64_t, double, float*, float*);
 template void huber_forward<double>(const double*, const double*, int64_t, double, double*, double*);
 template void huber_backward<float>(const float*, const float*, int64_t, int64_t, double, float*);

@@ -31,4 +31,14 @@ void huber_forward(const T* pred, const T* target, int64_t n, double kappa, T* d
 template <typename T>
 void huber_backward(const T* delta, const T* grad, int64_t rows, int64_t cols, double kappa, T* minus_grad_delta);
 
+// MMD with the kernel -|x - y| (mmd_unrectified): the pairwise distances
+// |a_i - b_j| [B, n, m] of rows a [B, n] and b [B, m], rounded as ATen rounds
+// (a.unsqueeze(2) - b.unsqueeze(1)).abs().
+template <typename T>
+void pairwise_distance(const T* a, const T* b, int64_t B, int64_t n, int64_t m, T* out);
+// Their gradient pieces: out[b, i, j] = (scale_b / (n m)) sgn(a_i - b_j), rounded as the
+// mean's backward (a division by n m) and abs's (a product with the sign) round it.
+template <typename T>
+void scaled_signs(const T* a, const T* b, const T* scale, int64_t B, int64_t n, int64_t m, T* out);
+
 }  // namespace splinerl::losses::kernels

@@ -103,7 +103,7 @@ Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& targ
   return loss;
 }
 
-Tensor mmd_unrectified(const Tensor& pred, const Tensor& target) {
+Tensor mmd_unrectified_reference(const Tensor& pred, const Tensor& target) {
   TORCH_CHECK(pred.dim() == 2, "mmd_unrectified: pred must be [B, N], got ", pred.sizes());
   TORCH_CHECK(target.dim() == 2 && target.size(0) == pred.size(0),
               "mmd_unrectified: target must be [B, M] with B = ", pred.size(0), ", got ", target.sizes());
@@ -112,6 +112,75 @@ Tensor mmd_unrectified(const Tensor& pred, const Tensor& target) {
     return -(a.unsqueeze(2) - b.unsqueeze(1)).abs().mean({1, 2});
   };
   return kernel_mean(pred, pred) + kernel_mean(t, t) - 2.0 * kernel_mean(pred, t);
+}
+
+namespace {
+
+struct MmdBackward : public torch::autograd::Node {
+  Tensor pred, target;  // [B, N], [B, M], detached
+  std::string name() const override { return "MmdBackward"; }
+  void release_variables() override {
+    pred.reset();
+    target.reset();
+  }
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(pred.defined(), "mmd_unrectified: backward through the graph a second time; use retain_graph=true");
+    const Tensor g = grads[0].contiguous();
+    const int64_t B = pred.size(0), N = pred.size(1), M = target.size(1);
+    // The reference's graph: the loss's gradient g reaches k(pred, pred) as g and
+    // 2 k(pred, target) as -g (so the mean of |pred - target| gets 2g, and that of
+    // |pred - pred| gets -g); each pairwise term gives the first argument the sum over j of
+    // its pieces and the second minus the sum over i; autograd adds the three
+    // contributions to pred in the order (pp first argument + pp second) + pt first (found
+    // by the test, which tries the reference's graph as g++ builds it: the operands'
+    // evaluation order decides it, so another compiler may need another order here).
+    Tensor gpp = -g, gpt = -((-g) * 2.0);
+    Tensor spp = torch::empty({B, N, N}, pred.options()), spt = torch::empty({B, N, M}, pred.options());
+    AT_DISPATCH_FLOATING_TYPES(pred.scalar_type(), "mmd_backward", [&] {
+      const scalar_t* p = pred.data_ptr<scalar_t>();
+      kernels::scaled_signs<scalar_t>(p, p, gpp.data_ptr<scalar_t>(), B, N, N, spp.data_ptr<scalar_t>());
+      kernels::scaled_signs<scalar_t>(p, target.data_ptr<scalar_t>(), gpt.data_ptr<scalar_t>(), B, N, M,
+                                      spt.data_ptr<scalar_t>());
+    });
+    const Tensor pp_first = spp.sum(2), pp_second = -spp.sum(1), pt_first = spt.sum(2);
+    return {(pp_first + pp_second) + pt_first};
+  }
+};
+
+}  // namespace
+
+Tensor mmd_unrectified(const Tensor& pred, const Tensor& target) {
+  TORCH_CHECK(pred.dim() == 2, "mmd_unrectified: pred must be [B, N], got ", pred.sizes());
+  TORCH_CHECK(target.dim() == 2 && target.size(0) == pred.size(0),
+              "mmd_unrectified: target must be [B, M] with B = ", pred.size(0), ", got ", target.sizes());
+  const auto type = pred.scalar_type();
+  if ((type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() || target.scalar_type() != type) {
+    return mmd_unrectified_reference(pred, target);
+  }
+  const Tensor p = pred.detach().contiguous(), t = target.detach().contiguous();
+  const int64_t B = p.size(0), N = p.size(1), M = t.size(1);
+  Tensor dpp = torch::empty({B, N, N}, p.options()), dtt = torch::empty({B, M, M}, p.options()),
+         dpt = torch::empty({B, N, M}, p.options());
+  AT_DISPATCH_FLOATING_TYPES(type, "mmd", [&] {
+    const scalar_t *pp = p.data_ptr<scalar_t>(), *tp = t.data_ptr<scalar_t>();
+    kernels::pairwise_distance<scalar_t>(pp, pp, B, N, N, dpp.data_ptr<scalar_t>());
+    kernels::pairwise_distance<scalar_t>(tp, tp, B, M, M, dtt.data_ptr<scalar_t>());
+    kernels::pairwise_distance<scalar_t>(pp, tp, B, N, M, dpt.data_ptr<scalar_t>());
+  });
+  // The reference's reductions and combination, on the same numbers (no graph).
+  Tensor loss;
+  {
+    torch::NoGradGuard ng;
+    loss = -dpp.mean({1, 2}) + -dtt.mean({1, 2}) - 2.0 * -dpt.mean({1, 2});
+  }
+  if (torch::autograd::compute_requires_grad(pred)) {
+    auto node = std::shared_ptr<MmdBackward>(new MmdBackward(), torch::autograd::deleteNode);
+    node->set_next_edges(torch::autograd::collect_next_edges(pred));
+    node->pred = p;
+    node->target = t;
+    torch::autograd::set_history(loss, node);
+  }
+  return loss;
 }
 
 Tensor huber_reference(const Tensor& pred, const Tensor& target, double kappa) {

@@ -195,3 +195,25 @@ TEST(Huber, FusedGivesTheReferencesBitsValueAndGradient) {
   }
   EXPECT_EQ(compared, 12);
 }
+
+TEST(Mmd, FusedGivesTheReferencesBitsValueAndGradient) {
+  torch::manual_seed(23);
+  int compared = 0;
+  for (const auto dtype : {torch::kFloat32, torch::kFloat64}) {
+    for (const auto& [B, N, M] : std::vector<std::tuple<int64_t, int64_t, int64_t>>{{32, 8, 8}, {64, 32, 32}, {5, 3, 7}}) {
+      const auto opts = torch::TensorOptions().dtype(dtype);
+      Tensor base = torch::randn({B, N}, opts), target = torch::randn({B, M}, opts);
+      target.narrow(1, 0, 1).copy_(base.narrow(1, 0, 1));  // ties: sgn 0
+      Tensor p1 = base.clone().requires_grad_(true), p2 = base.clone().requires_grad_(true);
+      Tensor l1 = sl::mmd_unrectified(p1, target), l2 = sl::mmd_unrectified_reference(p2, target);
+      ASSERT_TRUE(torch::equal(l1, l2)) << "value, N " << N << ": " << (l1 - l2).abs().max().item<double>();
+      Tensor w = torch::rand({B}, opts);
+      (l1 * w).sum().backward();
+      (l2 * w).sum().backward();
+      ASSERT_TRUE(torch::equal(p1.grad(), p2.grad()))
+          << "gradient, N " << N << ": largest difference " << (p1.grad() - p2.grad()).abs().max().item<double>();
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 6);
+}

@@ -24,7 +24,9 @@ torch::Tensor quantile_huber_reference(const torch::Tensor& pred, const torch::T
 // Squared MMD of Eq. 9 with the unrectified kernel k(x, y) = -|x - y| (Section 4):
 //   (1/N^2) sum k(p_i, p_j) + (1/M^2) sum k(t_i, t_j) - (2/NM) sum k(p_i, t_j).
 //   pred [B, N], target [B, M] (constants).
+// Fused like quantile_huber, with the bits of mmd_unrectified_reference.
 torch::Tensor mmd_unrectified(const torch::Tensor& pred, const torch::Tensor& target);
+torch::Tensor mmd_unrectified_reference(const torch::Tensor& pred, const torch::Tensor& target);
 
 // Huber loss on scalar values (plain DQN): pred [B, 1] or [B], target same.
 // Fused like quantile_huber, with the bits of huber_reference.

@@ -6,6 +6,24 @@
 
 namespace splinerl::losses::kernels {
 
+namespace {
+
+// sgn(d), as abs's backward multiplies by it (0 at 0).
+template <typename T>
+T sign_of(T d) {
+  return d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
+}
+
+// The gradient that L_kappa(d) = where(|d| <= kappa, (0.5 d) d, kappa (|d| - kappa/2))
+// passes to d from its incoming gradient g, as autograd computes it: inside, d receives
+// g (0.5 d) and (g d) 0.5, two equal halves of g d; outside, (g kappa) sgn(d).
+template <typename T>
+T huber_gradient(T g, T d, T kappa) {
+  return std::abs(d) <= kappa ? g * d : (g * kappa) * sign_of(d);
+}
+
+}  // namespace
+
 template <typename T>
 void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64_t B, int64_t N, int64_t M,
                             int64_t tau_rows, double kappa, T* delta, T* weighted) {
@@ -42,17 +60,8 @@ void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64
       for (int64_t j = 0; j < M; ++j) {
         const T d = d_in[j];
         const T w = std::abs(tau[i] - (d < 0 ? T(1) : T(0)));
-        const T gh = g * w;  // MulBackward0: grad * weight
-        T gd;
-        if (std::abs(d) <= k) {
-          // (0.5 d) d: d receives gh (0.5 d) and (gh d) 0.5, two equal halves of gh d.
-          gd = gh * d;
-        } else {
-          // kappa (|d| - kappa/2): (gh kappa) sgn(d).
-          const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
-          gd = (gh * k) * sgn;
-        }
-        out[j] = -gd;  // SubBackward0: the gradient of -pred
+        const T gh = g * w;                     // MulBackward0: grad * weight
+        out[j] = -huber_gradient(gh, d, k);     // SubBackward0: the gradient of -pred
       }
     }
   }
@@ -75,15 +84,7 @@ void huber_backward(const T* delta, const T* grad, int64_t rows, int64_t cols, d
   for (int64_t r = 0; r < rows; ++r) {
     const T g = grad[r];  // sum(1) backward expands
     for (int64_t c = 0; c < cols; ++c) {
-      const T d = delta[r * cols + c];
-      T gd;
-      if (std::abs(d) <= k) {
-        gd = g * d;
-      } else {
-        const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
-        gd = (g * k) * sgn;
-      }
-      minus_grad_delta[r * cols + c] = -gd;
+      minus_grad_delta[r * cols + c] = -huber_gradient(g, delta[r * cols + c], k);
     }
   }
 }
@@ -104,9 +105,7 @@ void scaled_signs(const T* a, const T* b, const T* scale, int64_t B, int64_t n, 
     const T g = scale[r] / count;  // mean over (i, j): its backward divides by n m
     for (int64_t i = 0; i < n; ++i) {
       for (int64_t j = 0; j < m; ++j) {
-        const T d = a[r * n + i] - b[r * m + j];
-        const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
-        out[(r * n + i) * m + j] = g * sgn;  // abs's backward: grad * sgn(d)
+        out[(r * n + i) * m + j] = g * sign_of(a[r * n + i] - b[r * m + j]);  // abs's backward: grad * sgn(d)
       }
     }
   }

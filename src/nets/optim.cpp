@@ -46,13 +46,17 @@ FlatParameters::FlatParameters(std::vector<Tensor> params) : params_(std::move(p
   grads_ = torch::zeros({numel_}, torch::kFloat32);
   for (size_t i = 0; i < params_.size(); ++i) {
     Tensor& p = params_[i];
-    Tensor view = values_.narrow(0, offsets_[i], p.numel()).view(p.sizes());
+    Tensor view = slot(values_, i);
     view.copy_(p);
     p.set_data(view);
     Tensor g = grad_slot(i);
     if (p.grad().defined()) g.copy_(p.grad());
     p.mutable_grad() = g;
   }
+}
+
+Tensor FlatParameters::slot(const Tensor& flat, size_t i) const {
+  return flat.narrow(0, offsets_[i], params_[i].numel()).view(params_[i].sizes());
 }
 
 // A gradient is memory of grads() but not an autograd view of it: LibTorch's own
@@ -70,11 +74,10 @@ bool FlatParameters::bind() {
   float* grads = numel_ > 0 ? grads_.data_ptr<float>() : nullptr;
   for (size_t i = 0; i < params_.size(); ++i) {
     Tensor& p = params_[i];
-    const int64_t n = p.numel();
     if (p.numel() == 0) continue;
     if (p.data_ptr() != values + offsets_[i] || !p.is_contiguous()) {
       torch::NoGradGuard ng;
-      Tensor view = values_.narrow(0, offsets_[i], n).view(p.sizes());
+      Tensor view = slot(values_, i);
       view.copy_(p);
       p.set_data(view);
       tied = true;
@@ -225,8 +228,8 @@ void FusedAdam::save(torch::serialize::OutputArchive& archive) const {
     for (size_t i = 0; i < params.size(); ++i) {
       auto state = std::make_unique<torch::optim::AdamParamState>();
       state->step(step_);
-      state->exp_avg(exp_avg_.narrow(0, flat_.offset(i), params[i].numel()).view(params[i].sizes()).clone());
-      state->exp_avg_sq(exp_avg_sq_.narrow(0, flat_.offset(i), params[i].numel()).view(params[i].sizes()).clone());
+      state->exp_avg(flat_.slot(exp_avg_, i).clone());
+      state->exp_avg_sq(flat_.slot(exp_avg_sq_, i).clone());
       out.state()[tensor_key(params[i])] = std::move(state);
     }
   }
@@ -241,8 +244,7 @@ void FusedAdam::load(torch::serialize::InputArchive& archive) {
   torch::NoGradGuard ng;
   int64_t step = -1;
   for (size_t i = 0; i < params.size(); ++i) {
-    Tensor m = exp_avg_.narrow(0, flat_.offset(i), params[i].numel()).view(params[i].sizes());
-    Tensor v = exp_avg_sq_.narrow(0, flat_.offset(i), params[i].numel()).view(params[i].sizes());
+    Tensor m = flat_.slot(exp_avg_, i), v = flat_.slot(exp_avg_sq_, i);
     auto it = in.state().find(tensor_key(params[i]));
     int64_t s = 0;
     if (it == in.state().end()) {
@@ -303,7 +305,7 @@ void FusedRmsprop::save(torch::serialize::OutputArchive& archive) const {
     for (size_t i = 0; i < params.size(); ++i) {
       auto state = std::make_unique<torch::optim::RMSpropParamState>();
       state->step(step_);
-      state->square_avg(square_avg_.narrow(0, flat_.offset(i), params[i].numel()).view(params[i].sizes()).clone());
+      state->square_avg(flat_.slot(square_avg_, i).clone());
       out.state()[tensor_key(params[i])] = std::move(state);
     }
   }
@@ -318,7 +320,7 @@ void FusedRmsprop::load(torch::serialize::InputArchive& archive) {
   torch::NoGradGuard ng;
   int64_t step = 0;
   for (size_t i = 0; i < params.size(); ++i) {
-    Tensor sq = square_avg_.narrow(0, flat_.offset(i), params[i].numel()).view(params[i].sizes());
+    Tensor sq = flat_.slot(square_avg_, i);
     auto it = in.state().find(tensor_key(params[i]));
     if (it == in.state().end()) {
       sq.zero_();

@@ -41,6 +41,9 @@ class FlatParameters {
   torch::Tensor values() const { return values_; }
   torch::Tensor grads() const { return grads_; }
   float* value_data() { return values_.data_ptr<float>(); }
+  // Parameter i's part of `flat`, any [numel()] buffer laid out as values() (an
+  // optimizer's state), viewed in the parameter's shape.
+  torch::Tensor slot(const torch::Tensor& flat, size_t i) const;
   float* grad_data() { return grads_.data_ptr<float>(); }
 
   // Ties every parameter and gradient to the buffers again where something untied it;

@@ -1,16 +1,21 @@
 // splinerl train: trains an agent from a TOML config into a run directory.
+#include <algorithm>
 #include <csignal>
 #include <iostream>
 
 #include "command.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
+#include "splinerl/train/population.h"
 #include "splinerl/train/trainer.h"
 
 namespace {
 
+struct TrainArgs;
+int train_population(const TrainArgs& a, const splinerl::config::RunConfig& cfg);
+
 struct TrainArgs {
-  std::string config, out;
+  std::string config, out, seeds;
   int64_t seed = -1, episodes = -1, steps = -1;
   std::vector<std::string> sets;
   bool resume = false, quiet = false;
@@ -19,7 +24,11 @@ struct TrainArgs {
 splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config", [](CLI::App& sub) {
   auto a = std::make_shared<TrainArgs>();
   sub.add_option("--config", a->config, "TOML config (a preset in configs/); not needed with --resume");
-  sub.add_option("--seed", a->seed, "Run seed (overrides run.seed)")->check(splinerl::cli::at_least(0));
+  auto* one = sub.add_option("--seed", a->seed, "Run seed (overrides run.seed)")->check(splinerl::cli::at_least(0));
+  sub.add_option("--seeds", a->seeds,
+                 "Train a population, one run per seed in --out DIR/seed<k>, as one batched computation "
+                 "(e.g. 0-7 or 0,3,5)")
+      ->excludes(one);
   auto* ep = sub.add_option("--episodes", a->episodes, "Episodes to train (overrides run.episodes)")
                  ->check(splinerl::cli::at_least(1));
   sub.add_option("--steps", a->steps, "Env steps to train (overrides run.steps)")
@@ -47,6 +56,7 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
       if (a->config.empty()) throw std::runtime_error("--config FILE is required (see configs/)");
       cfg = config::load_config(a->config, sets);
     }
+    if (!a->seeds.empty()) return train_population(*a, cfg);
     std::string out = a->out;
     if (out.empty()) out = "runs/" + cfg.run.env + "-" + cfg.head.kind + "-seed" + std::to_string(cfg.run.seed);
     // Say when the kernels are not splinerl's pinned ones: the run's bytes then depend on
@@ -86,5 +96,45 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
     return 0;
   };
 }});
+
+// --seeds: the members' lines, then the population's throughput; exit status 0 when every
+// member finished, 128 + the signal when stopped, 3 when one diverged, 1 when one failed.
+int train_population(const TrainArgs& a, const splinerl::config::RunConfig& cfg) {
+  using namespace splinerl;
+  if (a.out.empty()) throw std::runtime_error("--seeds needs --out DIR (each member trains in DIR/seed<k>)");
+  train::PopulationOptions opt;
+  opt.out_dir = a.out;
+  opt.seeds = train::parse_seeds(a.seeds);
+  opt.resume = a.resume;
+  opt.quiet = a.quiet;
+  install_stop_handlers();
+  opt.stop = &stop_flag();
+  const train::PopulationSummary p = train::train_population(cfg, opt);
+  int status = 0;
+  for (const auto& m : p.members) {
+    if (!m.error.empty()) {
+      std::cerr << "splinerl: member seed " << m.seed << " (" << m.dir << ") failed: " << m.error << "\n";
+      status = std::max(status, 1);
+    } else if (!m.summary.diverged.empty()) {
+      std::cerr << "splinerl: member seed " << m.seed << " (" << m.dir << ") diverged: " << m.summary.diverged << "\n";
+      status = std::max(status, 3);
+    } else if (m.summary.interrupted) {
+      std::cerr << "splinerl: member seed " << m.seed << " stopped after episode " << m.summary.episodes
+                << "; continue with: splinerl train --resume --out " << a.out << " --seeds " << a.seeds << " "
+                << (cfg.run.steps > 0 ? "--steps " + std::to_string(cfg.run.steps)
+                                      : "--episodes " + std::to_string(cfg.run.episodes))
+                << "\n";
+      status = std::max(status, 128 + m.summary.interrupted);
+    } else {
+      std::cout << "run " << m.dir << ": " << m.summary.episodes << " episodes, " << m.summary.total_steps
+                << " steps, final running score " << m.summary.final_running_score << ", best "
+                << m.summary.best_running_score << "\n";
+    }
+  }
+  std::cout << "population of " << p.members.size() << ": " << p.updates << " updates in " << p.wall_seconds << " s, "
+            << p.updates_per_second << " updates/s (" << p.batched_rounds << " batched rounds, " << p.sequential_rounds
+            << " member by member)\n";
+  return status;
+}
 
 }  // namespace

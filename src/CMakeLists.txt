@@ -17,7 +17,10 @@ endforeach()
 add_library(splinerl_core STATIC ${SPLINERL_CORE_SOURCES})
 target_include_directories(splinerl_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_options(splinerl_core PRIVATE ${SPLINERL_WARNINGS})
-target_link_libraries(splinerl_core PUBLIC splinerl_envs tomlplusplus::tomlplusplus)
+# nets/grouped.cpp calls BLAS's sgemm directly, as ATen does (the same library: Debian's
+# libblas.so alternative, OpenBLAS after scripts/install-deps.sh).
+find_library(SPLINERL_BLAS NAMES blas REQUIRED)
+target_link_libraries(splinerl_core PUBLIC splinerl_envs tomlplusplus::tomlplusplus ${SPLINERL_BLAS})
 splinerl_use_torch(splinerl_core)
 
 # The optimizer and loss loops must round where LibTorch rounds (*_kernels.cpp): no

@@ -38,6 +38,10 @@ Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_
 double Critic::step(const Tensor& loss) {
   optimizer_->zero_grad();
   loss.backward();
+  return apply_gradients();
+}
+
+double Critic::apply_gradients() {
   const std::vector<Tensor>& params = optimizer_->params();
   double norm;
   if (options_.max_grad_norm > 0) {

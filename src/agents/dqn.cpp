@@ -1,6 +1,7 @@
 #include "splinerl/agents/dqn.h"
 
 #include "splinerl/config/config.h"
+#include "splinerl/nets/grouped.h"
 
 #include <algorithm>
 #include <array>
@@ -223,14 +224,22 @@ UpdateStats DqnAgent::update(const replay::Batch& b) {
   const Tensor target = td_target(b);
 
   Tensor loss = net->head->loss(pred, train.taus, target).mean();
+  const double grad_norm = critic_->step(loss);
+  const double loss_value = loss.item<double>();
+  const double aux = critic_->auxiliary_step(features, actions, train);
+  return finish_update(loss_value, grad_norm, aux, train.values, std::move(train.diagnostics));
+}
+
+UpdateStats DqnAgent::finish_update(double loss, double grad_norm, double aux_loss, const Tensor& values,
+                                    std::vector<double> diagnostics) {
   UpdateStats stats;
-  stats.grad_norm = critic_->step(loss);
-  stats.loss = loss.item<double>();
-  stats.auxiliary_loss = critic_->auxiliary_step(features, actions, train);
+  stats.grad_norm = grad_norm;
+  stats.loss = loss;
+  stats.auxiliary_loss = aux_loss;
   stats.values = {stats.loss, stats.grad_norm};
   if (critic_->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
-  for (double v : value_summary(train.values)) stats.values.push_back(v);
-  for (double v : train.diagnostics) stats.values.push_back(v);
+  for (double v : value_summary(values)) stats.values.push_back(v);
+  for (double v : diagnostics) stats.values.push_back(v);
   TORCH_CHECK(stats.values.size() == stat_specs_.size(), "DqnAgent: the update has ", stats.values.size(),
               " statistics but declares ", stat_specs_.size(), " (the head's diagnostics do not match its specs)");
   ++updates_;
@@ -240,6 +249,81 @@ UpdateStats DqnAgent::update(const replay::Batch& b) {
     critic_->hard_update();
   }
   return stats;
+}
+
+bool DqnAgent::batchable() const {
+  auto& self = const_cast<DqnAgent&>(*this);
+  return self.online()->body->activation() == nets::Activation::Relu && !self.online()->head->output_layers().empty() &&
+         !critic_->has_auxiliary() && risk_.is_mean();
+}
+
+std::vector<UpdateStats> DqnAgent::update_population(const std::vector<DqnAgent*>& members) {
+  const int64_t S = static_cast<int64_t>(members.size());
+  if (S == 0) return {};
+  DqnAgent& lead = *members[0];
+  const DqnConfig& c = lead.config_;
+  for (const DqnAgent* m : members) {
+    if (!m->batchable()) {
+      throw std::invalid_argument("update_population: head \"" + m->critic_->online()->head->config().kind +
+                                  "\" with this configuration cannot be batched (DqnAgent::batchable)");
+    }
+    const DqnConfig& o = m->config_;
+    if (o.batch_size != c.batch_size || o.gamma != c.gamma || o.double_q != c.double_q || o.hidden != c.hidden ||
+        m->num_actions_ != lead.num_actions_ || m->obs_dim_ != lead.obs_dim_) {
+      throw std::invalid_argument("update_population: the members differ in their agent configuration");
+    }
+  }
+  const int64_t B = c.batch_size;
+  // Each member's batch from its own buffer (its own draws), stacked member after member.
+  std::vector<Tensor> obs, next_obs, rewards, terminated, actions;
+  for (DqnAgent* m : members) {
+    replay::Batch b = m->replay_.sample(B);
+    obs.push_back(b.obs);
+    next_obs.push_back(b.next_obs);
+    rewards.push_back(b.rewards);
+    terminated.push_back(b.terminated);
+    actions.push_back(b.actions);
+  }
+  const Tensor o = torch::cat(obs), no = torch::cat(next_obs), r = torch::cat(rewards), t = torch::cat(terminated);
+  const Tensor a = torch::cat(actions).squeeze(1).to(torch::kLong);
+  auto networks = [&](bool target) {
+    std::vector<nets::GroupedMember> g;
+    for (DqnAgent* m : members) {
+      QNetwork& net = target ? m->target() : m->online();
+      g.push_back({net->body->layers(), net->head->output_layers()});
+    }
+    return g;
+  };
+  const std::vector<nets::GroupedMember> online = networks(false);
+  heads::HeadImpl& head = *lead.online()->head;
+  // The Train pass, the target (as td_target makes it, mean risk) and the loss, on all rows.
+  heads::ReturnSamples train = head.from_outputs(nets::grouped_forward(o, online, true), heads::Pass::Train, S);
+  const int64_t N = train.values.size(-1);
+  const Tensor pred = train.values.gather(1, a.view({S * B, 1, 1}).expand({S * B, 1, N})).squeeze(1);
+  Tensor target;
+  {
+    torch::NoGradGuard ng;
+    heads::ReturnSamples next =
+        head.from_outputs(nets::grouped_forward(no, networks(true), false), heads::Pass::Target, S);
+    const Tensor chooser =
+        c.double_q ? head.from_outputs(nets::grouped_forward(no, online, false), heads::Pass::Act, S).mean : next.mean;
+    target = bellman_target(r, t, c.gamma, next.values, chooser);
+  }
+  // Each member's loss is the mean over its own rows; their sum's gradient is each member's
+  // own loss's gradient on its own parameters.
+  const Tensor losses = head.loss(pred, train.taus, target).view({S, B}).mean(1);
+  for (DqnAgent* m : members) m->critic_->zero_grad();
+  losses.sum().backward();
+  const Tensor lv = losses.detach().to(torch::kDouble).contiguous();
+  const size_t D = train.diagnostics.size() / static_cast<size_t>(S);
+  std::vector<UpdateStats> out;
+  for (int64_t s = 0; s < S; ++s) {
+    DqnAgent& m = *members[s];
+    const double norm = m.critic_->apply_gradients();
+    std::vector<double> diag(train.diagnostics.begin() + s * D, train.diagnostics.begin() + (s + 1) * D);
+    out.push_back(m.finish_update(lv.data_ptr<double>()[s], norm, 0.0, train.values.narrow(0, s * B, B), std::move(diag)));
+  }
+  return out;
 }
 
 Tensor DqnAgent::quantile_function(const Tensor& obs, const Tensor& taus) {

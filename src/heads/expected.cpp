@@ -12,8 +12,10 @@ class ExpectedHead : public HeadImpl {
   ExpectedHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a) {
     out_ = register_module("out", torch::nn::Linear(f, a));
   }
-  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
-    torch::Tensor q = out_->forward(x);
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override { return from_outputs({out_->forward(x)}, pass, 1); }
+  std::vector<torch::nn::Linear> output_layers() const override { return {out_}; }
+  ReturnSamples from_outputs(const std::vector<torch::Tensor>& o, Pass, int64_t) override {
+    const torch::Tensor& q = o[0];
     return {q.unsqueeze(-1), {}, q, {}, {}};
   }
   torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {

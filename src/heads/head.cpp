@@ -18,6 +18,23 @@ Tensor HeadImpl::auxiliary_loss(const Tensor& features, const Tensor&, const Ret
   return torch::zeros({features.size(0)}, features.options());
 }
 
+ReturnSamples HeadImpl::from_outputs(const std::vector<Tensor>&, Pass, int64_t) {
+  throw std::logic_error("head \"" + config_.kind + "\" is not row-wise (HeadImpl::output_layers is empty)");
+}
+
+std::vector<double> grouped_diagnostics(const Tensor& rows, int64_t groups,
+                                        const std::function<std::vector<double>(const Tensor&)>& fn) {
+  if (groups == 1) return fn(rows);
+  TORCH_CHECK(groups > 1 && rows.size(0) % groups == 0, "grouped_diagnostics: ", rows.size(0),
+              " rows do not make ", groups, " equal groups");
+  const int64_t per = rows.size(0) / groups;
+  std::vector<double> out;
+  for (int64_t g = 0; g < groups; ++g) {
+    for (double v : fn(rows.narrow(0, g * per, per))) out.push_back(v);
+  }
+  return out;
+}
+
 std::vector<Tensor> HeadImpl::main_parameters() {
   std::vector<Tensor> aux = auxiliary_parameters(), out;
   for (const auto& p : parameters()) {

@@ -11,8 +11,10 @@ class MmHead : public HeadImpl {
   MmHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a) {
     out_ = register_module("out", torch::nn::Linear(f, a * c.num_quantiles));
   }
-  ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
-    torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, config_.num_quantiles});
+  ReturnSamples forward(const torch::Tensor& x, Pass pass) override { return from_outputs({out_->forward(x)}, pass, 1); }
+  std::vector<torch::nn::Linear> output_layers() const override { return {out_}; }
+  ReturnSamples from_outputs(const std::vector<torch::Tensor>& o, Pass pass, int64_t) override {
+    torch::Tensor v = o[0].view({o[0].size(0), num_actions_, config_.num_quantiles});
     ReturnSamples r{v, {}, {}, {}, {}};
     if (pass != Pass::Train) r.mean = v.mean(-1);
     return r;

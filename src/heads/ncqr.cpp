@@ -14,14 +14,20 @@ class NcqrHead : public HeadImpl {
     scale_ = register_module("scale", torch::nn::Linear(f, a * 2));
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
-    const int64_t B = x.size(0), N = config_.num_quantiles;
-    torch::Tensor iota = torch::softmax(logits_->forward(x).view({B, num_actions_, N}), -1).cumsum(-1);
-    torch::Tensor ab = scale_->forward(x).view({B, num_actions_, 2});
+    // The order of the two maps is the one the two-layer form always had.
+    torch::Tensor logits = logits_->forward(x);
+    return from_outputs({logits, scale_->forward(x)}, pass, 1);
+  }
+  std::vector<torch::nn::Linear> output_layers() const override { return {logits_, scale_}; }
+  ReturnSamples from_outputs(const std::vector<torch::Tensor>& o, Pass pass, int64_t groups) override {
+    const int64_t B = o[0].size(0), N = config_.num_quantiles;
+    torch::Tensor iota = torch::softmax(o[0].view({B, num_actions_, N}), -1).cumsum(-1);
+    torch::Tensor ab = o[1].view({B, num_actions_, 2});
     torch::Tensor alpha = torch::relu(ab.select(-1, 0)).unsqueeze(-1), beta = ab.select(-1, 1).unsqueeze(-1);
     torch::Tensor v = alpha * iota + beta;
-    ReturnSamples r{v, uniform_taus(N, x.options()).unsqueeze(0), {}, {}, {}};
+    ReturnSamples r{v, uniform_taus(N, v.options()).unsqueeze(0), {}, {}, {}};
     if (pass != Pass::Train) r.mean = v.mean(-1);
-    if (pass == Pass::Train) r.diagnostics = scale_and_shift(ab);
+    if (pass == Pass::Train) r.diagnostics = grouped_diagnostics(ab, groups, scale_and_shift);
     return r;
   }
   std::vector<StatSpec> diagnostic_specs() const override {

@@ -56,9 +56,14 @@ class SplHead : public HeadImpl {
   // With `cvar`, also the lower-tail CVaR at that level (closed form, spline.h).
   sd::SplineQuantiles evaluate(const torch::Tensor& x, torch::Tensor tau, bool mean,
                                std::vector<double>* diagnostics = nullptr, std::optional<double> cvar = {}) {
-    const int64_t B = x.size(0), A = num_actions_, K = config_.num_bins;
-    torch::Tensor v = out_->forward(x).view({B, A, 3 * K + 1});
-    if (diagnostics) *diagnostics = scale_and_shift(v);
+    return evaluate_outputs(out_->forward(x), std::move(tau), mean, diagnostics, cvar, 1);
+  }
+  // The same from the packed parameters `out` [B, |A| (3K + 1)] (out_'s output).
+  sd::SplineQuantiles evaluate_outputs(const torch::Tensor& out, torch::Tensor tau, bool mean,
+                                       std::vector<double>* diagnostics, std::optional<double> cvar, int64_t groups) {
+    const int64_t B = out.size(0), A = num_actions_, K = config_.num_bins;
+    torch::Tensor v = out.view({B, A, 3 * K + 1});
+    if (diagnostics) *diagnostics = grouped_diagnostics(v, groups, scale_and_shift);
     sd::SplineQuery q = query_;
     q.mean = mean;
     q.cvar_alpha = cvar;
@@ -108,6 +113,7 @@ class SplHead : public HeadImpl {
     }
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    if (regime_ == Fractions::Uniform) return from_outputs({out_->forward(x)}, pass, 1);
     ReturnSamples r;
     torch::Tensor query;
     // head.mean = "quantiles": the mean of Eq. 14's Z_q, the average at the midpoints.
@@ -136,6 +142,32 @@ class SplHead : public HeadImpl {
         r.mean = evaluate(x, uniform_query_, false).quantiles.mean(-1);
       }
     }
+    return r;
+  }
+  // Row-wise at uniform fractions only: random ones are drawn per pass.
+  std::vector<torch::nn::Linear> output_layers() const override {
+    if (regime_ != Fractions::Uniform) return {};
+    return {out_};
+  }
+  // forward's Uniform cases, from out_'s output.
+  ReturnSamples from_outputs(const std::vector<torch::Tensor>& o, Pass pass, int64_t groups) override {
+    TORCH_CHECK(regime_ == Fractions::Uniform, "spl: from_outputs needs uniform fractions");
+    const torch::Tensor& out = o[0];
+    ReturnSamples r;
+    const bool midpoint_mean = config_.mean == "quantiles";
+    torch::Tensor query;
+    if (pass == Pass::Act) {
+      if (midpoint_mean) make_midpoints(out);
+      query = midpoint_mean ? uniform_query_ : torch::empty({0}, out.options());
+    } else {
+      make_midpoints(out);
+      r.taus = uniform_;
+      query = uniform_query_;  // [N]
+    }
+    auto s = evaluate_outputs(out, query, pass != Pass::Train && !midpoint_mean,
+                              pass == Pass::Train ? &r.diagnostics : nullptr, {}, groups);
+    if (pass != Pass::Act) r.values = s.quantiles;
+    if (pass != Pass::Train) r.mean = midpoint_mean ? s.quantiles.mean(-1) : s.mean;
     return r;
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {

@@ -54,6 +54,11 @@ class Critic {
   // One Adam step on `loss` (zero_grad, backward, clip when set, step). Returns the
   // gradient norm before any clip.
   double step(const torch::Tensor& loss);
+  // step() in its parts, for callers that run the backward pass themselves (a population,
+  // agents/dqn.h): zero the gradients; then, once they hold the loss's gradient, clip
+  // (when set) and step, returning the norm before any clip.
+  void zero_grad() { optimizer_->zero_grad(); }
+  double apply_gradients();
   // One RMSProp step of the head's auxiliary network on its loss for the Train pass
   // `train` (features detached inside); returns the loss, 0 without an auxiliary network.
   double auxiliary_step(const torch::Tensor& features, const torch::Tensor& actions,

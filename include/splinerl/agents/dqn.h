@@ -78,6 +78,17 @@ class DqnAgent : public Agent {
   torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor& taus);
   torch::Tensor q_values(const torch::Tensor& obs);
 
+  // A population (issue 19): agents of one configuration, seeds apart, updated as one
+  // batched computation. batchable(): this agent's update can be part of one (a row-wise
+  // head, HeadImpl::output_layers; a ReLU extractor; no auxiliary network; agent.risk the
+  // mean). update_population(members): one update of every member, each the update its own
+  // update() would make (its batch from its own buffer, its networks on its rows, its
+  // optimizer step, clip and target update, its statistics), with every member's matrix
+  // products as alone (nets/grouped.h); raises std::invalid_argument when a member is not
+  // batchable or the members differ in configuration.
+  bool batchable() const;
+  static std::vector<UpdateStats> update_population(const std::vector<DqnAgent*>& members);
+
   // The networks themselves (tests and analyses; the trainer does not need them).
   QNetwork& online() { return critic_->online(); }
   QNetwork& target() { return critic_->target(); }
@@ -86,6 +97,10 @@ class DqnAgent : public Agent {
 
  private:
   torch::Tensor obs_tensor(const std::vector<double>& obs) const;
+  // The end of an update: statistics from the loss, the gradient norm and the Train pass's
+  // values and diagnostics; the count; the target network's update when due.
+  UpdateStats finish_update(double loss, double grad_norm, double aux_loss, const torch::Tensor& values,
+                            std::vector<double> diagnostics);
 
   DqnConfig config_;
   config::ExplorationSection exploration_;

@@ -7,6 +7,7 @@
 
 #include <torch/torch.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -109,6 +110,17 @@ class HeadImpl : public torch::nn::Module {
   // passes them on to the trainer's logs without knowing what they are.
   virtual std::vector<StatSpec> diagnostic_specs() const { return {}; }
 
+  // Row-wise heads (expected, qr, ncqr, mm, and spl at uniform fractions): the
+  // distribution is a function of each row of a few linear maps of the features alone, with
+  // no other parameters and no random draws in any pass. output_layers() names those maps
+  // (empty for every other head) and from_outputs() is the function: forward(x, pass) is
+  // from_outputs({layer(x) for each layer}, pass, 1). A population of agents
+  // (agents/population.h) computes the maps of all its members at once, each on its own
+  // rows, and calls from_outputs on the stacked rows in `groups` equal groups (one per
+  // member): every row is computed as alone, and the diagnostics are each group's in turn.
+  virtual std::vector<torch::nn::Linear> output_layers() const { return {}; }
+  virtual ReturnSamples from_outputs(const std::vector<torch::Tensor>& outputs, Pass pass, int64_t groups);
+
   // A second network with its own optimizer (FQF's fraction proposal). Heads without
   // one return no parameters and a zero loss.
   virtual std::vector<torch::Tensor> auxiliary_parameters() { return {}; }
@@ -157,5 +169,9 @@ torch::Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::T
 // The quantile function of N equally weighted quantiles values [B, A, N] (QR, NC-QR, MM)
 // at query fractions q [T]: value i on [i/N, (i+1)/N).
 torch::Tensor step_quantile_function(const torch::Tensor& values, const torch::Tensor& q);
+// A head's diagnostics of rows [R, ...] in `groups` equal groups along dim 0: fn of each
+// group, one after another (fn of all rows when groups is 1).
+std::vector<double> grouped_diagnostics(const torch::Tensor& rows, int64_t groups,
+                                        const std::function<std::vector<double>(const torch::Tensor&)>& fn);
 
 }  // namespace splinerl::heads

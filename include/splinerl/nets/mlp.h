@@ -22,6 +22,8 @@ class MlpImpl : public torch::nn::Module {
   torch::Tensor forward(torch::Tensor x);
   torch::Tensor forward_unfused(torch::Tensor x);
   int64_t output_dim() const { return output_dim_; }
+  const std::vector<torch::nn::Linear>& layers() const { return layers_; }
+  Activation activation() const { return activation_; }
 
  private:
   torch::Tensor forward_relu_fused(const torch::Tensor& x);

@@ -1,0 +1,349 @@
+#include "splinerl/train/population.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <exception>
+#include <filesystem>
+#include <iostream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <stdexcept>
+#include <thread>
+
+#include "splinerl/agents/dqn.h"
+#include "splinerl/common/files.h"
+
+namespace splinerl::train {
+
+namespace fs = std::filesystem;
+
+std::vector<uint64_t> parse_seeds(const std::string& text) {
+  auto number = [&](const std::string& part) -> uint64_t {
+    if (part.empty() || part.find_first_not_of("0123456789") != std::string::npos || part.size() > 18) {
+      throw std::invalid_argument("--seeds: '" + part + "' in '" + text + "' is not a seed (a number >= 0)");
+    }
+    return std::stoull(part);
+  };
+  std::vector<uint64_t> seeds;
+  std::set<uint64_t> seen;
+  size_t start = 0;
+  while (start <= text.size()) {
+    const size_t comma = text.find(',', start);
+    const std::string part = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    const size_t dash = part.find('-');
+    uint64_t lo, hi;
+    if (dash == std::string::npos) {
+      lo = hi = number(part);
+    } else {
+      lo = number(part.substr(0, dash));
+      hi = number(part.substr(dash + 1));
+      if (hi < lo) throw std::invalid_argument("--seeds: the range '" + part + "' runs backwards");
+      if (hi - lo >= 4096) throw std::invalid_argument("--seeds: the range '" + part + "' has more than 4096 seeds");
+    }
+    for (uint64_t s = lo; s <= hi; ++s) {
+      if (!seen.insert(s).second) throw std::invalid_argument("--seeds: seed " + std::to_string(s) + " is listed twice");
+      seeds.push_back(s);
+    }
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return seeds;
+}
+
+namespace {
+
+// Whose turn it is, and the updates the members asked for. One member runs at a time
+// (the holder); the others wait on their own condition variable.
+class Turns {
+ public:
+  explicit Turns(size_t n) : members_(n) {
+    at::Generator gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> g(gen.mutex());
+    const torch::Tensor start = gen.get_state();
+    for (auto& m : members_) m.generator = start.clone();
+  }
+
+  // Member k's thread: waits for its first turn.
+  void start(size_t k) {
+    std::unique_lock<std::mutex> lock(mu_);
+    members_[k].wake.wait(lock, [&] { return holder_ == static_cast<int>(k); });
+    switch_in(k);
+  }
+  // Member k's thread, when its run has ended (or failed): hands the turn on.
+  void finish(size_t k) {
+    std::unique_lock<std::mutex> lock(mu_);
+    switch_out(k);
+    members_[k].state = State::Done;
+    pass_on(k, lock);
+  }
+  void attach(size_t k, agents::Agent* agent) {
+    std::lock_guard<std::mutex> lock(mu_);
+    members_[k].agent = agent;
+  }
+  // Member k's update: waits until every member still training has asked for one, then
+  // returns k's (computed by whichever member asked last).
+  agents::UpdateStats update(size_t k) {
+    std::unique_lock<std::mutex> lock(mu_);
+    Member& me = members_[k];
+    me.state = State::Asked;
+    me.answered = false;
+    if (everyone_asked()) {
+      compute(k);
+    } else {
+      switch_out(k);
+      pass_on(k, lock);
+      me.wake.wait(lock, [&] { return holder_ == static_cast<int>(k); });
+      switch_in(k);
+    }
+    me.state = State::Running;
+    if (me.error) std::rethrow_exception(std::exchange(me.error, nullptr));
+    return me.result;
+  }
+  void begin() {
+    std::lock_guard<std::mutex> lock(mu_);
+    holder_ = 0;
+    members_[0].wake.notify_one();
+  }
+  int64_t batched_rounds() const { return batched_; }
+  int64_t sequential_rounds() const { return sequential_; }
+
+ private:
+  enum class State { Waiting, Running, Asked, Done };
+  struct Member {
+    State state = State::Waiting;
+    bool answered = false;
+    agents::UpdateStats result;
+    std::exception_ptr error;
+    agents::Agent* agent = nullptr;
+    torch::Tensor generator;  // the global torch generator's state while this member is out
+    std::condition_variable wake;
+  };
+
+  // The global torch generator is each member's own while it runs.
+  void switch_in(size_t k) {
+    at::Generator gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> g(gen.mutex());
+    gen.set_state(members_[k].generator);
+  }
+  void switch_out(size_t k) {
+    at::Generator gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> g(gen.mutex());
+    members_[k].generator = gen.get_state();
+  }
+
+  bool everyone_asked() const {
+    bool any = false;
+    for (const auto& m : members_) {
+      if (m.state == State::Done) continue;
+      if (m.state != State::Asked || m.answered) return false;
+      any = true;
+    }
+    return any;
+  }
+
+  // The next member after k (in order, wrapping) that can run: one not started yet, or one
+  // whose update is answered. None while everyone left waits for an update: then compute
+  // it here first.
+  void pass_on(size_t k, std::unique_lock<std::mutex>&) {
+    const size_t n = members_.size();
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      for (size_t i = 1; i <= n; ++i) {
+        const size_t j = (k + i) % n;
+        const Member& m = members_[j];
+        if (m.state == State::Waiting || (m.state == State::Asked && m.answered)) {
+          holder_ = static_cast<int>(j);
+          members_[j].wake.notify_one();
+          return;
+        }
+      }
+      if (!everyone_asked()) break;
+      compute_outside(k);
+    }
+    holder_ = -1;  // nobody left
+  }
+
+  // The update every member asked for, by member `k`, which holds the turn (its generator
+  // is the global one).
+  void compute(size_t k) {
+    switch_out(k);
+    compute_outside(k);
+    switch_in(k);
+  }
+  // The same when the global generator holds no member's state (it is saved already).
+  void compute_outside(size_t) {
+    std::vector<size_t> asked;
+    for (size_t j = 0; j < members_.size(); ++j) {
+      if (members_[j].state == State::Asked && !members_[j].answered) asked.push_back(j);
+    }
+    std::vector<agents::DqnAgent*> dqn;
+    for (size_t j : asked) {
+      auto* d = dynamic_cast<agents::DqnAgent*>(members_[j].agent);
+      if (d && d->batchable()) dqn.push_back(d);
+    }
+    if (dqn.size() == asked.size()) {
+      try {
+        std::vector<agents::UpdateStats> r = agents::DqnAgent::update_population(dqn);
+        for (size_t i = 0; i < asked.size(); ++i) members_[asked[i]].result = std::move(r[i]);
+      } catch (...) {
+        for (size_t j : asked) members_[j].error = std::current_exception();
+      }
+      ++batched_;
+    } else {
+      // One after another, each with its own generator.
+      for (size_t j : asked) {
+        switch_in(j);
+        try {
+          members_[j].result = members_[j].agent->update();
+        } catch (...) {
+          members_[j].error = std::current_exception();
+        }
+        switch_out(j);
+      }
+      ++sequential_;
+    }
+    for (size_t j : asked) members_[j].answered = true;
+  }
+
+  std::mutex mu_;
+  std::vector<Member> members_;
+  int holder_ = -1;
+  int64_t batched_ = 0, sequential_ = 0;
+};
+
+// A member's agent: the real one, whose updates go through the turns.
+class MemberAgent : public agents::Agent {
+ public:
+  MemberAgent(std::unique_ptr<agents::Agent> inner, Turns& turns, size_t k)
+      : inner_(std::move(inner)), turns_(turns), k_(k) {
+    turns_.attach(k_, inner_.get());
+  }
+  std::string name() const override { return inner_->name(); }
+  int64_t obs_dim() const override { return inner_->obs_dim(); }
+  const envs::ActionSpace& action_space() const override { return inner_->action_space(); }
+  envs::Action act(const envs::Observation& obs, agents::ActMode mode) override { return inner_->act(obs, mode); }
+  void observe(const envs::Observation& obs, const envs::Action& action, double reward,
+               const envs::Observation& next_obs, bool terminated) override {
+    inner_->observe(obs, action, reward, next_obs, terminated);
+  }
+  void end_episode() override { inner_->end_episode(); }
+  void set_progress(int64_t steps, int64_t episodes) override { inner_->set_progress(steps, episodes); }
+  double exploration() const override { return inner_->exploration(); }
+  void seed_evaluation(uint64_t seed) override { inner_->seed_evaluation(seed); }
+  bool ready() const override { return inner_->ready(); }
+  agents::UpdateStats update() override { return turns_.update(k_); }
+  const std::vector<StatSpec>& stat_specs() const override { return inner_->stat_specs(); }
+  int64_t updates() const override { return inner_->updates(); }
+  torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor& actions,
+                                  const torch::Tensor& taus) override {
+    return inner_->quantile_function(obs, actions, taus);
+  }
+  torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) override {
+    return inner_->values(obs, actions);
+  }
+  void save(torch::serialize::OutputArchive& ar) const override { inner_->save(ar); }
+  void load(torch::serialize::InputArchive& ar) override { inner_->load(ar); }
+  void save_policy(torch::serialize::OutputArchive& ar) const override { inner_->save_policy(ar); }
+  void load_policy(torch::serialize::InputArchive& ar) override { inner_->load_policy(ar); }
+
+ private:
+  std::unique_ptr<agents::Agent> inner_;
+  Turns& turns_;
+  size_t k_;
+};
+
+}  // namespace
+
+PopulationSummary train_population(const config::RunConfig& config, const PopulationOptions& options) {
+  if (options.seeds.empty()) throw std::invalid_argument("a population needs at least one seed");
+  if (options.out_dir.empty()) throw std::invalid_argument("a population needs --out DIR (members go in DIR/seed<k>)");
+  std::set<uint64_t> distinct(options.seeds.begin(), options.seeds.end());
+  if (distinct.size() != options.seeds.size()) throw std::invalid_argument("a population's seeds must be distinct");
+  const fs::path dir(options.out_dir);
+  if (!options.resume) fs::create_directories(dir);
+  if (!fs::is_directory(dir)) throw std::runtime_error(options.out_dir + ": no such population directory to resume");
+
+  const size_t S = options.seeds.size();
+  PopulationSummary sum;
+  sum.members.resize(S);
+  Turns turns(S);
+  std::vector<std::thread> threads;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (size_t k = 0; k < S; ++k) {
+    MemberResult& res = sum.members[k];
+    res.seed = options.seeds[k];
+    res.dir = (dir / ("seed" + std::to_string(res.seed))).string();
+    threads.emplace_back([&, k] {
+      MemberResult& r = sum.members[k];
+      turns.start(k);
+      try {
+        config::RunConfig c = config;
+        c.run.seed = r.seed;
+        TrainOptions opt;
+        opt.out_dir = r.dir;
+        opt.resume = options.resume;
+        opt.quiet = true;
+        opt.stop = options.stop;
+        opt.make_env = options.make_env;
+        opt.make_agent = [&, k](const config::RunConfig& rc, const envs::Env& env) -> std::unique_ptr<agents::Agent> {
+          std::unique_ptr<agents::Agent> inner;
+          if (options.make_agent) {
+            inner = options.make_agent(rc, env);
+          } else {
+            try {
+              inner = agents::make_agent(rc, env.observation_size(), env.action_space());
+            } catch (const std::invalid_argument& e) {
+              throw std::runtime_error(e.what());
+            }
+          }
+          return std::make_unique<MemberAgent>(std::move(inner), turns, k);
+        };
+        r.summary = train(c, opt);
+      } catch (const std::exception& e) {
+        r.error = e.what();
+      } catch (...) {
+        r.error = "unknown error";
+      }
+      turns.finish(k);
+    });
+  }
+  turns.begin();
+  for (auto& t : threads) t.join();
+  sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  sum.batched_rounds = turns.batched_rounds();
+  sum.sequential_rounds = turns.sequential_rounds();
+
+  nlohmann::json members = nlohmann::json::array();
+  for (const MemberResult& m : sum.members) {
+    sum.updates += m.summary.updates;
+    nlohmann::json j = {{"seed", m.seed}, {"dir", fs::path(m.dir).filename().string()}};
+    if (!m.error.empty()) {
+      j["state"] = "failed";
+      j["error"] = m.error;
+    } else if (!m.summary.diverged.empty()) {
+      j["state"] = "diverged";
+      j["diverged"] = m.summary.diverged;
+    } else if (m.summary.interrupted) {
+      j["state"] = "stopped";
+    } else {
+      j["state"] = "finished";
+      j["final_running_score"] = m.summary.final_running_score;
+    }
+    members.push_back(j);
+  }
+  sum.updates_per_second = sum.wall_seconds > 0 ? static_cast<double>(sum.updates) / sum.wall_seconds : 0.0;
+  const nlohmann::json j = {{"seeds", options.seeds},
+                            {"members", members},
+                            {"wall_seconds", sum.wall_seconds},
+                            {"updates_this_invocation", sum.updates},
+                            {"updates_per_second", sum.updates_per_second},
+                            {"threads", torch::get_num_threads()},
+                            {"batched_rounds", sum.batched_rounds},
+                            {"sequential_rounds", sum.sequential_rounds}};
+  write_file_atomic(dir / "population.json", j.dump(2) + "\n");
+  return sum;
+}
+
+}  // namespace splinerl::train

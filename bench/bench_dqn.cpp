@@ -28,6 +28,30 @@ void BM_DqnUpdate(benchmark::State& state, std::string preset) {
   state.SetItemsProcessed(state.iterations());
 }
 
+// One update of each of S agents of a preset (seeds 0..S-1) as one population update
+// (DqnAgent::update_population, issue 19); items are member updates, so items/s against
+// update/<preset>'s is what batching S seeds buys.
+void BM_PopulationUpdate(benchmark::State& state, std::string preset) {
+  torch::set_num_threads(1);
+  auto cfg = splinerl::config::load_config(std::string(SPLINERL_SOURCE_DIR) + "/configs/cartpole/" + preset + ".toml");
+  const int64_t S = state.range(0);
+  std::vector<std::unique_ptr<splinerl::agents::DqnAgent>> agents;
+  std::vector<splinerl::agents::DqnAgent*> members;
+  for (int64_t k = 0; k < S; ++k) {
+    agents.push_back(std::make_unique<splinerl::agents::DqnAgent>(cfg.agent, cfg.head, 4, 2, k));
+    members.push_back(agents.back().get());
+    std::mt19937_64 rng(1 + k);
+    std::normal_distribution<double> n(0.0, 0.1);
+    for (int i = 0; i < 4096; ++i) {
+      std::vector<double> s = {n(rng), n(rng), n(rng), n(rng)}, s2 = {n(rng), n(rng), n(rng), n(rng)};
+      agents.back()->observe(s, i % 2, 1.0, s2, i % 50 == 0);
+    }
+  }
+  for (int i = 0; i < 20; ++i) splinerl::agents::DqnAgent::update_population(members);
+  for (auto _ : state) splinerl::agents::DqnAgent::update_population(members);
+  state.SetItemsProcessed(state.iterations() * S);
+}
+
 void BM_Act(benchmark::State& state, std::string preset) {
   torch::set_num_threads(1);
   auto cfg = splinerl::config::load_config(std::string(SPLINERL_SOURCE_DIR) + "/configs/cartpole/" + preset + ".toml");
@@ -102,6 +126,10 @@ int main(int argc, char** argv) {
   for (std::string p : {"dqn", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl", "spl1", "ndqfn1", "spl-rnd", "ndqfn-uni"}) {
     benchmark::RegisterBenchmark(("update/" + p).c_str(), BM_DqnUpdate, p)->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark(("act/" + p).c_str(), BM_Act, p)->Unit(benchmark::kMicrosecond);
+  }
+  for (std::string p : {"dqn", "qr", "ncqr", "mm", "spl"}) {
+    benchmark::RegisterBenchmark(("population_update/" + p).c_str(), BM_PopulationUpdate, p)
+        ->Arg(1)->Arg(2)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
   }
   benchmark::RegisterBenchmark("grad_norm/qr", BM_GradNorm)->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("adam_step/qr/torch", BM_AdamStep<false>)->Unit(benchmark::kMicrosecond);

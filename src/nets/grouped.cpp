@@ -42,6 +42,17 @@ void input_gradient(const float* g, const float* w, float* dx, int64_t rows, int
   gemm('N', 'N', in, rows, out, w, in, g, out, 0.0f, dx, in);
 }
 
+// Element loops with their bounds in locals, so that they vectorize.
+void relu_in_place(float* __restrict y, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) y[i] = y[i] < 0.0f ? 0.0f : y[i];  // relu_ (clamp_min 0): NaN stays
+}
+void relu_mask(float* __restrict g, const float* __restrict y, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) g[i] = y[i] <= 0.0f ? 0.0f : g[i];  // threshold_backward(g, y, 0)
+}
+void add_in_place(float* __restrict a, const float* __restrict b, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) a[i] += b[i];
+}
+
 float* grad_data(const Tensor& p) {
   const Tensor& g = p.grad();
   TORCH_CHECK(g.defined() && g.is_contiguous() && g.scalar_type() == torch::kFloat32,
@@ -96,9 +107,7 @@ struct GroupedBackward : public torch::autograd::Node {
       if (!g.defined()) {
         g = part;
       } else {
-        float* gp = g.data_ptr<float>();
-        const float* pp = part.data_ptr<float>();
-        for (int64_t i = 0; i < g.numel(); ++i) gp[i] += pp[i];
+        add_in_place(g.data_ptr<float>(), part.data_ptr<float>(), g.numel());
       }
     }
     if (!g.defined()) return {};
@@ -107,11 +116,7 @@ struct GroupedBackward : public torch::autograd::Node {
       const Tensor& x = activations[l];
       const int64_t out = y.size(1), in = x.size(1);
       // threshold_backward(g, y, 0): the gradient where the layer's output is > 0.
-      {
-        float* gp = g.data_ptr<float>();
-        const float* yp = y.data_ptr<float>();
-        for (int64_t i = 0; i < g.numel(); ++i) gp[i] = yp[i] <= 0.0f ? 0.0f : gp[i];
-      }
+      relu_mask(g.data_ptr<float>(), y.data_ptr<float>(), g.numel());
       std::vector<const torch::nn::Linear*> layers;
       for (const auto& m : members) layers.push_back(&m.hidden[l]);
       add_bias_gradients(g, S, layers);
@@ -162,8 +167,7 @@ std::vector<Tensor> grouped_forward(const Tensor& x, const std::vector<GroupedMe
       linear_forward(h.data_ptr<float>() + s * rows * in, lin->weight.data_ptr<float>(), lin->bias.data_ptr<float>(),
                      y.data_ptr<float>() + s * rows * out, rows, in, out);
     }
-    float* yp = y.data_ptr<float>();
-    for (int64_t i = 0; i < y.numel(); ++i) yp[i] = yp[i] < 0.0f ? 0.0f : yp[i];  // relu_ (clamp_min 0)
+    relu_in_place(y.data_ptr<float>(), y.numel());
     activations.push_back(y);
     h = y;
   }

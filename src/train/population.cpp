@@ -3,15 +3,17 @@
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <chrono>
-#include <condition_variable>
 #include <exception>
 #include <filesystem>
 #include <iostream>
+#include <functional>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <stdexcept>
-#include <thread>
+#include <ucontext.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include "splinerl/agents/dqn.h"
 #include "splinerl/common/files.h"
@@ -55,8 +57,11 @@ std::vector<uint64_t> parse_seeds(const std::string& text) {
 
 namespace {
 
-// Whose turn it is, and the updates the members asked for. One member runs at a time
-// (the holder); the others wait on their own condition variable.
+// Whose turn it is, and the updates the members asked for. The members are coroutines on
+// this thread (ucontext, each on its own stack): one runs at a time, until it asks for an
+// update or its run ends, and then the scheduler (run()) resumes the next one in order. A
+// switch costs a few microseconds where a hand-over between threads cost tens on the project
+// machine (a futex wake and a reschedule per member per update).
 class Turns {
  public:
   explicit Turns(size_t n) : members_(n) {
@@ -65,52 +70,63 @@ class Turns {
     const torch::Tensor start = gen.get_state();
     for (auto& m : members_) m.generator = start.clone();
   }
+  ~Turns() {
+    for (auto& m : members_) {
+      if (m.stack) munmap(m.stack, kStack);
+    }
+  }
 
-  // Member k's thread: waits for its first turn.
-  void start(size_t k) {
-    std::unique_lock<std::mutex> lock(mu_);
-    members_[k].wake.wait(lock, [&] { return holder_ == static_cast<int>(k); });
-    switch_in(k);
+  // Runs every member's `body` to its end.
+  void run(const std::function<void(size_t)>& body) {
+    body_ = &body;
+    const long page = sysconf(_SC_PAGESIZE);
+    for (size_t k = 0; k < members_.size(); ++k) {
+      Member& m = members_[k];
+      m.stack = mmap(nullptr, kStack, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+      if (m.stack == MAP_FAILED) {
+        m.stack = nullptr;
+        throw std::runtime_error("population: cannot map a member's stack");
+      }
+      mprotect(m.stack, static_cast<size_t>(page), PROT_NONE);  // an overflow faults instead of corrupting
+      getcontext(&m.context);
+      m.context.uc_stack.ss_sp = m.stack;
+      m.context.uc_stack.ss_size = kStack;
+      m.context.uc_link = &scheduler_;
+      const auto self = reinterpret_cast<uintptr_t>(this);
+      makecontext(&m.context, reinterpret_cast<void (*)()>(&Turns::entry), 3, static_cast<unsigned>(self >> 32),
+                  static_cast<unsigned>(self & 0xffffffffu), static_cast<unsigned>(k));
+    }
+    size_t last = members_.size() - 1;
+    while (true) {
+      const int next = runnable_after(last);
+      if (next >= 0) {
+        last = static_cast<size_t>(next);
+        resume(last);
+      } else if (everyone_asked()) {
+        compute();
+      } else {
+        break;  // everyone is done
+      }
+    }
   }
-  // Member k's thread, when its run has ended (or failed): hands the turn on.
-  void finish(size_t k) {
-    std::unique_lock<std::mutex> lock(mu_);
-    switch_out(k);
-    members_[k].state = State::Done;
-    pass_on(k, lock);
-  }
-  void attach(size_t k, agents::Agent* agent) {
-    std::lock_guard<std::mutex> lock(mu_);
-    members_[k].agent = agent;
-  }
-  // Member k's update: waits until every member still training has asked for one, then
-  // returns k's (computed by whichever member asked last).
+
+  void attach(size_t k, agents::Agent* agent) { members_[k].agent = agent; }
+  // In member k: waits until every member still training has asked for an update, then
+  // returns k's.
   agents::UpdateStats update(size_t k) {
-    std::unique_lock<std::mutex> lock(mu_);
     Member& me = members_[k];
     me.state = State::Asked;
     me.answered = false;
-    if (everyone_asked()) {
-      compute(k);
-    } else {
-      switch_out(k);
-      pass_on(k, lock);
-      me.wake.wait(lock, [&] { return holder_ == static_cast<int>(k); });
-      switch_in(k);
-    }
+    swapcontext(&me.context, &scheduler_);
     me.state = State::Running;
     if (me.error) std::rethrow_exception(std::exchange(me.error, nullptr));
     return me.result;
-  }
-  void begin() {
-    std::lock_guard<std::mutex> lock(mu_);
-    holder_ = 0;
-    members_[0].wake.notify_one();
   }
   int64_t batched_rounds() const { return batched_; }
   int64_t sequential_rounds() const { return sequential_; }
 
  private:
+  static constexpr size_t kStack = size_t(16) << 20;  // reserved, touched as used
   enum class State { Waiting, Running, Asked, Done };
   struct Member {
     State state = State::Waiting;
@@ -119,8 +135,23 @@ class Turns {
     std::exception_ptr error;
     agents::Agent* agent = nullptr;
     torch::Tensor generator;  // the global torch generator's state while this member is out
-    std::condition_variable wake;
+    ucontext_t context;
+    void* stack = nullptr;
   };
+
+  static void entry(unsigned hi, unsigned lo, unsigned k) {
+    auto* self = reinterpret_cast<Turns*>((static_cast<uintptr_t>(hi) << 32) | lo);
+    (*self->body_)(k);  // catches everything itself
+    self->members_[k].state = State::Done;
+  }  // returns to uc_link, the scheduler
+
+  void resume(size_t k) {
+    Member& m = members_[k];
+    if (m.state == State::Waiting) m.state = State::Running;
+    switch_in(k);
+    swapcontext(&scheduler_, &m.context);
+    switch_out(k);
+  }
 
   // The global torch generator is each member's own while it runs.
   void switch_in(size_t k) {
@@ -144,36 +175,21 @@ class Turns {
     return any;
   }
 
-  // The next member after k (in order, wrapping) that can run: one not started yet, or one
-  // whose update is answered. None while everyone left waits for an update: then compute
-  // it here first.
-  void pass_on(size_t k, std::unique_lock<std::mutex>&) {
+  // The next member after `last` (in order, wrapping) that can run: one not started yet,
+  // or one whose update is answered; -1 if none.
+  int runnable_after(size_t last) const {
     const size_t n = members_.size();
-    for (int attempt = 0; attempt < 2; ++attempt) {
-      for (size_t i = 1; i <= n; ++i) {
-        const size_t j = (k + i) % n;
-        const Member& m = members_[j];
-        if (m.state == State::Waiting || (m.state == State::Asked && m.answered)) {
-          holder_ = static_cast<int>(j);
-          members_[j].wake.notify_one();
-          return;
-        }
-      }
-      if (!everyone_asked()) break;
-      compute_outside(k);
+    for (size_t i = 1; i <= n; ++i) {
+      const size_t j = (last + i) % n;
+      const Member& m = members_[j];
+      if (m.state == State::Waiting || (m.state == State::Asked && m.answered)) return static_cast<int>(j);
     }
-    holder_ = -1;  // nobody left
+    return -1;
   }
 
-  // The update every member asked for, by member `k`, which holds the turn (its generator
-  // is the global one).
-  void compute(size_t k) {
-    switch_out(k);
-    compute_outside(k);
-    switch_in(k);
-  }
-  // The same when the global generator holds no member's state (it is saved already).
-  void compute_outside(size_t) {
+  // The update every member asked for: one batched computation when every one is a
+  // batchable DQN agent, else member by member (each with its own generator).
+  void compute() {
     std::vector<size_t> asked;
     for (size_t j = 0; j < members_.size(); ++j) {
       if (members_[j].state == State::Asked && !members_[j].answered) asked.push_back(j);
@@ -192,7 +208,6 @@ class Turns {
       }
       ++batched_;
     } else {
-      // One after another, each with its own generator.
       for (size_t j : asked) {
         switch_in(j);
         try {
@@ -207,9 +222,9 @@ class Turns {
     for (size_t j : asked) members_[j].answered = true;
   }
 
-  std::mutex mu_;
   std::vector<Member> members_;
-  int holder_ = -1;
+  ucontext_t scheduler_;
+  const std::function<void(size_t)>* body_ = nullptr;
   int64_t batched_ = 0, sequential_ = 0;
 };
 
@@ -269,48 +284,49 @@ PopulationSummary train_population(const config::RunConfig& config, const Popula
   PopulationSummary sum;
   sum.members.resize(S);
   Turns turns(S);
-  std::vector<std::thread> threads;
   const auto t0 = std::chrono::steady_clock::now();
   for (size_t k = 0; k < S; ++k) {
-    MemberResult& res = sum.members[k];
-    res.seed = options.seeds[k];
-    res.dir = (dir / ("seed" + std::to_string(res.seed))).string();
-    threads.emplace_back([&, k] {
-      MemberResult& r = sum.members[k];
-      turns.start(k);
-      try {
-        config::RunConfig c = config;
-        c.run.seed = r.seed;
-        TrainOptions opt;
-        opt.out_dir = r.dir;
-        opt.resume = options.resume;
-        opt.quiet = true;
-        opt.stop = options.stop;
-        opt.make_env = options.make_env;
-        opt.make_agent = [&, k](const config::RunConfig& rc, const envs::Env& env) -> std::unique_ptr<agents::Agent> {
-          std::unique_ptr<agents::Agent> inner;
-          if (options.make_agent) {
-            inner = options.make_agent(rc, env);
-          } else {
-            try {
-              inner = agents::make_agent(rc, env.observation_size(), env.action_space());
-            } catch (const std::invalid_argument& e) {
-              throw std::runtime_error(e.what());
-            }
-          }
-          return std::make_unique<MemberAgent>(std::move(inner), turns, k);
-        };
-        r.summary = train(c, opt);
-      } catch (const std::exception& e) {
-        r.error = e.what();
-      } catch (...) {
-        r.error = "unknown error";
-      }
-      turns.finish(k);
-    });
+    sum.members[k].seed = options.seeds[k];
+    sum.members[k].dir = (dir / ("seed" + std::to_string(options.seeds[k]))).string();
   }
-  turns.begin();
-  for (auto& t : threads) t.join();
+  turns.run([&](size_t k) {
+    MemberResult& r = sum.members[k];
+    try {
+      config::RunConfig c = config;
+      c.run.seed = r.seed;
+      TrainOptions opt;
+      opt.out_dir = r.dir;
+      opt.resume = options.resume;
+      opt.quiet = true;
+      opt.stop = options.stop;
+      opt.make_env = options.make_env;
+      opt.make_agent = [&, k](const config::RunConfig& rc, const envs::Env& env) -> std::unique_ptr<agents::Agent> {
+        std::unique_ptr<agents::Agent> inner;
+        if (options.make_agent) {
+          inner = options.make_agent(rc, env);
+        } else {
+          try {
+            inner = agents::make_agent(rc, env.observation_size(), env.action_space());
+          } catch (const std::invalid_argument& e) {
+            throw std::runtime_error(e.what());
+          }
+        }
+        return std::make_unique<MemberAgent>(std::move(inner), turns, k);
+      };
+      r.summary = train(c, opt);
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    } catch (...) {
+      r.error = "unknown error";
+    }
+    if (!options.quiet) {
+      std::cout << "[population] seed " << r.seed << ": "
+                << (!r.error.empty() ? "failed" : !r.summary.diverged.empty() ? "diverged"
+                                              : r.summary.interrupted       ? "stopped"
+                                                                            : "finished")
+                << std::endl;
+    }
+  });
   sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   sum.batched_rounds = turns.batched_rounds();
   sum.sequential_rounds = turns.sequential_rounds();

@@ -5,7 +5,8 @@
 // counters and run directory DIR/seed<k> (config.toml, episodes.csv, eval.csv,
 // checkpoints/, summary.json), trained by train::train as a lone run would be, so `eval`,
 // `quantiles`, `report` and `--resume` treat it like any other. The members take turns on
-// one core, one at a time, in a fixed order; each runs its own loop until its next update,
+// one core, one at a time, in a fixed order (coroutines on the calling thread); each runs
+// its own loop until its next update,
 // and when every member still training has asked for one, the update of all of them is one
 // batched computation (agents::DqnAgent::update_population: every member's matrix
 // products as alone, so a member's bytes equal its lone run's; tests/core/

@@ -65,10 +65,8 @@ namespace {
 class Turns {
  public:
   explicit Turns(size_t n) : members_(n) {
-    at::Generator gen = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> g(gen.mutex());
-    const torch::Tensor start = gen.get_state();
-    for (auto& m : members_) m.generator = start.clone();
+    switch_out(0);  // every member starts from the generator as it is now
+    for (auto& m : members_) m.generator = members_[0].generator;
   }
   ~Turns() {
     for (auto& m : members_) {
@@ -128,13 +126,18 @@ class Turns {
  private:
   static constexpr size_t kStack = size_t(16) << 20;  // reserved, touched as used
   enum class State { Waiting, Running, Asked, Done };
+  struct Generator {
+    at::mt19937 engine;
+    c10::optional<float> next_float;
+    c10::optional<double> next_double;
+  };
   struct Member {
     State state = State::Waiting;
     bool answered = false;
     agents::UpdateStats result;
     std::exception_ptr error;
     agents::Agent* agent = nullptr;
-    torch::Tensor generator;  // the global torch generator's state while this member is out
+    Generator generator;  // the global torch generator's state while this member is out
     ucontext_t context;
     void* stack = nullptr;
   };
@@ -153,16 +156,25 @@ class Turns {
     switch_out(k);
   }
 
-  // The global torch generator is each member's own while it runs.
+  // The global torch generator is each member's own while it runs: its engine and cached
+  // normal samples are swapped in and out (a copy of a few kilobytes; get_state/set_state
+  // serialize and cost far more).
+  static at::CPUGeneratorImpl& global_generator() {
+    return *at::check_generator<at::CPUGeneratorImpl>(at::detail::getDefaultCPUGenerator());
+  }
   void switch_in(size_t k) {
     at::Generator gen = at::detail::getDefaultCPUGenerator();
     std::lock_guard<std::mutex> g(gen.mutex());
-    gen.set_state(members_[k].generator);
+    const Generator& s = members_[k].generator;
+    global_generator().set_engine(s.engine);
+    global_generator().set_next_float_normal_sample(s.next_float);
+    global_generator().set_next_double_normal_sample(s.next_double);
   }
   void switch_out(size_t k) {
     at::Generator gen = at::detail::getDefaultCPUGenerator();
     std::lock_guard<std::mutex> g(gen.mutex());
-    members_[k].generator = gen.get_state();
+    members_[k].generator = {global_generator().engine(), global_generator().next_float_normal_sample(),
+                             global_generator().next_double_normal_sample()};
   }
 
   bool everyone_asked() const {

@@ -32,7 +32,7 @@ struct SweepArgs {
   std::string file, out, status_dir, only, sbatch_args;
   std::string configs = std::string(SPLINERL_SOURCE_DIR) + "/configs";
   int jobs = 0, run_threads = 1, group = 1;
-  bool list = false, slurm = false, dry_run = false, quiet = false;
+  bool list = false, slurm = false, dry_run = false, quiet = false, population = false;
 };
 
 // The cores this process may use (its affinity mask; mpirun binds ranks to cores).
@@ -145,6 +145,9 @@ splinerl::cli::RegisterCommand reg({"sweep", "Train the runs of a sweep file (he
   sub.add_option("--run-threads", a->run_threads, "LibTorch threads of each run")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
+  sub.add_flag("--population", a->population,
+               "Train the seeds of each group as one population process (train --seeds) where its configuration "
+               "batches (DQN with expected, qr, ncqr, mm or spl heads); the same bytes, more updates per core");
   sub.add_option("--configs", a->configs, "Directory the presets are looked up in")->capture_default_str();
   sub.add_option("--only", a->only, "Train only these runs: indices into the run list (--list), e.g. 0-9,12");
   sub.add_flag("--list", a->list, "Print the runs and train nothing");
@@ -199,6 +202,7 @@ splinerl::cli::RegisterCommand reg({"sweep", "Train the runs of a sweep file (he
     o.runs_dir = dir / "runs";
     o.binary = binary;
     o.run_threads = a->run_threads;
+    o.population = a->population;
     int cores = usable_cores();
     // Ranks that are not bound to cores share this machine's.
     if (place.local_size > 1 && cores == static_cast<int>(std::thread::hardware_concurrency())) {

@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "splinerl/agents/agent.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
 #include "splinerl/train/population.h"
@@ -18,7 +19,7 @@ struct TrainArgs {
   std::string config, out, seeds;
   int64_t seed = -1, episodes = -1, steps = -1;
   std::vector<std::string> sets;
-  bool resume = false, quiet = false;
+  bool resume = false, quiet = false, resume_existing = false;
 };
 
 splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config", [](CLI::App& sub) {
@@ -36,7 +37,10 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
       ->excludes(ep);
   sub.add_option("--set", a->sets, "Override a config value: section.key=value (repeatable)");
   sub.add_option("--out", a->out, "Run directory (default runs/<env>-<head>-seed<seed>)");
-  sub.add_flag("--resume", a->resume, "Continue the run in --out from its latest checkpoint");
+  auto* resume = sub.add_flag("--resume", a->resume, "Continue the run in --out from its latest checkpoint");
+  sub.add_flag("--continue", a->resume_existing,
+               "With --seeds and --config: members with a checkpoint continue from it, the others start")
+      ->excludes(resume);
   sub.add_flag("--quiet", a->quiet, "No progress output");
   return [a]() -> int {
     using namespace splinerl;
@@ -56,6 +60,7 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
       if (a->config.empty()) throw std::runtime_error("--config FILE is required (see configs/)");
       cfg = config::load_config(a->config, sets);
     }
+    if (a->resume_existing && a->seeds.empty()) throw std::runtime_error("--continue is for populations (--seeds)");
     if (!a->seeds.empty()) return train_population(*a, cfg);
     std::string out = a->out;
     if (out.empty()) out = "runs/" + cfg.run.env + "-" + cfg.head.kind + "-seed" + std::to_string(cfg.run.seed);
@@ -102,10 +107,18 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
 int train_population(const TrainArgs& a, const splinerl::config::RunConfig& cfg) {
   using namespace splinerl;
   if (a.out.empty()) throw std::runtime_error("--seeds needs --out DIR (each member trains in DIR/seed<k>)");
+  if (a.resume_existing && a.config.empty()) throw std::runtime_error("--continue needs --config FILE");
+  if (!a.quiet && !a.resume && !agents::population_batches(cfg)) {
+    std::cerr << "splinerl: note: " << cfg.run.agent << " with head \"" << cfg.head.kind
+              << "\" does not batch (agents::population_batches): the members update one after another, which is "
+                 "slower than separate runs; a population helps DQN with expected, qr, ncqr, mm or spl (uniform "
+                 "fractions) heads\n";
+  }
   train::PopulationOptions opt;
   opt.out_dir = a.out;
   opt.seeds = train::parse_seeds(a.seeds);
   opt.resume = a.resume;
+  opt.resume_existing = a.resume_existing;
   opt.quiet = a.quiet;
   install_stop_handlers();
   opt.stop = &stop_flag();

@@ -8,6 +8,7 @@
 #include "splinerl/agents/dqn.h"
 #include "splinerl/agents/sac.h"
 #include "splinerl/config/config.h"
+#include "splinerl/heads/head.h"
 
 namespace splinerl::agents {
 
@@ -35,6 +36,18 @@ void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::m
   std::istringstream in(state.toStringRef());
   in >> rng;
   if (!in) throw std::runtime_error("checkpoint exploration RNG state is malformed");
+}
+
+bool population_batches(const config::RunConfig& c) {
+  if (c.run.agent != "dqn" || c.agent.activation != "relu" || c.agent.risk != "mean") return false;
+  const std::string& k = c.head.kind;
+  if (k == "expected" || k == "qr" || k == "ncqr" || k == "mm") return true;
+  if (k != "spl") return false;
+  try {
+    return heads::resolve_fractions(c.head) == heads::Fractions::Uniform;
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 std::unique_ptr<Agent> make_agent(const config::RunConfig& c, int64_t obs_dim, const envs::ActionSpace& space) {

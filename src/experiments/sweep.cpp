@@ -1,6 +1,8 @@
 // The sweep engine: see include/splinerl/experiments/sweep.h.
 #include "splinerl/experiments/sweep.h"
 
+#include "splinerl/agents/agent.h"
+
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
@@ -669,14 +671,45 @@ SweepOutcome run_sweep(const std::vector<SweepRun>& runs, const SweepOptions& op
       std::to_string(todo.size()) + " to train, " + std::to_string(opt.jobs) + " at a time, " +
       std::to_string(opt.run_threads) + " thread(s) each");
 
+  // What one process trains: one run, or (opt.population) the unfinished runs of a group
+  // whose configuration batches, as one population.
+  struct Job {
+    std::vector<const SweepRun*> runs;
+    bool together = false;  // as one population process
+  };
+  std::vector<Job> jobs;
+  {
+    std::map<std::string, size_t> group_job;
+    for (const SweepRun* r : todo) {
+      bool together = false;
+      if (opt.population) {
+        try {
+          together = agents::population_batches(config::parse_config(r->config_toml, {}, r->name));
+        } catch (const std::exception&) {
+          together = false;  // the run's own process will name what is wrong
+        }
+      }
+      if (!together) {
+        jobs.push_back({{r}, false});
+        continue;
+      }
+      auto [it, fresh] = group_job.emplace(r->group, jobs.size());
+      if (fresh) jobs.push_back({{}, true});
+      jobs[it->second].runs.push_back(r);
+    }
+  }
+
   struct Active {
-    const SweepRun* run;
-    std::unique_ptr<Claim> claim;
+    std::vector<const SweepRun*> runs;
+    std::vector<std::unique_ptr<Claim>> claims;
+    bool population = false;
+    fs::path log;
   };
   std::map<pid_t, Active> active;
   std::vector<std::string> stopped;
   size_t next = 0;
   int stop = 0, ended = 0;
+  const int total = static_cast<int>(todo.size());
   const auto t0 = std::chrono::steady_clock::now();
   auto last_beat = t0;
   const auto beat = [&] {
@@ -690,47 +723,74 @@ SweepOutcome run_sweep(const std::vector<SweepRun>& runs, const SweepOptions& op
         "checkpoint");
     for (const auto& [pid, a] : active) kill(pid, SIGTERM);
   };
-  while ((next < todo.size() && stop == 0) || !active.empty()) {
+  while ((next < jobs.size() && stop == 0) || !active.empty()) {
     stop_requested();
-    while (next < todo.size() && stop == 0 && static_cast<int>(active.size()) < opt.jobs) {
-      const SweepRun& r = *todo[next++];
-      const fs::path dir = opt.runs_dir / r.name;
-      auto claim = Claim::take(opt.runs_dir / (r.name + ".claim"));
-      if (!claim) {
-        ++out.elsewhere;
-        say("skipped " + r.name + ": another sweep process is training it");
-        continue;
-      }
-      // Another process may have finished it between the look above and the claim.
-      const DiskState d = disk_state(r, dir);
-      if (d.finished || d.diverged) {
-        ++out.elsewhere;
-        continue;
-      }
-      if (fs::exists(dir)) check_run_config(r, dir, label);
-      std::vector<std::string> args = {"--threads", std::to_string(opt.run_threads), "train", "--quiet", "--out",
-                                       dir.string()};
-      if (r.steps > 0) {
-        args.insert(args.end(), {"--steps", std::to_string(r.steps)});
-      } else {
-        args.insert(args.end(), {"--episodes", std::to_string(r.episodes)});
-      }
-      if (fs::exists(dir / "checkpoints" / "latest.pt")) {
-        args.push_back("--resume");
-      } else {
-        if (fs::exists(dir)) {
+    while (next < jobs.size() && stop == 0 && static_cast<int>(active.size()) < opt.jobs) {
+      const Job& job = jobs[next++];
+      Active act;
+      act.population = job.together;
+      for (const SweepRun* rp : job.runs) {
+        const SweepRun& r = *rp;
+        const fs::path dir = opt.runs_dir / r.name;
+        auto claim = Claim::take(opt.runs_dir / (r.name + ".claim"));
+        if (!claim) {
+          ++out.elsewhere;
+          say("skipped " + r.name + ": another sweep process is training it");
+          continue;
+        }
+        // Another process may have finished it between the look above and the claim.
+        const DiskState d = disk_state(r, dir);
+        if (d.finished || d.diverged) {
+          ++out.elsewhere;
+          continue;
+        }
+        if (fs::exists(dir)) check_run_config(r, dir, label);
+        if (!fs::exists(dir / "checkpoints" / "latest.pt") && fs::exists(dir)) {
           // Cut off before its first checkpoint: nothing to resume. Keep what it wrote
           // beside the fresh run rather than deleting it.
           fs::path aside = dir.string() + ".incomplete";
           for (int k = 1; fs::exists(aside); ++k) aside = dir.string() + ".incomplete" + std::to_string(k);
           fs::rename(dir, aside);
         }
-        fs::create_directories(dir.parent_path());
-        args.insert(args.end(), {"--config", r.preset_file.string(), "--seed", std::to_string(r.seed)});
-        for (const auto& s : r.sets) args.insert(args.end(), {"--set", s});
+        act.runs.push_back(rp);
+        act.claims.push_back(std::move(claim));
       }
-      const pid_t pid = spawn(opt.binary, args, opt.runs_dir / (r.name + ".log"));
-      active.emplace(pid, Active{&r, std::move(claim)});
+      if (act.runs.empty()) continue;
+      const SweepRun& r = *act.runs[0];
+      std::vector<std::string> args = {"--threads", std::to_string(opt.run_threads), "train", "--quiet"};
+      if (r.steps > 0) {
+        args.insert(args.end(), {"--steps", std::to_string(r.steps)});
+      } else {
+        args.insert(args.end(), {"--episodes", std::to_string(r.episodes)});
+      }
+      const auto fresh_args = [&] {
+        args.insert(args.end(), {"--config", r.preset_file.string()});
+        for (const auto& s : r.sets) args.insert(args.end(), {"--set", s});
+      };
+      if (act.population) {
+        // The group's members in DIR/runs/GROUP/seed<k>: each continues from its checkpoint
+        // or starts.
+        std::string seeds;
+        for (const SweepRun* m : act.runs) seeds += (seeds.empty() ? "" : ",") + std::to_string(m->seed);
+        const fs::path group_dir = opt.runs_dir / r.group;
+        fs::create_directories(group_dir);
+        args.insert(args.end(), {"--out", group_dir.string(), "--seeds", seeds, "--continue"});
+        fresh_args();
+        act.log = group_dir / (act.runs.size() > 1 ? "population.log" : "seed" + std::to_string(r.seed) + ".log");
+      } else {
+        const fs::path dir = opt.runs_dir / r.name;
+        args.insert(args.end(), {"--out", dir.string()});
+        if (fs::exists(dir / "checkpoints" / "latest.pt")) {
+          args.push_back("--resume");
+        } else {
+          fs::create_directories(dir.parent_path());
+          args.insert(args.end(), {"--seed", std::to_string(r.seed)});
+          fresh_args();
+        }
+        act.log = opt.runs_dir / (r.name + ".log");
+      }
+      const pid_t pid = spawn(opt.binary, args, act.log);
+      active.emplace(pid, std::move(act));
       stop_requested();  // a signal that came while this one started
     }
     if (active.empty()) break;
@@ -747,47 +807,52 @@ SweepOutcome run_sweep(const std::vector<SweepRun>& runs, const SweepOptions& op
     if (pid < 0) throw std::runtime_error(label + ": waitpid failed: " + std::strerror(errno));
     auto it = active.find(pid);
     if (it == active.end()) continue;
-    const SweepRun& r = *it->second.run;
-    const fs::path dir = opt.runs_dir / r.name;
-    const fs::path failed_file = opt.runs_dir / (r.name + ".failed");
-    ++ended;
-    const DiskState d = disk_state(r, dir);
+    const Active& act = it->second;
     const bool exited = WIFEXITED(status);
     const int code = exited ? WEXITSTATUS(status) : -1;
-    const bool ok = exited && code == 0 && d.finished;
-    const bool diverged = exited && code == 3 && d.diverged;
-    // `splinerl train` exits with 128 + the signal after checkpointing when stopped.
-    const bool cut = stop != 0 && exited && (code == 128 + SIGTERM || code == 128 + SIGINT);
-    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::string what;
-    if (ok || diverged) {
-      std::error_code ec;
-      fs::remove(failed_file, ec);
-      if (ok) ++out.trained;
-      if (diverged) out.diverged.push_back(r.name + ": " + d.detail);
-      what = ok ? "done" : "DIVERGED";
-    } else if (cut) {
-      stopped.push_back(r.name);
-      what = "stopped";
-    } else {
-      const std::string why = exit_text(status) + (exited && code == 0 ? " without reaching its budget" : "");
-      nlohmann::json j;
-      j["run"] = r.name;
-      j["when"] = now_text();
-      j["why"] = why;
-      j["log"] = (opt.runs_dir / (r.name + ".log")).string();
-      j["log_tail"] = tail_of(opt.runs_dir / (r.name + ".log"), 20);
-      write_file_atomic(failed_file, j.dump(2) + "\n");
-      out.failed.push_back(r.name + " (" + why + "; log: " + (opt.runs_dir / (r.name + ".log")).string() + ")");
-      what = "FAILED";
+    for (const SweepRun* rp : act.runs) {
+      const SweepRun& r = *rp;
+      const fs::path dir = opt.runs_dir / r.name;
+      const fs::path failed_file = opt.runs_dir / (r.name + ".failed");
+      ++ended;
+      const DiskState d = disk_state(r, dir);
+      // A population's exit status is its worst member's: each member is judged by what it
+      // left on disk.
+      const bool ok = act.population ? d.finished : exited && code == 0 && d.finished;
+      const bool diverged = act.population ? d.diverged : exited && code == 3 && d.diverged;
+      // `splinerl train` exits with 128 + the signal after checkpointing when stopped.
+      const bool cut = stop != 0 && exited && (code == 128 + SIGTERM || code == 128 + SIGINT);
+      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::string what;
+      if (ok || diverged) {
+        std::error_code ec;
+        fs::remove(failed_file, ec);
+        if (ok) ++out.trained;
+        if (diverged) out.diverged.push_back(r.name + ": " + d.detail);
+        what = ok ? "done" : "DIVERGED";
+      } else if (cut) {
+        stopped.push_back(r.name);
+        what = "stopped";
+      } else {
+        const std::string why = exit_text(status) + (exited && code == 0 ? " without reaching its budget" : "");
+        nlohmann::json j;
+        j["run"] = r.name;
+        j["when"] = now_text();
+        j["why"] = why;
+        j["log"] = act.log.string();
+        j["log_tail"] = tail_of(act.log, 20);
+        write_file_atomic(failed_file, j.dump(2) + "\n");
+        out.failed.push_back(r.name + " (" + why + "; log: " + act.log.string() + ")");
+        what = "FAILED";
+      }
+      say(what + " " + r.name + "  [" + std::to_string(ended) + "/" + std::to_string(total) + ", " +
+          std::to_string(static_cast<long long>(el)) + " s]");
+      if (opt.on_end) opt.on_end(r.name, what, ended, total, el);
     }
-    active.erase(it);  // lets go of the claim
-    say(what + " " + r.name + "  [" + std::to_string(ended) + "/" + std::to_string(todo.size()) + ", " +
-        std::to_string(static_cast<long long>(el)) + " s]");
-    if (opt.on_end) opt.on_end(r.name, what, ended, static_cast<int>(todo.size()), el);
+    active.erase(it);  // lets go of the claims
     beat();
   }
-  if (stop != 0 && (next < todo.size() || !stopped.empty())) {
+  if (stop != 0 && (next < jobs.size() || !stopped.empty())) {
     std::string msg = label + ": stopped by signal " + std::to_string(stop) + " before every run finished";
     if (!stopped.empty()) msg += "; checkpointed where they stopped: " + join(stopped);
     if (!out.failed.empty()) msg += "; failed: " + join(out.failed, "; ");

@@ -308,7 +308,8 @@ PopulationSummary train_population(const config::RunConfig& config, const Popula
       c.run.seed = r.seed;
       TrainOptions opt;
       opt.out_dir = r.dir;
-      opt.resume = options.resume;
+      opt.resume = options.resume ||
+                   (options.resume_existing && fs::exists(fs::path(r.dir) / "checkpoints" / "latest.pt"));
       opt.quiet = true;
       opt.stop = options.stop;
       opt.make_env = options.make_env;

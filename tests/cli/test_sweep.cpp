@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <set>
 #include <string>
 #include <vector>
@@ -182,15 +183,38 @@ TEST_F(Sweep, JobsOneJobsTwoAndTwoMpiRanksGiveTheSameBytes) {
   fs::remove_all(mpi);
 }
 
+// Catches a population that trains a member with another's seed, budget or overrides, or
+// a sweep that counts a population's members wrong: --population (each preset's two seeds
+// as one process) gives the reference's bytes, and a second invocation trains nothing.
+TEST_F(Sweep, PopulationsGiveTheSameBytesAsOneProcessPerRun) {
+  train_reference();
+  ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
+  const fs::path d = temp_dir("population");
+  const Result r = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2 --population");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(episode_logs(d), episode_logs(ref_));
+  EXPECT_TRUE(fs::exists(d / "runs" / "cartpole" / "spl" / "population.log")) << r.output;
+  EXPECT_TRUE(fs::exists(d / "runs" / "cartpole" / "qr" / "population.json")) << r.output;
+  EXPECT_NE(r.output.find("done cartpole/qr/seed1"), std::string::npos) << r.output;
+  const Result again = run("sweep " + kSmoke + " --out " + d.string() + " --population");
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("4 of 4 runs already complete; 0 to train"), std::string::npos) << again.output;
+  fs::remove_all(d);
+}
+
+// The same with --population: a population process killed outright, its members resumed
+// (or started) by the next one.
 TEST_F(Sweep, KilledOutrightAndStartedAgainFinishesEveryRunOnceWithTheSameBytes) {
   train_reference();
   ASSERT_EQ(ref_run_.code, 0) << ref_run_.output;
+  for (const std::string mode : {"", " --population"}) {
+  SCOPED_TRACE(mode);
   const fs::path d = temp_dir("kill");
   const std::string log = (d / "first.log").string();
   // Its own process group (setsid), killed as a whole once a run has a checkpoint and
   // before every run has finished.
   const std::string cmd = "setsid " + std::string(SPLINERL_BINARY) + " --threads 1 sweep " + kSmoke + " --out " +
-                          d.string() + " --jobs 2 > " + log + " 2>&1 & echo $!";
+                          d.string() + " --jobs 2" + mode + " > " + log + " 2>&1 & echo $!";
   FILE* p = popen(cmd.c_str(), "r");
   ASSERT_NE(p, nullptr);
   pid_t pid = 0;
@@ -205,24 +229,27 @@ TEST_F(Sweep, KilledOutrightAndStartedAgainFinishesEveryRunOnceWithTheSameBytes)
                                                                    << status.output;
   EXPECT_NE(status.output.find("  pending   cartpole/spl/seed0"), std::string::npos) << status.output;
 
-  const Result again = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2");
+  const Result again = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2" + mode);
   ASSERT_EQ(again.code, 0) << again.output;
   EXPECT_EQ(episode_logs(d), episode_logs(ref_));
-  // Every run trained to its 12 episodes exactly once: no run's log holds a second
-  // "run ... 12 episodes" line, and a third invocation trains nothing.
+  // Every run trained to its 12 episodes exactly once: no run's "run DIR: 12 episodes" line
+  // appears twice in the logs (a run's own, or its population's), and a third invocation
+  // trains nothing.
+  std::map<std::string, int> finished;
   for (const auto& e : fs::recursive_directory_iterator(d / "runs")) {
     if (e.path().extension() != ".log") continue;
-    const std::string text = slurp(e.path());
-    size_t finished = 0;
-    for (size_t at = text.find(": 12 episodes"); at != std::string::npos; at = text.find(": 12 episodes", at + 1)) {
-      ++finished;
+    std::istringstream text(slurp(e.path()));
+    for (std::string line; std::getline(text, line);) {
+      const size_t at = line.find(": 12 episodes");
+      if (line.rfind("run ", 0) == 0 && at != std::string::npos) ++finished[line.substr(4, at - 4)];
     }
-    EXPECT_LE(finished, 1u) << e.path();
   }
-  const Result third = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2");
+  for (const auto& [run_dir, n] : finished) EXPECT_EQ(n, 1) << run_dir;
+  const Result third = run("sweep " + kSmoke + " --out " + d.string() + " --jobs 2" + mode);
   ASSERT_EQ(third.code, 0) << third.output;
   EXPECT_NE(third.output.find("4 of 4 runs already complete; 0 to train"), std::string::npos) << third.output;
   fs::remove_all(d);
+  }
 }
 
 TEST_F(Sweep, AFailedRunIsReportedAndTheOthersFinish) {

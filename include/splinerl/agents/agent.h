@@ -100,5 +100,10 @@ void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::m
 std::unique_ptr<Agent> make_agent(const config::RunConfig& config, int64_t obs_dim, const envs::ActionSpace& space);
 // The agents make_agent knows, in a stable order.
 const std::vector<std::string>& agent_names();
+// Whether agents of this configuration batch in a population (DqnAgent::batchable, decided
+// from the configuration alone): DQN with a row-wise head (expected, qr, ncqr, mm, spl at
+// uniform fractions), a ReLU extractor and agent.risk = "mean". A population of other
+// agents updates its members one after another.
+bool population_batches(const config::RunConfig& config);
 
 }  // namespace splinerl::agents

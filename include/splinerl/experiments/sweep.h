@@ -83,6 +83,11 @@ struct SweepOptions {
   std::string binary;                  // the splinerl executable that trains the runs
   int jobs = 1;                        // training runs at a time in this process
   int run_threads = 1;                 // LibTorch threads of each run (--threads of train)
+  // Train the seeds of each group together, as one population process (`train --seeds`,
+  // train/population.h), where the group's configuration batches
+  // (agents::population_batches); other groups' runs train one process each as usual. A
+  // member's bytes are its lone run's either way.
+  bool population = false;
   std::string label = "sweep";         // how messages and errors begin
   bool quiet = false;
   // Called about once a minute while runs train, and after each run ends.

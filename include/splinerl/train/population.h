@@ -34,6 +34,9 @@ struct PopulationOptions {
   std::string out_dir;          // members in out_dir/seed<k>
   std::vector<uint64_t> seeds;  // one member per seed, distinct
   bool resume = false;          // each member continues its run directory
+  // Each member that has a checkpoint continues from it, the others start afresh (what a
+  // sweep asks for: some of a group's runs may have been cut off, others not started).
+  bool resume_existing = false;
   bool quiet = false;           // no lines when members finish
   const std::atomic<int>* stop = nullptr;  // as TrainOptions::stop, for every member
   // As TrainOptions (tests); make_agent's agent is wrapped for the population.

@@ -253,7 +253,7 @@ UpdateStats DqnAgent::finish_update(double loss, double grad_norm, double aux_lo
 
 bool DqnAgent::batchable() const {
   auto& self = const_cast<DqnAgent&>(*this);
-  return self.online()->body->activation() == nets::Activation::Relu && !self.online()->head->output_layers().empty() &&
+  return nets::grouped_activation(self.online()->body->activation()) && !self.online()->head->output_layers().empty() &&
          !critic_->has_auxiliary() && risk_.is_mean();
 }
 
@@ -290,7 +290,7 @@ std::vector<UpdateStats> DqnAgent::update_population(const std::vector<DqnAgent*
     std::vector<nets::GroupedMember> g;
     for (DqnAgent* m : members) {
       QNetwork& net = target ? m->target() : m->online();
-      g.push_back({net->body->layers(), net->head->output_layers()});
+      g.push_back({net->body->layers(), net->head->output_layers(), net->body->activation()});
     }
     return g;
   };

@@ -39,7 +39,10 @@ void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::m
 }
 
 bool population_batches(const config::RunConfig& c) {
-  if (c.run.agent != "dqn" || c.agent.activation != "relu" || c.agent.risk != "mean") return false;
+  if (c.run.agent != "dqn" || (c.agent.activation != "relu" && c.agent.activation != "leaky_relu") ||
+      c.agent.risk != "mean") {
+    return false;
+  }
   const std::string& k = c.head.kind;
   if (k == "expected" || k == "qr" || k == "ncqr" || k == "mm") return true;
   if (k != "spl") return false;

@@ -49,6 +49,28 @@ void relu_in_place(float* __restrict y, int64_t n) {
 void relu_mask(float* __restrict g, const float* __restrict y, int64_t n) {
   for (int64_t i = 0; i < n; ++i) g[i] = y[i] <= 0.0f ? 0.0f : g[i];  // threshold_backward(g, y, 0)
 }
+// leaky_relu(y, s) and leaky_relu_backward(g, x, s) as ATen computes them: y * (y > 0 ? 1 : s)
+// and g * (x > 0 ? 1 : s). The backward tests the layer's output, whose sign is its input's.
+void leaky_in_place(float* __restrict y, int64_t n, float slope) {
+  for (int64_t i = 0; i < n; ++i) y[i] = y[i] > 0.0f ? y[i] : y[i] * slope;
+}
+void leaky_mask(float* __restrict g, const float* __restrict y, int64_t n, float slope) {
+  for (int64_t i = 0; i < n; ++i) g[i] = y[i] > 0.0f ? g[i] : g[i] * slope;
+}
+void activate(Activation a, float* y, int64_t n) {
+  if (a == Activation::Relu) {
+    relu_in_place(y, n);
+  } else {
+    leaky_in_place(y, n, static_cast<float>(kLeakySlope));
+  }
+}
+void activation_backward(Activation a, float* g, const float* y, int64_t n) {
+  if (a == Activation::Relu) {
+    relu_mask(g, y, n);
+  } else {
+    leaky_mask(g, y, n, static_cast<float>(kLeakySlope));
+  }
+}
 void add_in_place(float* __restrict a, const float* __restrict b, int64_t n) {
   for (int64_t i = 0; i < n; ++i) a[i] += b[i];
 }
@@ -116,7 +138,7 @@ struct GroupedBackward : public torch::autograd::Node {
       const Tensor& x = activations[l];
       const int64_t out = y.size(1), in = x.size(1);
       // threshold_backward(g, y, 0): the gradient where the layer's output is > 0.
-      relu_mask(g.data_ptr<float>(), y.data_ptr<float>(), g.numel());
+      activation_backward(members[0].activation, g.data_ptr<float>(), y.data_ptr<float>(), g.numel());
       std::vector<const torch::nn::Linear*> layers;
       for (const auto& m : members) layers.push_back(&m.hidden[l]);
       add_bias_gradients(g, S, layers);
@@ -144,8 +166,10 @@ std::vector<Tensor> grouped_forward(const Tensor& x, const std::vector<GroupedMe
   const int64_t rows = x.size(0) / S;
   const auto& first = members[0];
   for (const auto& m : members) {
-    TORCH_CHECK(m.hidden.size() == first.hidden.size() && m.outputs.size() == first.outputs.size(),
-                "grouped_forward: the members' networks differ in their layers");
+    TORCH_CHECK(m.hidden.size() == first.hidden.size() && m.outputs.size() == first.outputs.size() &&
+                    m.activation == first.activation,
+                "grouped_forward: the members' networks differ in their layers or activation");
+    TORCH_CHECK(grouped_activation(m.activation), "grouped_forward: only relu and leaky_relu extractors");
     for (size_t l = 0; l < m.hidden.size(); ++l) {
       TORCH_CHECK(m.hidden[l]->weight.sizes() == first.hidden[l]->weight.sizes() && m.hidden[l]->bias.defined(),
                   "grouped_forward: the members' hidden layer ", l, " differ in shape (or lack a bias)");
@@ -167,7 +191,7 @@ std::vector<Tensor> grouped_forward(const Tensor& x, const std::vector<GroupedMe
       linear_forward(h.data_ptr<float>() + s * rows * in, lin->weight.data_ptr<float>(), lin->bias.data_ptr<float>(),
                      y.data_ptr<float>() + s * rows * out, rows, in, out);
     }
-    relu_in_place(y.data_ptr<float>(), y.numel());
+    activate(first.activation, y.data_ptr<float>(), y.numel());
     activations.push_back(y);
     h = y;
   }

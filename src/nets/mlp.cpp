@@ -105,7 +105,7 @@ torch::Tensor MlpImpl::forward_unfused(torch::Tensor x) {
     x = l->forward(x);
     switch (activation_) {
       case Activation::Relu: x = torch::relu(x); break;
-      case Activation::LeakyRelu: x = torch::leaky_relu(x, 0.01); break;
+      case Activation::LeakyRelu: x = torch::leaky_relu(x, kLeakySlope); break;
       case Activation::Elu: x = torch::elu(x); break;
       case Activation::Tanh: x = torch::tanh(x); break;
     }

@@ -49,7 +49,8 @@ std::string read(const fs::path& p) {
 struct Net {
   splinerl::nets::Mlp body;
   torch::nn::Linear out1{nullptr}, out2{nullptr};
-  Net(int64_t in, const std::vector<int64_t>& hidden, int64_t o1, int64_t o2) : body(in, hidden, "relu") {
+  Net(int64_t in, const std::vector<int64_t>& hidden, int64_t o1, int64_t o2, const std::string& act)
+      : body(in, hidden, act) {
     out1 = torch::nn::Linear(body->output_dim(), o1);
     out2 = torch::nn::Linear(body->output_dim(), o2);
     for (auto& p : params()) p.mutable_grad() = torch::zeros_like(p);
@@ -67,14 +68,16 @@ struct Net {
 // output layers' input gradients not added.
 TEST(GroupedForward, EachMemberGetsItsOwnNetworksBitsForwardAndBackward) {
   torch::manual_seed(3);
-  for (auto shape : std::vector<std::tuple<int64_t, std::vector<int64_t>, int64_t, int64_t>>{
-           {4, {128, 128}, 50, 6}, {3, {16}, 1, 8}, {17, {64, 32}, 25, 2}}) {
-    const auto& [in, hidden, o1, o2] = shape;
+  for (auto shape : std::vector<std::tuple<int64_t, std::vector<int64_t>, int64_t, int64_t, std::string>>{
+           {4, {128, 128}, 50, 6, "relu"}, {3, {16}, 1, 8, "relu"}, {17, {64, 32}, 25, 2, "relu"},
+           {2, {20, 40, 80}, 120, 3, "leaky_relu"}}) {
+    const auto& [in, hidden, o1, o2, act] = shape;
+    SCOPED_TRACE(act);
     const int64_t S = 3, R = 32;
     std::vector<Net> nets;
-    for (int64_t s = 0; s < S; ++s) nets.emplace_back(in, hidden, o1, o2);
+    for (int64_t s = 0; s < S; ++s) nets.emplace_back(in, hidden, o1, o2, act);
     std::vector<splinerl::nets::GroupedMember> members;
-    for (auto& n : nets) members.push_back({n.body->layers(), {n.out1, n.out2}});
+    for (auto& n : nets) members.push_back({n.body->layers(), {n.out1, n.out2}, n.body->activation()});
     const Tensor x = torch::randn({S * R, in});
     const Tensor w1 = torch::randn({S * R, o1}), w2 = torch::randn({S * R, o2});
     std::vector<Tensor> outs = splinerl::nets::grouped_forward(x, members, true);
@@ -110,6 +113,7 @@ sh::HeadConfig head(const std::string& kind) {
 
 sa::DqnConfig agent_config(bool double_q) {
   sa::DqnConfig c;
+  c.activation = double_q ? "leaky_relu" : "relu";  // both extractors grouped_forward computes
   c.gamma = 0.99;
   c.batch_size = 32;
   c.learning_starts = 32;
@@ -140,7 +144,7 @@ void fill(sa::DqnAgent& a, sa::DqnAgent& twin, uint64_t seed) {
 TEST(DqnPopulation, UpdateOfThePopulationIsEachMembersOwnUpdateToTheBit) {
   for (const std::string kind : {"spl", "qr", "ncqr", "mm", "expected"}) {
     for (bool double_q : {false, true}) {
-      SCOPED_TRACE(kind + (double_q ? " double_q, clip" : ""));
+      SCOPED_TRACE(kind + (double_q ? " double_q, clip, leaky_relu" : ""));
       const int S = 3;
       std::vector<std::unique_ptr<sa::DqnAgent>> pop, alone;
       for (int s = 0; s < S; ++s) {
@@ -203,10 +207,11 @@ TEST(Population, SeedListsParseAndBadOnesAreNamed) {
   }
 }
 
-// A short CartPole run of a preset: learning starts after 100 steps, a target copy every
-// 50 updates, evaluations and checkpoints every 4 episodes.
+// A short run of a preset ("cartpole/spl", "gridworld/qr"): learning starts after 100
+// steps, a target copy every 50 updates, evaluations and checkpoints every 4 episodes.
 splinerl::config::RunConfig cartpole(const std::string& preset, int episodes) {
-  return splinerl::config::load_config(std::string(SPLINERL_SOURCE_DIR) + "/configs/cartpole/" + preset + ".toml",
+  const std::string file = preset.find('/') == std::string::npos ? "cartpole/" + preset : preset;
+  return splinerl::config::load_config(std::string(SPLINERL_SOURCE_DIR) + "/configs/" + file + ".toml",
                                        {"run.episodes=" + std::to_string(episodes), "agent.learning_starts=100",
                                         "agent.target_update_interval=50", "run.eval_interval=4",
                                         "run.eval_episodes=2", "run.checkpoint_interval=4"});
@@ -237,20 +242,21 @@ void expect_same_run(const fs::path& a, const fs::path& b) {
 
 // Catches anything that lets one member's work reach another (a shared generator, batch,
 // counter) or a population's update that differs from a lone one: the members' logs equal
-// lone runs' byte for byte, for a batched head (spl) and one updated member by member
-// (iqn, which also draws from the global generator every step).
+// lone runs' byte for byte, for batched heads (CartPole spl; the gridworld's qr with its
+// leaky-ReLU extractor and gradient clip) and one updated member by member (iqn, which
+// also draws from the global generator every step).
 TEST(Population, MembersEqualLoneRunsByteForByte) {
-  for (const std::string preset : {"spl", "iqn"}) {
+  for (const std::string preset : {"spl", "iqn", "gridworld/qr"}) {
     SCOPED_TRACE(preset);
     const auto cfg = cartpole(preset, 12);
-    const fs::path dir = fresh_dir(preset);
+    const fs::path dir = fresh_dir(preset.substr(preset.find('/') + 1));
     st::PopulationOptions p;
     p.out_dir = (dir / "pop").string();
     p.seeds = {0, 1, 2};
     p.quiet = true;
     const st::PopulationSummary sum = st::train_population(cfg, p);
     for (const auto& m : sum.members) EXPECT_EQ(m.error, "") << m.seed;
-    if (preset == "spl") {
+    if (preset != "iqn") {
       EXPECT_GT(sum.batched_rounds, 0);
       EXPECT_EQ(sum.sequential_rounds, 0);
     } else {

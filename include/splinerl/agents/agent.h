@@ -102,7 +102,7 @@ std::unique_ptr<Agent> make_agent(const config::RunConfig& config, int64_t obs_d
 const std::vector<std::string>& agent_names();
 // Whether agents of this configuration batch in a population (DqnAgent::batchable, decided
 // from the configuration alone): DQN with a row-wise head (expected, qr, ncqr, mm, spl at
-// uniform fractions), a ReLU extractor and agent.risk = "mean". A population of other
+// uniform fractions), a ReLU or leaky-ReLU extractor and agent.risk = "mean". A population of other
 // agents updates its members one after another.
 bool population_batches(const config::RunConfig& config);
 

@@ -80,7 +80,7 @@ class DqnAgent : public Agent {
 
   // A population (issue 19): agents of one configuration, seeds apart, updated as one
   // batched computation. batchable(): this agent's update can be part of one (a row-wise
-  // head, HeadImpl::output_layers; a ReLU extractor; no auxiliary network; agent.risk the
+  // head, HeadImpl::output_layers; a ReLU or leaky-ReLU extractor; no auxiliary network; agent.risk the
   // mean). update_population(members): one update of every member, each the update its own
   // update() would make (its batch from its own buffer, its networks on its rows, its
   // optimizer step, clip and target update, its statistics), with every member's matrix

@@ -12,7 +12,8 @@ namespace splinerl::nets {
 
 enum class Activation { Relu, LeakyRelu, Elu, Tanh };
 
-// "leaky_relu" has slope 0.01 below 0.
+// "leaky_relu" has slope kLeakySlope below 0.
+inline constexpr double kLeakySlope = 0.01;
 inline constexpr std::array<std::pair<std::string_view, Activation>, 4> kActivations{{
     {"relu", Activation::Relu},
     {"leaky_relu", Activation::LeakyRelu},

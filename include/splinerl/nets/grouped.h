@@ -9,14 +9,20 @@
 
 #include <vector>
 
+#include "splinerl/nets/activation.h"
+
 namespace splinerl::nets {
 
-// One member's network: hidden layers, each followed by a ReLU, then output layers, each
-// a linear map of the last hidden layer's output (a head's output_layers()).
+// One member's network: hidden layers, each followed by the activation (ReLU or leaky
+// ReLU, as nets::Mlp), then output layers, each a linear map of the last hidden layer's
+// output (a head's output_layers()).
 struct GroupedMember {
   std::vector<torch::nn::Linear> hidden;
   std::vector<torch::nn::Linear> outputs;
+  Activation activation = Activation::Relu;
 };
+// The activations grouped_forward computes (with ATen's bits: relu_, leaky_relu).
+inline bool grouped_activation(Activation a) { return a == Activation::Relu || a == Activation::LeakyRelu; }
 
 // x [S R, in] float32, contiguous: member s's rows are [s R, (s + 1) R). Returns, for each
 // output layer j, [S R, out_j] with member s's rows from member s's layers. With `grad`

@@ -36,6 +36,8 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
       ->check(CLI::Range(1, 10000000))
       ->capture_default_str();
   gw->add_option("--set", o->overrides, "Override a config value in every run: section.key=value (repeatable)");
+  gw->add_flag("--population", o->population,
+               "Train each method's seeds as one population process where it batches (the same bytes)");
   gw->add_flag("--no-plots", *no_plots, "Do not draw the PNG figures");
   gw->add_flag("--quiet", o->quiet, "No progress lines");
   gw->add_flag("--analyze-only", o->analyze_only,
@@ -58,6 +60,7 @@ splinerl::cli::RegisterCommand reg({"study", "Run an experiment of the paper (su
     cmd += " --methods " + splinerl::join(o->methods, ",") + " --jobs " + std::to_string(o->jobs) + " --mc-rollouts " +
            std::to_string(o->mc_rollouts);
     for (const auto& s : o->overrides) cmd += " --set " + s;
+    if (o->population) cmd += " --population";
     // The presets are part of what a study ran; the default is the repository's own.
     if (o->config_dir != default_configs) cmd += " --configs " + o->config_dir;
     if (*no_plots) cmd += " --no-plots";

@@ -397,6 +397,7 @@ class Study {
     so.binary = opt_.binary;
     so.jobs = opt_.jobs;
     so.run_threads = 1;
+    so.population = opt_.population;
     so.label = "study gridworld";
     so.quiet = true;  // the study says what it does itself
     so.heartbeat = [this] { record_wall_time(); };

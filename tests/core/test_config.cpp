@@ -43,7 +43,7 @@ TEST(Config, GridworldPresetsFollowTable1) {
     }
     ++n;
   }
-  EXPECT_EQ(n, 4);
+  EXPECT_EQ(n, 5);  // spl, ncqr, ndqfn, qr and spl-softplus (the same with head.scale_map)
 }
 
 TEST(Config, OverridesApply) {

@@ -38,6 +38,7 @@ struct GridworldStudyOptions {
   int mc_rollouts = 1000;             // Monte-Carlo rollouts per state (Section 3.3)
   uint64_t mc_seed = 2024;            // seed of the rollouts (state i uses mc_seed + i)
   int jobs = 2;                       // training runs at a time (each one LibTorch thread)
+  bool population = false;            // each method's seeds as one population (sweep --population)
   std::string binary;                 // the splinerl executable that trains the runs
   std::vector<std::string> overrides; // section.key=value given to every run
   std::string command_line;           // recorded in study.json and report.md

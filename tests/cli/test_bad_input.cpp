@@ -79,6 +79,13 @@ TEST(BadInput, EveryRefusedCommandSaysWhatWasWrong) {
       {"train --quiet --config " + preset("cartpole/qr") + " --episodes 3x" + fresh_out(),
        {"--episodes", "must be a whole number, got '3x'"}},
       {qr + " --steps 10" + fresh_out(), {"--episodes excludes --steps"}},
+      // train --seeds: populations
+      {qr + " --seeds 3-1" + fresh_out(), {"--seeds: the range '3-1' runs backwards"}},
+      {qr + " --seeds 0,x" + fresh_out(), {"--seeds: 'x' in '0,x' is not a seed"}},
+      {qr + " --seeds 1,1" + fresh_out(), {"--seeds: seed 1 is listed twice"}},
+      {qr + " --seeds 0-1", {"--seeds needs --out DIR"}},
+      {qr + " --seeds 1 --seed 2" + fresh_out(), {"--seed excludes --seeds"}},
+      {qr + " --continue" + fresh_out(), {"--continue is for populations (--seeds)"}},
       {qr + " --out " + dqn_run.string(), {"already holds a run", "--resume"}},
       {"train --quiet --resume --out " + missing, {"--resume needs --episodes or --steps"}},
       {"train --quiet --resume --episodes 4 --out " + missing, {missing}},

@@ -9,6 +9,8 @@
 #                                          default set now has python3-torch)
 #   bash scripts/install-deps.sh --cluster also Slurm and munge (slurm-wlm), for the slow
 #                                          test of `splinerl sweep --slurm` on this machine
+#   bash scripts/install-deps.sh --fuzz    also clang-14 and libFuzzer (libfuzzer-14-dev), for
+#                                          the fuzz targets of tests/fuzz/ (docs/reliability.md)
 set -euo pipefail
 
 PACKAGES=(
@@ -26,7 +28,8 @@ for arg in "$@"; do
   case "$arg" in
     --bench) ;;  # python3-torch is in the default set now (import splinerl, tests/python/)
     --cluster) PACKAGES+=(slurm-wlm munge) ;;
-    *) echo "install-deps: unknown option '$arg' (known: --bench, --cluster)" >&2; exit 2 ;;
+    --fuzz) PACKAGES+=(clang-14 libfuzzer-14-dev) ;;
+    *) echo "install-deps: unknown option '$arg' (known: --bench, --cluster, --fuzz)" >&2; exit 2 ;;
   esac
 done
 

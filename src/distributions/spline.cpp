@@ -120,10 +120,10 @@ const Quadrature& quadrature(int order) {
 #include <immintrin.h>
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
-extern "C" {
-__m256d _ZGVdN4v_exp(__m256d);
-__m256d _ZGVdN4v_log1p(__m256d);
-__m256d _ZGVdN4v_atan(__m256d);
+extern "C" {  // the target attribute again for clang, which does not apply the pragma to declarations
+__attribute__((target("avx2,fma"))) __m256d _ZGVdN4v_exp(__m256d);
+__attribute__((target("avx2,fma"))) __m256d _ZGVdN4v_log1p(__m256d);
+__attribute__((target("avx2,fma"))) __m256d _ZGVdN4v_atan(__m256d);
 }
 __attribute__((target("avx2,fma"))) void mvec_exp(double* v, int64_t n) {
   for (int64_t i = 0; i < n; i += 4) _mm256_storeu_pd(v + i, _ZGVdN4v_exp(_mm256_loadu_pd(v + i)));

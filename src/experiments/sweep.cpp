@@ -279,7 +279,8 @@ class SweepReader {
           fail(where + "set " + k + ": " + e.what());
         }
         // A group's value replaces the file's for the same key.
-        auto it = std::find_if(b.sets.begin(), b.sets.end(), [&](const auto& p) { return p.first == k; });
+        const std::string& key = k;  // (a structured binding cannot be captured before C++20)
+        auto it = std::find_if(b.sets.begin(), b.sets.end(), [&](const auto& p) { return p.first == key; });
         if (it != b.sets.end()) {
           it->second = text;
         } else {

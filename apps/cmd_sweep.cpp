@@ -163,6 +163,11 @@ splinerl::cli::RegisterCommand reg({"sweep", "Train the runs of a sweep file (he
     if ((a->dry_run || !a->sbatch_args.empty()) && !a->slurm) {
       throw std::runtime_error("sweep: --dry-run and --sbatch-args go with --slurm");
     }
+    if (a->population && a->slurm) {
+      // The array tasks' script does not pass it on yet: say so rather than ignore it.
+      throw std::runtime_error("sweep: --population does not go with --slurm yet (each array task trains its runs "
+                               "one process per run); leave one of them out");
+    }
     ex::SweepFile sweep = ex::load_sweep_file(a->file, a->configs);
     if (!a->only.empty()) {
       std::vector<ex::SweepRun> picked;

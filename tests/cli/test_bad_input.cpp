@@ -113,6 +113,8 @@ TEST(BadInput, EveryRefusedCommandSaysWhatWasWrong) {
       // sweeps and reports
       {"sweep " + missing + ".toml --out " + (d / "sw").string(), {"sweep file " + missing + ".toml: no such file"}},
       {"sweep " + (d / "bad_sweep.toml").string() + " --out " + (d / "sw").string(), {"colour"}},
+      {"sweep " + preset("sweeps/smoke") + " --out " + (d / "sw").string() + " --slurm --population",
+       {"--population does not go with --slurm yet"}},
       {"sweep " + preset("sweeps/smoke") + " --out " + (d / "sw").string() + " --jobs 0", {"--jobs", "not in range"}},
       {"sweep " + preset("sweeps/smoke") + " --out " + (d / "sw").string() + " --only 9-3",
        {"--only: run index 9 is out of range", "4 runs"}},

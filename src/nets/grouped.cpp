@@ -4,6 +4,7 @@
 #include <torch/csrc/autograd/functions/utils.h>
 
 #include <cstring>
+#include <functional>
 
 extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k,
                        const float* alpha, const float* a, const int* lda, const float* b, const int* ldb,
@@ -179,34 +180,32 @@ std::vector<Tensor> grouped_forward(const Tensor& x, const std::vector<GroupedMe
                   "grouped_forward: the members' output layer ", j, " differ in shape (or lack a bias)");
     }
   }
-  std::vector<Tensor> activations{x.detach()};
-  Tensor h = x.detach();
-  for (size_t l = 0; l < first.hidden.size(); ++l) {
-    const int64_t in = h.size(1), out = first.hidden[l]->weight.size(0);
-    TORCH_CHECK(first.hidden[l]->weight.size(1) == in, "grouped_forward: layer ", l, " takes ",
-                first.hidden[l]->weight.size(1), " inputs, got ", in);
+  // One layer of every member: member s's rows of h through member s's layer_of(s).
+  const auto grouped_linear = [&](const Tensor& h, const char* what, size_t index,
+                                  const std::function<const torch::nn::Linear&(int64_t)>& layer_of) {
+    const int64_t in = h.size(1), out = layer_of(0)->weight.size(0);
+    TORCH_CHECK(layer_of(0)->weight.size(1) == in, "grouped_forward: ", what, " ", index, " takes ",
+                layer_of(0)->weight.size(1), " inputs, got ", in);
     Tensor y = torch::empty({S * rows, out}, x.options());
     for (int64_t s = 0; s < S; ++s) {
-      const torch::nn::Linear& lin = members[s].hidden[l];
+      const torch::nn::Linear& lin = layer_of(s);
       linear_forward(h.data_ptr<float>() + s * rows * in, lin->weight.data_ptr<float>(), lin->bias.data_ptr<float>(),
                      y.data_ptr<float>() + s * rows * out, rows, in, out);
     }
+    return y;
+  };
+  std::vector<Tensor> activations{x.detach()};
+  Tensor h = x.detach();
+  for (size_t l = 0; l < first.hidden.size(); ++l) {
+    Tensor y = grouped_linear(h, "layer", l, [&](int64_t s) -> const torch::nn::Linear& { return members[s].hidden[l]; });
     activate(first.activation, y.data_ptr<float>(), y.numel());
     activations.push_back(y);
     h = y;
   }
   std::vector<Tensor> outs;
-  const int64_t F = h.size(1);
   for (size_t j = 0; j < first.outputs.size(); ++j) {
-    const int64_t out = first.outputs[j]->weight.size(0);
-    TORCH_CHECK(first.outputs[j]->weight.size(1) == F, "grouped_forward: output layer ", j, " takes ",
-                first.outputs[j]->weight.size(1), " inputs, got ", F);
-    Tensor y = torch::empty({S * rows, out}, x.options());
-    for (int64_t s = 0; s < S; ++s) {
-      const torch::nn::Linear& lin = members[s].outputs[j];
-      linear_forward(h.data_ptr<float>() + s * rows * F, lin->weight.data_ptr<float>(), lin->bias.data_ptr<float>(),
-                     y.data_ptr<float>() + s * rows * out, rows, F, out);
-    }
+    Tensor y =
+        grouped_linear(h, "output layer", j, [&](int64_t s) -> const torch::nn::Linear& { return members[s].outputs[j]; });
     outs.push_back(y);
   }
   if (!(grad && torch::autograd::GradMode::is_enabled())) return outs;

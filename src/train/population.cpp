@@ -18,7 +18,39 @@
 #include "splinerl/agents/dqn.h"
 #include "splinerl/common/files.h"
 
+// AddressSanitizer keeps its own record of the stack in use; a switch to another stack
+// (swapcontext) must be announced to it, or it reports false stack overflows and errors
+// once a member's frames are unwound elsewhere (<sanitizer/common_interface_defs.h>).
+#if defined(__SANITIZE_ADDRESS__)
+#define SPLINERL_ASAN_FIBERS 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SPLINERL_ASAN_FIBERS 1
+#endif
+#endif
+#ifdef SPLINERL_ASAN_FIBERS
+#include <sanitizer/common_interface_defs.h>
+#endif
+
 namespace splinerl::train {
+namespace {
+// Before a switch: the stack about to run (`save` nullptr when the current one is left for
+// good). After it, on the new stack: `save` as given before, and where the previous stack was.
+inline void fiber_leaving(void** save, const void* bottom, size_t size) {
+#ifdef SPLINERL_ASAN_FIBERS
+  __sanitizer_start_switch_fiber(save, bottom, size);
+#else
+  (void)save, (void)bottom, (void)size;
+#endif
+}
+inline void fiber_arrived(void* save, const void** old_bottom, size_t* old_size) {
+#ifdef SPLINERL_ASAN_FIBERS
+  __sanitizer_finish_switch_fiber(save, old_bottom, old_size);
+#else
+  (void)save, (void)old_bottom, (void)old_size;
+#endif
+}
+}  // namespace
 
 namespace fs = std::filesystem;
 
@@ -115,7 +147,9 @@ class Turns {
     Member& me = members_[k];
     me.state = State::Asked;
     me.answered = false;
+    fiber_leaving(&me.fake_stack, scheduler_stack_, scheduler_stack_size_);
     swapcontext(&me.context, &scheduler_);
+    fiber_arrived(me.fake_stack, nullptr, nullptr);
     me.state = State::Running;
     if (me.error) std::rethrow_exception(std::exchange(me.error, nullptr));
     return me.result;
@@ -140,19 +174,25 @@ class Turns {
     Generator generator;  // the global torch generator's state while this member is out
     ucontext_t context;
     void* stack = nullptr;
+    void* fake_stack = nullptr;  // AddressSanitizer's, while this member is switched out
   };
 
   static void entry(unsigned hi, unsigned lo, unsigned k) {
     auto* self = reinterpret_cast<Turns*>((static_cast<uintptr_t>(hi) << 32) | lo);
+    fiber_arrived(nullptr, &self->scheduler_stack_, &self->scheduler_stack_size_);
     (*self->body_)(k);  // catches everything itself
     self->members_[k].state = State::Done;
+    fiber_leaving(nullptr, self->scheduler_stack_, self->scheduler_stack_size_);  // this stack is done
   }  // returns to uc_link, the scheduler
 
   void resume(size_t k) {
     Member& m = members_[k];
     if (m.state == State::Waiting) m.state = State::Running;
     switch_in(k);
+    void* fake = nullptr;
+    fiber_leaving(&fake, m.stack, kStack);
     swapcontext(&scheduler_, &m.context);
+    fiber_arrived(fake, nullptr, nullptr);
     switch_out(k);
   }
 
@@ -236,6 +276,8 @@ class Turns {
 
   std::vector<Member> members_;
   ucontext_t scheduler_;
+  const void* scheduler_stack_ = nullptr;  // the scheduler's stack, for AddressSanitizer
+  size_t scheduler_stack_size_ = 0;
   const std::function<void(size_t)>* body_ = nullptr;
   int64_t batched_ = 0, sequential_ = 0;
 };

@@ -257,9 +257,9 @@ void load_checkpoint(const fs::path& file, const config::RunConfig& cfg, agents:
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " +
-                             what.substr(0, what.find('\n')));
+                             first_line(what));
   } catch (const std::exception& e) {
-    throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " + e.what());
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " + first_line(e.what()));
   }
 }
 
@@ -392,6 +392,13 @@ void save_best(const fs::path& dir, const agents::Agent& agent, int64_t episode,
 
 }  // namespace
 
+int64_t restore_checkpoint(const fs::path& file, const config::RunConfig& config, agents::Agent& agent,
+                           envs::Env& env) {
+  LoopState s;
+  load_checkpoint(file, config, agent, env, s);
+  return s.episode;
+}
+
 void read_checkpoint(const fs::path& file, torch::serialize::InputArchive& ar) {
   std::string bytes;
   try {
@@ -404,7 +411,10 @@ void read_checkpoint(const fs::path& file, torch::serialize::InputArchive& ar) {
     ar.load_from(bytes.data(), n);
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
-    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + what.substr(0, what.find('\n')));
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + first_line(what));
+  } catch (const std::exception& e) {  // e.g. TorchScript's ErrorReport on a damaged archive
+    std::string what = e.what();
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + first_line(what));
   }
 }
 
@@ -835,7 +845,10 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, co
     run.episode = episode[0].item<int64_t>();
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
-    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + what.substr(0, what.find('\n')));
+    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + first_line(what));
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + first_line(what));
   }
   return run;
 }

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "cli/cli_run.h"
+#include "splinerl/common/files.h"
 
 #include <filesystem>
 #include <fstream>
@@ -87,6 +88,18 @@ TEST(Checkpoints, DamagedOrForeignCheckpointsAreRefusedAndTheRunIsUntouched) {
   }
   cases.push_back({"without its trailer (an older version's)", good.substr(0, good.size() - 24),
                    "has no checksum trailer"});
+  {
+    // Damaged inside its archive, with a checksum that matches (as if written so by a
+    // writer other than splinerl): fuzz_checkpoint's first find, kept in its corpus (its
+    // first byte picks the fuzz target's run; the trailer is added here). LibTorch's reader
+    // raises TorchScript's own error, whose text starts with a newline; the refusal must
+    // still name the file and say what.
+    std::string archive =
+        slurp(std::string(SPLINERL_SOURCE_DIR) + "/tests/fuzz/corpus/checkpoint/regression-torchscript-error-unnamed").substr(1);
+    cases.push_back({"damaged inside, with a valid checksum",
+                     archive + splinerl::checkpoint_trailer(archive.size(), splinerl::hash_bytes(archive.data(), archive.size())),
+                     "is unreadable: Unknown type name"});
+  }
   cases.push_back({"another preset's", slurp(other_preset / "checkpoints" / "latest.pt"),
                    "belongs to a run with another configuration: it has"});
   cases.push_back({"another agent's", slurp(other_agent / "checkpoints" / "latest.pt"),
@@ -102,15 +115,17 @@ TEST(Checkpoints, DamagedOrForeignCheckpointsAreRefusedAndTheRunIsUntouched) {
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_NE(r.output.find("checkpoint " + (d / "checkpoints" / "latest.pt").string()), std::string::npos)
         << "names the file: " << r.output;
-    if (!c.expect.empty()) EXPECT_NE(r.output.find(c.expect), std::string::npos) << r.output;
-    if (c.expect.empty()) {
+    if (!c.expect.empty()) {
+      EXPECT_NE(r.output.find(c.expect), std::string::npos) << r.output;
+    } else {
       // Truncated or flipped: the trailer is gone, or its length or hash does not match.
       EXPECT_TRUE(r.output.find("has no checksum trailer") != std::string::npos ||
                   r.output.find("is damaged") != std::string::npos)
           << r.output;
     }
     EXPECT_EQ(files_of(d), before) << "the run directory changed";
-    if (c.what == "empty" || c.what.rfind("bit flipped", 0) == 0 || c.what == "another agent's") {
+    if (c.what == "empty" || c.what.rfind("bit flipped", 0) == 0 || c.what == "another agent's" ||
+        c.what.rfind("damaged inside", 0) == 0) {
       const Result e = run("eval --run " + d.string() + " --episodes 1");  // eval reads it the same way
       EXPECT_EQ(e.code, 1) << e.output;
       EXPECT_NE(e.output.find("checkpoint " + (d / "checkpoints" / "latest.pt").string()), std::string::npos)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target for a bounded time on a copy of its committed corpus
 # (tests/fuzz/corpus/TARGET; the config target also reads every preset under configs/).
-#   bash tests/fuzz/run.sh BUILD_DIR TARGET SECONDS    # TARGET: env_state | config
+#   bash tests/fuzz/run.sh BUILD_DIR TARGET SECONDS  # TARGET: env_state, config, checkpoint, spline_eval
 # New interesting inputs stay in the copy (printed at the end); a crash, leak or hang is
 # written to BUILD_DIR/fuzz-artifacts/ and makes the command fail. Keep a crash's input
 # under tests/fuzz/corpus/TARGET/ once it is fixed, as a regression input.

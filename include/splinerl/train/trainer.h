@@ -33,6 +33,14 @@ namespace splinerl::train {
 // (empty, truncated, damaged, not a checkpoint) before anything uses its contents.
 void read_checkpoint(const std::filesystem::path& file, torch::serialize::InputArchive& ar);
 
+// What `train --resume` does with its checkpoint before training on from it: the checks
+// (checksum, format, that it belongs to the run `config` describes) and the loading of the
+// agent, the env's state and the global torch generator. Returns the episode it was written
+// at. Raises std::runtime_error naming the file and the problem; nothing on disk changes.
+// train() calls the same code; the checkpoint fuzz target (tests/fuzz/) calls this.
+int64_t restore_checkpoint(const std::filesystem::path& file, const config::RunConfig& config, agents::Agent& agent,
+                           envs::Env& env);
+
 struct TrainOptions {
   std::string out_dir;     // run directory
   bool resume = false;     // continue the run in out_dir from its latest checkpoint

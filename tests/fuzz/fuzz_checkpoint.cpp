@@ -29,6 +29,7 @@
 #include <fstream>
 #include <iterator>
 #include <memory>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,25 @@
 #include "splinerl/config/config.h"
 #include "splinerl/envs/env.h"
 #include "splinerl/train/trainer.h"
+
+// A damaged length field in the archive's data.pkl makes LibTorch's unpickler ask for that
+// many bytes at once (6.6 GB in one input, tests/fuzz/known-libtorch/). On most machines
+// such a request fails or is only reserved; under AddressSanitizer it ends the process.
+// So here, as on a machine with 1 GiB to give, a request beyond that throws
+// std::bad_alloc, and the harness checks that it is refused like any unreadable file.
+constexpr size_t kMaxAllocation = size_t(1) << 30;
+void* operator new(size_t n) {
+  void* p = n <= kMaxAllocation ? std::malloc(n == 0 ? 1 : n) : nullptr;
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void* operator new[](size_t n) { return operator new(n); }
+void* operator new(size_t n, const std::nothrow_t&) noexcept { return n <= kMaxAllocation ? std::malloc(n == 0 ? 1 : n) : nullptr; }
+void* operator new[](size_t n, const std::nothrow_t&) noexcept { return operator new(n, std::nothrow); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+void operator delete[](void* p, size_t) noexcept { std::free(p); }
 
 namespace fs = std::filesystem;
 namespace sc = splinerl::config;

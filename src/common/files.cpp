@@ -4,6 +4,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -61,6 +62,56 @@ void write_file_atomic(const std::filesystem::path& path, const std::string& con
     }
     done += static_cast<size_t>(n);
   }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    const int err = errno;
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error("failed writing " + tmp.string() + ": " + std::strerror(err));
+  }
+  std::filesystem::rename(tmp, path);
+  const auto parent = path.parent_path();
+  sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
+}
+
+void write_prefix_atomic(const std::filesystem::path& path, uint64_t bytes, const std::string& append) {
+  std::filesystem::path tmp = path;
+  tmp += ".tmp";
+  const int in = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (in < 0) throw std::runtime_error("cannot read " + path.string() + ": " + std::strerror(errno));
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    const int err = errno;
+    ::close(in);
+    throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(err));
+  }
+  auto fail = [&](const std::string& what, int err) {
+    ::close(in);
+    ::close(fd);
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);  // nothing half-written is left behind
+    throw std::runtime_error(err != 0 ? what + ": " + std::strerror(err) : what);
+  };
+  auto put = [&](const char* p, size_t n) {
+    while (n > 0) {
+      const ssize_t w = ::write(fd, p, n);
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) fail("failed writing " + tmp.string(), errno);
+      p += w;
+      n -= static_cast<size_t>(w);
+    }
+  };
+  std::string buffer(size_t(1) << 20, '\0');
+  uint64_t left = bytes;
+  while (left > 0) {
+    const ssize_t r = ::read(in, buffer.data(), static_cast<size_t>(std::min<uint64_t>(left, buffer.size())));
+    if (r < 0 && errno == EINTR) continue;
+    if (r < 0) fail("cannot read " + path.string(), errno);
+    if (r == 0) fail("cannot read " + path.string() + ": it is shorter than " + std::to_string(bytes) + " bytes", 0);
+    put(buffer.data(), static_cast<size_t>(r));
+    left -= static_cast<uint64_t>(r);
+  }
+  put(append.data(), append.size());
+  ::close(in);
   if (::fsync(fd) != 0 || ::close(fd) != 0) {
     const int err = errno;
     std::error_code ec;

@@ -274,20 +274,35 @@ void expect_header(std::istream& in, const fs::path& csv, const char* header) {
 
 // episodes.csv cut to its header and the first `rows` episodes (the ones the checkpoint
 // covers); the resumed run recomputes later rows identically.
-std::string kept_episodes(const fs::path& csv, int64_t rows, const std::string& header) {
-  std::istringstream in(read_text_file(csv));
+struct KeptEpisodes {
+  uint64_t bytes = 0;    // the header's and the first rows' bytes, newlines included
+  bool newline = false;  // the last kept row lacks its newline (a write cut off after it)
+};
+KeptEpisodes kept_episodes(const fs::path& csv, int64_t rows, const std::string& header) {
+  // Read line by line: a days-long run's log is read in constant memory.
+  std::ifstream in(csv, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + csv.string());
   expect_header(in, csv, header.c_str());
-  std::string line, out = header + "\n";
+  KeptEpisodes kept;
+  kept.bytes = header.size() + (in.eof() ? 0 : 1);
+  kept.newline = in.eof();
+  std::string line;
   int64_t n = 0;
   while (n < rows && std::getline(in, line)) {
-    out += line + "\n";
+    kept.newline = false;
+    kept.bytes += line.size();
+    if (in.eof()) {
+      kept.newline = true;
+    } else {
+      kept.bytes += 1;
+    }
     ++n;
   }
   if (n < rows) {
     throw std::runtime_error(csv.string() + " has " + std::to_string(std::max<int64_t>(n, 0)) +
                              " episodes but the checkpoint covers " + std::to_string(rows));
   }
-  return out;
+  return kept;
 }
 
 // eval.csv cut to the evaluations made at or before `episode` (the checkpoint's); the
@@ -470,10 +485,10 @@ void prepare_logs(const config::RunConfig& cfg, const TrainOptions& opt, const R
     if (!fs::exists(latest)) throw std::runtime_error("cannot resume: no checkpoint at " + latest.string());
     load_checkpoint(latest, cfg, agent, env, s);
     agent.set_progress(s.total_steps, s.episode);
-    const std::string episodes_text = kept_episodes(f.csv, s.episode, header);
+    const KeptEpisodes kept = kept_episodes(f.csv, s.episode, header);
     const bool evaluations = cfg.run.eval_interval > 0 || fs::exists(f.eval_csv);
     const std::string eval_text = evaluations ? kept_evaluations(f.eval_csv, s.episode) : std::string();
-    write_file_atomic(f.csv, episodes_text);
+    write_prefix_atomic(f.csv, kept.bytes, kept.newline ? "\n" : "");
     if (evaluations) write_file_atomic(f.eval_csv, eval_text);
   } else {
     write_file_atomic(f.csv, header + "\n");

@@ -17,6 +17,11 @@ std::string read_text_file(const std::filesystem::path& path);
 // std::runtime_error naming the file.
 void write_file_atomic(const std::filesystem::path& path, const std::string& content);
 
+// Replaces PATH, as write_file_atomic does, by its first `bytes` bytes followed by
+// `append`, copying through a small buffer (a log of any length is cut in constant
+// memory); raises std::runtime_error naming the file.
+void write_prefix_atomic(const std::filesystem::path& path, uint64_t bytes, const std::string& append = "");
+
 // Makes a file's contents and its directory entry durable (fsync of both); raises
 // std::runtime_error naming the file.
 void sync_file_and_directory(const std::filesystem::path& path);

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 namespace splinerl {
 
@@ -44,83 +45,87 @@ void sync_file_and_directory(const std::filesystem::path& path) {
   sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
 }
 
-void write_file_atomic(const std::filesystem::path& path, const std::string& content) {
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(errno));
-  size_t done = 0;
-  while (done < content.size()) {
-    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int err = errno;
-      ::close(fd);
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);  // nothing half-written is left behind
-      throw std::runtime_error("failed writing " + tmp.string() + ": " + std::strerror(err));
-    }
-    done += static_cast<size_t>(n);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const int err = errno;
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error("failed writing " + tmp.string() + ": " + std::strerror(err));
-  }
-  std::filesystem::rename(tmp, path);
-  const auto parent = path.parent_path();
-  sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
-}
+namespace {
 
-void write_prefix_atomic(const std::filesystem::path& path, uint64_t bytes, const std::string& append) {
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  const int in = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (in < 0) throw std::runtime_error("cannot read " + path.string() + ": " + std::strerror(errno));
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) {
-    const int err = errno;
-    ::close(in);
-    throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(err));
+// PATH.tmp, written and then renamed over PATH by commit(): synced first, the directory
+// after. Destroyed uncommitted (an error on the way), it is removed: nothing half-written
+// is left behind, and PATH stays as it was.
+class TempFile {
+ public:
+  explicit TempFile(const std::filesystem::path& path) : path_(path), tmp_(path) {
+    tmp_ += ".tmp";
+    fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw std::runtime_error("cannot write " + tmp_.string() + ": " + std::strerror(errno));
   }
-  auto fail = [&](const std::string& what, int err) {
-    ::close(in);
-    ::close(fd);
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);  // nothing half-written is left behind
-    throw std::runtime_error(err != 0 ? what + ": " + std::strerror(err) : what);
-  };
-  auto put = [&](const char* p, size_t n) {
+  ~TempFile() {
+    if (fd_ >= 0) ::close(fd_);
+    if (!committed_) {
+      std::error_code ec;
+      std::filesystem::remove(tmp_, ec);
+    }
+  }
+  TempFile(const TempFile&) = delete;
+  TempFile& operator=(const TempFile&) = delete;
+
+  void write(const char* p, size_t n) {
     while (n > 0) {
-      const ssize_t w = ::write(fd, p, n);
+      const ssize_t w = ::write(fd_, p, n);
       if (w < 0 && errno == EINTR) continue;
-      if (w <= 0) fail("failed writing " + tmp.string(), errno);
+      if (w <= 0) throw std::runtime_error("failed writing " + tmp_.string() + ": " + std::strerror(errno));
       p += w;
       n -= static_cast<size_t>(w);
     }
-  };
+  }
+  void commit() {
+    const int fd = std::exchange(fd_, -1);
+    if (::fsync(fd) != 0) {
+      const int err = errno;
+      ::close(fd);
+      throw std::runtime_error("failed writing " + tmp_.string() + ": " + std::strerror(err));
+    }
+    if (::close(fd) != 0) throw std::runtime_error("failed writing " + tmp_.string() + ": " + std::strerror(errno));
+    std::filesystem::rename(tmp_, path_);
+    committed_ = true;
+    const auto parent = path_.parent_path();
+    sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
+  }
+
+ private:
+  std::filesystem::path path_, tmp_;
+  int fd_ = -1;
+  bool committed_ = false;
+};
+
+}  // namespace
+
+void write_file_atomic(const std::filesystem::path& path, const std::string& content) {
+  TempFile out(path);
+  out.write(content.data(), content.size());
+  out.commit();
+}
+
+void write_prefix_atomic(const std::filesystem::path& path, uint64_t bytes, const std::string& append) {
+  const int in = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (in < 0) throw std::runtime_error("cannot read " + path.string() + ": " + std::strerror(errno));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{in};
+  TempFile out(path);
   std::string buffer(size_t(1) << 20, '\0');
-  uint64_t left = bytes;
-  while (left > 0) {
+  for (uint64_t left = bytes; left > 0;) {
     const ssize_t r = ::read(in, buffer.data(), static_cast<size_t>(std::min<uint64_t>(left, buffer.size())));
     if (r < 0 && errno == EINTR) continue;
-    if (r < 0) fail("cannot read " + path.string(), errno);
-    if (r == 0) fail("cannot read " + path.string() + ": it is shorter than " + std::to_string(bytes) + " bytes", 0);
-    put(buffer.data(), static_cast<size_t>(r));
+    if (r < 0) throw std::runtime_error("cannot read " + path.string() + ": " + std::strerror(errno));
+    if (r == 0) {
+      throw std::runtime_error("cannot read " + path.string() + ": it is shorter than " + std::to_string(bytes) +
+                               " bytes");
+    }
+    out.write(buffer.data(), static_cast<size_t>(r));
     left -= static_cast<uint64_t>(r);
   }
-  put(append.data(), append.size());
-  ::close(in);
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const int err = errno;
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error("failed writing " + tmp.string() + ": " + std::strerror(err));
-  }
-  std::filesystem::rename(tmp, path);
-  const auto parent = path.parent_path();
-  sync_path(parent.empty() ? std::filesystem::path(".") : parent, true);
+  out.write(append.data(), append.size());
+  out.commit();
 }
 
 uint64_t hash_bytes(const void* data, size_t size, uint64_t h) {

@@ -141,11 +141,10 @@ std::vector<Target>& targets() {
       st::train(t.config, opt);
       t.reference = splinerl::read_text_file(fs::path(opt.out_dir) / "checkpoints" / "latest.pt");
       t.reference.resize(t.reference.size() - splinerl::kCheckpointTrailer);
-      const size_t code = t.reference.find(std::string("PK\x03\x04", 4));
       const size_t first_code = t.reference.find("archive/code/");
       const size_t constants = t.reference.find("archive/constants.pkl");
       const size_t directory = t.reference.find(std::string("PK\x01\x02", 4));
-      if (code == std::string::npos || first_code == std::string::npos || constants == std::string::npos ||
+      if (first_code == std::string::npos || constants == std::string::npos ||
           directory == std::string::npos || first_code < 30 || constants < 30) {
         std::fprintf(stderr, "fuzz_checkpoint: the reference checkpoint of %s is not laid out as expected\n",
                      t.name.c_str());

@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "spline_eval_json.h"
+#include "splinerl/common/strings.h"
 #include "splinerl/distributions/spline.h"
 
 namespace splinerl::cli {
@@ -46,8 +47,6 @@ namespace dist = splinerl::distributions;
 struct InputError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
-
-std::string first_line(const std::string& s) { return s.substr(0, s.find('\n')); }
 
 [[noreturn]] void fail(const std::string& field, const std::string& what) {
   throw InputError("field '" + field + "': " + what);

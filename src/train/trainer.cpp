@@ -254,11 +254,7 @@ void load_checkpoint(const fs::path& file, const config::RunConfig& cfg, agents:
                 << ", so the resumed run's bytes will differ from an uninterrupted run's (README, "
                    "\"Reproducibility\")\n";
     }
-  } catch (const c10::Error& e) {
-    std::string what = e.what_without_backtrace();
-    throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " +
-                             first_line(what));
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // c10::Error's first line is its message, before the backtrace
     throw std::runtime_error("checkpoint " + file.string() + " is unreadable or incompatible: " + first_line(e.what()));
   }
 }
@@ -424,12 +420,8 @@ void read_checkpoint(const fs::path& file, torch::serialize::InputArchive& ar) {
   const size_t n = verify_checkpoint_bytes(bytes, file);
   try {
     ar.load_from(bytes.data(), n);
-  } catch (const c10::Error& e) {
-    std::string what = e.what_without_backtrace();
-    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + first_line(what));
-  } catch (const std::exception& e) {  // e.g. TorchScript's ErrorReport on a damaged archive
-    std::string what = e.what();
-    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + first_line(what));
+  } catch (const std::exception& e) {  // c10::Error, or TorchScript's ErrorReport on a damaged archive
+    throw std::runtime_error("checkpoint " + file.string() + " is unreadable: " + first_line(e.what()));
   }
 }
 
@@ -858,12 +850,8 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, co
     torch::Tensor episode;  // best.pt: [episode]; latest.pt: [episode, total_steps]
     ar.read(checkpoint == "best" ? "episode" : "counters", episode);
     run.episode = episode[0].item<int64_t>();
-  } catch (const c10::Error& e) {
-    std::string what = e.what_without_backtrace();
-    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + first_line(what));
   } catch (const std::exception& e) {
-    std::string what = e.what();
-    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + first_line(what));
+    throw std::runtime_error("checkpoint " + latest.string() + " is unreadable: " + first_line(e.what()));
   }
   return run;
 }

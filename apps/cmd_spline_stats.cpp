@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "command.h"
+#include "splinerl/common/strings.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/distributions/spline.h"
 #include "splinerl/heads/head.h"
@@ -60,16 +61,15 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
     torch::Tensor obs;
     {
       const std::string file = *run + "/checkpoints/latest.pt";
+      torch::serialize::InputArchive ar, agent_ar, rep;
+      splinerl::train::read_checkpoint(file, ar);  // its refusals name the file already
       try {
-        torch::serialize::InputArchive ar, agent_ar, rep;
-        splinerl::train::read_checkpoint(file, ar);
         ar.read("agent", agent_ar);
         agent_ar.read("replay", rep);
         rep.read("obs", obs);
-      } catch (const c10::Error& e) {
-        const std::string what = e.what_without_backtrace();
+      } catch (const std::exception& e) {  // c10::Error or TorchScript's ErrorReport
         throw std::runtime_error("spline-stats: cannot read the replay buffer of " + file + ": " +
-                                 what.substr(0, what.find('\n')));
+                                 splinerl::first_line(e.what()));
       }
     }
     const int64_t stored = obs.size(0), S = std::min(*states, stored);

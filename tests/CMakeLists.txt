@@ -66,6 +66,14 @@ add_test(NAME kill_resume_test
                  ${PROJECT_SOURCE_DIR} 20)
 set_tests_properties(kill_resume_test PROPERTIES LABELS slow TIMEOUT 1800)
 
+# The committed gridworld study docs/results/gridworld-huber-fixed-point/qr-kappa0.1-seed0
+# (written before the sweep engine existed) retrained and reanalyzed by this build: its
+# analysis files and episodes byte for byte (about 2 minutes).
+add_test(NAME gridworld_reproduce_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/gridworld_reproduce_test.sh ${PROJECT_BINARY_DIR}/splinerl
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(gridworld_reproduce_test PROPERTIES LABELS slow TIMEOUT 1200)
+
 # Disk full (a tmpfs too small for the log, then for the checkpoints) and a read-only run
 # directory: clear errors naming the path, whole rows, an exact resume once space is freed.
 # About 5 s; needs root to mount the tmpfs and is skipped (exit 77) without it.

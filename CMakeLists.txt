@@ -17,6 +17,8 @@ option(SPLINERL_CHECK_BLAS "Fail configuration when BLAS resolves to the referen
 option(SPLINERL_PYTHON "Build the Python module (python/) when python3-torch and pybind11 are found" ON)
 
 option(SPLINERL_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang; every target instrumented)" OFF)
+option(SPLINERL_TCMALLOC "Link the splinerl CLI and the benchmarks with tcmalloc (libtcmalloc-minimal4) when found"
+       ON)
 
 include(cmake/Ccache.cmake)
 include(cmake/Sanitizers.cmake)
@@ -38,6 +40,7 @@ find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 
 include(cmake/CheckBlas.cmake)
+include(cmake/Tcmalloc.cmake)
 if(SPLINERL_PYTHON)
   include(cmake/Python.cmake)  # before any target: it compiles the libraries with -fPIC
 endif()

@@ -260,6 +260,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>> kCombos = {
 
 int main(int argc, char** argv) {
   splinerl::configure_allocator();
+  benchmark::AddCustomContext("malloc", splinerl::malloc_in_use());  // cmake/Tcmalloc.cmake
   std::string which;
   int updates = 2000;
   bool by_caller = false;

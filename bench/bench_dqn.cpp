@@ -123,6 +123,7 @@ void BM_ZeroGrad(benchmark::State& state, bool fused) {
 
 int main(int argc, char** argv) {
   splinerl::configure_allocator();
+  benchmark::AddCustomContext("malloc", splinerl::malloc_in_use());  // cmake/Tcmalloc.cmake
   for (std::string p : {"dqn", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl", "spl1", "ndqfn1", "spl-rnd", "ndqfn-uni"}) {
     benchmark::RegisterBenchmark(("update/" + p).c_str(), BM_DqnUpdate, p)->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark(("act/" + p).c_str(), BM_Act, p)->Unit(benchmark::kMicrosecond);

@@ -184,6 +184,7 @@ BENCHMARK(BM_SplTarget)->Apply(args);
 
 int main(int argc, char** argv) {
   splinerl::configure_allocator();
+  benchmark::AddCustomContext("malloc", splinerl::malloc_in_use());  // cmake/Tcmalloc.cmake
   torch::set_num_threads(1);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

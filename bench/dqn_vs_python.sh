@@ -5,7 +5,9 @@
 # (4-number observation, 2 actions, 4,096 transitions in the replay buffer, batch 32,
 # [128, 128], one thread). Per preset, in turn: the C++ benchmark, then the Python script
 # in a fresh process with glibc malloc as Python leaves it, then again with it tuned as
-# splinerl tunes its own (mmap threshold 32 MiB, trim threshold 1 GiB), so that the three
+# splinerl tuned glibc's before it linked tcmalloc (mmap threshold 32 MiB, trim threshold
+# 1 GiB), and once more with tcmalloc preloaded (LD_PRELOAD, as PyTorch's CPU performance
+# guide suggests; the library splinerl links, cmake/Tcmalloc.cmake), so that the four
 # figures of a row are measured minutes apart at most. Prints a markdown table (medians,
 # microseconds per update) and each target of the issue (3x for every update, 5x for SPL).
 # Needs python3-torch (bash scripts/install-deps.sh --bench) and a Release build.
@@ -20,6 +22,9 @@ presets="${*:-dqn qr iqn fqf ncqr mm ndqfn spl spl1 ndqfn1 spl-rnd ndqfn-uni}"
 updates="${UPDATES:-2000}"
 py="$root/bench/python/bench_dqn_update.py"
 tmp="$(mktemp -d)"
+arch=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || echo x86_64-linux-gnu)
+tcmalloc="/usr/lib/$arch/libtcmalloc_minimal.so.4"
+[ -e "$tcmalloc" ] || { echo "dqn_vs_python: $tcmalloc is missing (bash scripts/install-deps.sh)" >&2; exit 1; }
 trap 'rm -rf "$tmp"' EXIT
 # The Python side's own checks: its spline against splinerl's, its networks' sizes against
 # the C++ ones and a fit of one fixed batch per preset.
@@ -36,6 +41,8 @@ for p in $presets; do
   GLIBC_TUNABLES=glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=1073741824 \
       /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" --threads 1 \
       | tail -1 >> "$tmp/py-tuned.txt"
+  LD_PRELOAD="$tcmalloc" /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" \
+      --threads 1 | tail -1 >> "$tmp/py-tcmalloc.txt"
   echo "done: $p" >&2
 done
 /usr/bin/python3 - "$tmp" $presets <<'PY'
@@ -43,7 +50,9 @@ import json, re, sys
 tmp, presets = sys.argv[1], sys.argv[2:]
 cpp = {}
 for p in presets:
-    runs = json.load(open(f"{tmp}/cpp-{p}.json"))["benchmarks"]
+    report = json.load(open(f"{tmp}/cpp-{p}.json"))
+    malloc = report["context"].get("malloc", "glibc")
+    runs = report["benchmarks"]
     # The median of the repetitions (one repetition reports no aggregates: that run itself).
     b = [r for r in runs if r.get("aggregate_name") == "median"] or runs
     assert b[0]["run_name"] == f"update/{p}" and b[0]["time_unit"] == "us", b[0]
@@ -54,20 +63,23 @@ def py(name):
         m = re.match(r"python/(\S+): ([0-9.]+) us/update", line)
         out[m.group(1)] = float(m.group(2))
     return out
-pd, pt = py("py-default"), py("py-tuned")
-print("| preset | splinerl (us) | Python (us) | Python tuned (us) | Python / splinerl | Python tuned / splinerl |")
-print("|---|---|---|---|---|---|")
-for p in presets:
-    print(f"| {p} | {cpp[p]:.0f} | {pd[p]:.0f} | {pt[p]:.0f} | {pd[p] / cpp[p]:.2f} | {pt[p] / cpp[p]:.2f} |")
+sides = [("Python", py("py-default")), ("Python tuned", py("py-tuned")), ("Python tcmalloc", py("py-tcmalloc"))]
+print(f"splinerl's malloc: {malloc}")
 print()
-def worst(ps):
-    return min(ps, key=lambda p: pd[p] / cpp[p]), min(ps, key=lambda p: pt[p] / cpp[p])
+print("| preset | splinerl (us) | " + " | ".join(f"{n} (us)" for n, _ in sides) + " | "
+      + " | ".join(f"{n} / splinerl" for n, _ in sides) + " |")
+print("|---|---|" + "---|" * (2 * len(sides)))
+for p in presets:
+    print(f"| {p} | {cpp[p]:.0f} | " + " | ".join(f"{d[p]:.0f}" for _, d in sides) + " | "
+          + " | ".join(f"{d[p] / cpp[p]:.2f}" for _, d in sides) + " |")
+print()
 for label, ps, goal in [("every update", presets, 3.0), ("SPL", [p for p in presets if p.startswith("spl")], 5.0)]:
     if not ps:
         continue
-    a, b = worst(ps)
-    ra, rb = pd[a] / cpp[a], pt[b] / cpp[b]
-    print(f"{label} at least {goal:g}x faster: against Python {'met' if ra >= goal else 'NOT met'} "
-          f"(smallest ratio {ra:.2f}, {a}); against Python with malloc tuned {'met' if rb >= goal else 'NOT met'} "
-          f"(smallest ratio {rb:.2f}, {b})")
+    verdicts = []
+    for name, d in sides:
+        w = min(ps, key=lambda p: d[p] / cpp[p])
+        r = d[w] / cpp[w]
+        verdicts.append(f"against {name} {'met' if r >= goal else 'NOT met'} (smallest ratio {r:.2f}, {w})")
+    print(f"{label} at least {goal:g}x faster: " + "; ".join(verdicts))
 PY

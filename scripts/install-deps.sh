@@ -17,7 +17,7 @@ PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config git
   libtorch-dev libopenblas0-openmp libopenblas-openmp-dev
   libmujoco-dev libqhull-dev
-  libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libfmt-dev
+  libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libfmt-dev libtcmalloc-minimal4
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3-matplotlib python3-numpy
   python3-dev python3-torch pybind11-dev python3-pybind11 python3-pytest

@@ -32,6 +32,9 @@ splinerl_test_dir(core unit ON)          # spline, losses, heads, agents, config
 splinerl_test_dir(cli integration ON)    # the splinerl binary, end to end
 splinerl_test_dir(slow slow ON)          # learning tests; not in the default suite
 
+# The malloc the CLI links (cmake/Tcmalloc.cmake), for the test that checks it.
+set_source_files_properties(cli/test_kernels.cpp PROPERTIES COMPILE_DEFINITIONS SPLINERL_MALLOC="${SPLINERL_MALLOC}")
+
 # The CLI tests run the binary: build it first even when only test_cli is asked for.
 foreach(_t test_cli test_slow)
   if(TARGET ${_t})

@@ -22,6 +22,11 @@ void configure_allocator() {
   mallopt(M_TRIM_THRESHOLD, kTrimThreshold);
 }
 
+std::string malloc_in_use() {
+  // tcmalloc exports its entry points under tc_ names beside the malloc it replaces.
+  return dlsym(RTLD_DEFAULT, "tc_malloc") ? "tcmalloc" : "glibc";
+}
+
 namespace {
 
 CpuKernels g_kernels;

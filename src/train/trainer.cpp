@@ -732,6 +732,7 @@ TrainSummary write_summary(const config::RunConfig& cfg, const RunFiles& f, cons
                       {"updates_per_second", sum.updates_per_second},
                       {"steps_per_second", sum.steps_per_second},
                       {"threads", torch::get_num_threads()},
+                      {"malloc", malloc_in_use()},
                       {"cpu_kernels", {{"in_use", kernels_in_use()},
                                        {"mode", cpu_kernels().mode},
                                        {"note", cpu_kernels().note}}}};

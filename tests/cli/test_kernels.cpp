@@ -118,3 +118,15 @@ TEST(Kernels, TheEnvironmentsChoiceIsKeptAndSaidAndNativeIsAnOptOut) {
       << r.output;
   for (const auto& d : {a, b, c, e}) fs::remove_all(d);
 }
+
+// The CLI runs with the malloc its build links (cmake/Tcmalloc.cmake: tcmalloc unless
+// turned off or under a sanitizer), and summary.json says which. Fails if the link drops
+// tcmalloc (a linker that leaves out unreferenced libraries) or the report is wrong.
+TEST(Runtime, SummaryNamesTheMallocTheBinaryRunsWith) {
+  const fs::path d = fresh("malloc");
+  const Result r = run(" train --quiet --config " + std::string(SPLINERL_SOURCE_DIR) +
+                       "/configs/cartpole/qr.toml --episodes 1 --out " + d.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(nlohmann::json::parse(slurp(d / "summary.json")).at("malloc"), SPLINERL_MALLOC);
+  fs::remove_all(d);
+}

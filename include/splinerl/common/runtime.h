@@ -10,6 +10,10 @@ namespace splinerl {
 // are reused from the heap instead of being mapped and unmapped on every step
 // (1.6-3.5x faster training steps measured on the project machine). Idempotent.
 void configure_allocator();
+// "tcmalloc" when the process's malloc is tcmalloc's (the CLI and the benchmarks link it:
+// cmake/Tcmalloc.cmake), "glibc" otherwise. configure_allocator's thresholds matter only
+// for glibc's; tcmalloc keeps freed memory in its own caches.
+std::string malloc_in_use();
 
 // CPU kernels. OpenBLAS and LibTorch (ATen) choose their matrix and vector kernels for the
 // CPU at run time, so one seed gives other bytes on another CPU family (an Intel AVX-512

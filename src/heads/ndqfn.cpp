@@ -6,11 +6,62 @@
 // head.mean = "quantiles" the average at the N uniform midpoints.
 #include "splinerl/heads/head.h"
 
+#include "ndqfn_kernels.h"
+
+#include <torch/csrc/autograd/function.h>
+#include <torch/csrc/autograd/functions/utils.h>
+
 #include <algorithm>
 #include <cmath>
 
 namespace splinerl::heads {
 namespace {
+
+using torch::Tensor;
+using torch::autograd::variable_list;
+
+// The backward pass of NDQFN's knots and their interpolation at the training fractions,
+// as one autograd node (issue 19), from the Linear layer's output o [B, A (K + 1)] to the
+// values [B, A, N]. It computes what the reference's graph (NdqfnHead::knots, ::interpolate:
+// about 20 operations and their nodes) computes, with the same roundings: the
+// interpolation's backward and cumsum's in loops (ndqfn_kernels.cpp), the baseline's sum
+// over the increments' gradients and softplus's backward by ATen's own kernels on the same
+// operands. What it saves is the graph and the small operations around it.
+struct NdqfnBackward : public torch::autograd::Node {
+  Tensor o;        // detached alias of the Linear output, viewed [B, A, K + 1]
+  Tensor lo;       // [tau_rows, N] knot index below each fraction
+  Tensor frac;     // [tau_rows, N] weight of the knot above
+  int64_t o_version = 0;
+  std::string name() const override { return "NdqfnBackward"; }
+  void release_variables() override {
+    o.reset();
+    lo.reset();
+    frac.reset();
+  }
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(o.defined(), "ndqfn: backward through the graph a second time; use retain_graph=true");
+    TORCH_CHECK(static_cast<int64_t>(o._version()) == o_version,
+                "ndqfn: the head's layer output was modified in place after the forward pass");
+    const int64_t B = o.size(0), A = o.size(1), K = o.size(2) - 1, N = frac.size(1);
+    const Tensor g = grads[0].contiguous();
+    Tensor grad_y = torch::empty_like(o), scratch = torch::empty_like(o);
+    Tensor grad_inc = torch::empty({B, A, K}, o.options());
+    AT_DISPATCH_FLOATING_TYPES(o.scalar_type(), "ndqfn_backward", [&] {
+      kernels::interpolate_backward<scalar_t>(g.data_ptr<scalar_t>(), lo.data_ptr<int64_t>(),
+                                              frac.data_ptr<scalar_t>(), B, A, K, N, frac.size(0),
+                                              grad_y.data_ptr<scalar_t>(), scratch.data_ptr<scalar_t>());
+      kernels::knots_backward_cumsum<scalar_t>(grad_y.data_ptr<scalar_t>(), B * A, K,
+                                               grad_inc.data_ptr<scalar_t>());
+    });
+    // cat's backward hands the baseline grad_y[..., 0] and the sum its slice [..., 1:]
+    // sums to (the broadcast add's sum_to_size); softplus's backward on its own input.
+    const Tensor rest = grad_y.narrow(-1, 1, K);
+    const Tensor base_grad = grad_y.narrow(-1, 0, 1) + rest.sum(-1, /*keepdim=*/true);
+    const Tensor inc_grad = at::softplus_backward(grad_inc, o.narrow(-1, 1, K), 1.0, 20.0);
+    Tensor grad_o = torch::cat({base_grad, inc_grad}, -1);
+    return {grad_o.view({B, A * (K + 1)})};
+  }
+};
 
 class NdqfnHead : public HeadImpl {
  public:
@@ -63,7 +114,87 @@ class NdqfnHead : public HeadImpl {
     torch::Tensor y0 = y.gather(-1, idx), y1 = y.gather(-1, idx + 1);
     return y0 + frac * (y1 - y0);
   }
+  // The fused forward of the Train pass and of every pass without gradients (issue 19):
+  // the same values, knots and bits as knots() + interpolate(), with one autograd node
+  // (NdqfnBackward) when the values need a gradient. Passes that need the mean's gradient
+  // (DDPG's actor step) and anything but CPU float32/64 take the reference.
+  bool fusable(const torch::Tensor& x, Pass pass) const {
+    const auto t = x.scalar_type();
+    return (t == torch::kFloat32 || t == torch::kFloat64) && x.device().is_cpu() &&
+           (pass == Pass::Train || !torch::autograd::GradMode::is_enabled());
+  }
+  // Knots y [B, A, K + 1] from the layer output o [B, A (K + 1)], without autograd.
+  torch::Tensor knots_fused(const torch::Tensor& o3) {
+    const int64_t K = config_.num_bins;
+    torch::NoGradGuard ng;
+    const torch::Tensor inc = torch::softplus(o3.narrow(-1, 1, K)).contiguous();  // the reference's call
+    const torch::Tensor oc = o3.contiguous();
+    torch::Tensor y = torch::empty_like(oc);
+    AT_DISPATCH_FLOATING_TYPES(oc.scalar_type(), "ndqfn_knots", [&] {
+      kernels::knots_forward<scalar_t>(oc.data_ptr<scalar_t>(), inc.data_ptr<scalar_t>(), oc.size(0) * oc.size(1), K,
+                                       y.data_ptr<scalar_t>());
+    });
+    return y;
+  }
+  // Values of knots y at fractions t [rows, N] (rows 1 or B), without autograd; lo and frac
+  // are filled when defined (for NdqfnBackward).
+  torch::Tensor interpolate_fused(const torch::Tensor& y, const torch::Tensor& t, torch::Tensor* lo,
+                                  torch::Tensor* frac) {
+    const int64_t B = y.size(0), A = y.size(1), K = config_.num_bins, N = t.size(-1);
+    const torch::Tensor tc = t.detach().to(y.scalar_type()).contiguous().view({-1, N});
+    const int64_t rows = tc.size(0);
+    TORCH_CHECK(rows == 1 || rows == B, "ndqfn: fractions must be [1, N] or [B, N], got ", t.sizes());
+    torch::Tensor out = torch::empty({B, A, N}, y.options());
+    if (lo) {
+      *lo = torch::empty({rows, N}, y.options().dtype(torch::kLong));
+      *frac = torch::empty({rows, N}, y.options());
+    }
+    AT_DISPATCH_FLOATING_TYPES(y.scalar_type(), "ndqfn_interpolate", [&] {
+      kernels::interpolate_forward<scalar_t>(y.data_ptr<scalar_t>(), tc.data_ptr<scalar_t>(), B, A, K, N, rows,
+                                             out.data_ptr<scalar_t>(), lo ? lo->data_ptr<int64_t>() : nullptr,
+                                             lo ? frac->data_ptr<scalar_t>() : nullptr);
+    });
+    return out;
+  }
+  ReturnSamples forward_fused(const torch::Tensor& x, Pass pass) {
+    ReturnSamples r;
+    const int64_t K = config_.num_bins;
+    const torch::Tensor o = out_->forward(x);
+    const torch::Tensor o3 = o.view({x.size(0), num_actions_, K + 1});
+    const torch::Tensor y = knots_fused(o3);
+    if (pass == Pass::Train) r.diagnostics = base_and_spread(y);
+    if (pass != Pass::Act) {
+      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
+      const bool need_grad = torch::autograd::GradMode::is_enabled() && o.requires_grad();
+      torch::Tensor lo, frac;
+      r.values = interpolate_fused(y, r.taus, need_grad ? &lo : nullptr, need_grad ? &frac : nullptr);
+      if (need_grad) {
+        auto node = std::shared_ptr<NdqfnBackward>(new NdqfnBackward(), torch::autograd::deleteNode);
+        node->set_next_edges(torch::autograd::collect_next_edges(o));
+        node->o = o3.detach();
+        node->o_version = static_cast<int64_t>(node->o._version());
+        node->lo = std::move(lo);
+        node->frac = std::move(frac);
+        torch::autograd::set_history(r.values, node);
+      }
+    }
+    if (pass != Pass::Train) {
+      if (config_.mean == "quantiles") {
+        const torch::Tensor mid = training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options());
+        r.mean = interpolate_fused(y, mid, nullptr, nullptr).mean(-1);
+      } else {
+        r.mean = 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);  // exact (trapezoids)
+      }
+    }
+    return r;
+  }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
+    if (fused_ && fusable(x, pass)) return forward_fused(x, pass);
+    return forward_reference(x, pass);
+  }
+  // knots() + interpolate() as LibTorch operations: the reference the fused pass is held
+  // to (tests/core/test_update_path.cpp).
+  ReturnSamples forward_reference(const torch::Tensor& x, Pass pass) {
     ReturnSamples r;
     torch::Tensor y = knots(x, pass == Pass::Train ? &r.diagnostics : nullptr);
     if (pass != Pass::Act) {
@@ -85,8 +216,11 @@ class NdqfnHead : public HeadImpl {
   }
 
  private:
+  void set_fused(bool on) override { fused_ = on; }
+
   Fractions regime_;
   torch::nn::Linear out_{nullptr};
+  bool fused_ = true;
 };
 
 }  // namespace

@@ -121,6 +121,10 @@ class HeadImpl : public torch::nn::Module {
   virtual std::vector<torch::nn::Linear> output_layers() const { return {}; }
   virtual ReturnSamples from_outputs(const std::vector<torch::Tensor>& outputs, Pass pass, int64_t groups);
 
+  // Heads with a fused fast path (issue 19: ndqfn) compute with their LibTorch reference
+  // instead when given false, so that tests can hold the two together bit for bit.
+  virtual void set_fused(bool on) {}
+
   // A second network with its own optimizer (FQF's fraction proposal). Heads without
   // one return no parameters and a zero loss.
   virtual std::vector<torch::Tensor> auxiliary_parameters() { return {}; }

@@ -105,6 +105,12 @@ class NdqfnHead : public HeadImpl {
     return {b_sum / rows, s_sum / rows, s_max};
   }
   // Linear interpolation of knot values y [B, A, K+1] at fractions t [B|1, T] -> [B, A, T].
+  // The exact mean of the piecewise-linear quantile function with knots y [B, A, K + 1]
+  // (trapezoids), [B, A]: both forward paths use it.
+  torch::Tensor trapezoid_mean(const torch::Tensor& y) const {
+    const int64_t K = config_.num_bins;
+    return 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);
+  }
   torch::Tensor interpolate(const torch::Tensor& y, const torch::Tensor& t) {
     const int64_t K = config_.num_bins, B = y.size(0), A = y.size(1);
     torch::Tensor pos = t * K;
@@ -183,7 +189,7 @@ class NdqfnHead : public HeadImpl {
         const torch::Tensor mid = training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options());
         r.mean = interpolate_fused(y, mid, nullptr, nullptr).mean(-1);
       } else {
-        r.mean = 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);  // exact (trapezoids)
+        r.mean = trapezoid_mean(y);
       }
     }
     return r;
@@ -202,11 +208,10 @@ class NdqfnHead : public HeadImpl {
       r.values = interpolate(y, r.taus);
     }
     if (pass != Pass::Train) {
-      const int64_t K = config_.num_bins;
       if (config_.mean == "quantiles") {
         r.mean = interpolate(y, training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options())).mean(-1);
       } else {
-        r.mean = 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);  // exact (trapezoids)
+        r.mean = trapezoid_mean(y);
       }
     }
     return r;

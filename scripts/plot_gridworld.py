@@ -31,6 +31,15 @@ ROWS, COLS = 7, 10
 START, GOAL = (3, 0), (3, 7)
 LABELS = {"spl": "SPL", "ncqr": "NC-QR", "ndqfn": "NDQFN", "qr": "QR"}
 COLORS = {"spl": "tab:red", "ncqr": "tab:green", "ndqfn": "tab:blue", "qr": "tab:orange"}
+# Methods beyond the four (e.g. spl-softplus) get colours none of those use, in the order
+# they are first drawn, so that no two methods share one.
+EXTRA_COLORS = ["tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
+
+
+def color_of(m):
+    if m not in COLORS:
+        COLORS[m] = EXTRA_COLORS[(len(COLORS) - 4) % len(EXTRA_COLORS)]
+    return COLORS[m]
 
 
 def read(path):
@@ -88,7 +97,7 @@ def plot_state(state, title, mc, learned, out):
             label = LABELS.get(m, m)
             if min(v) < lo or max(v) > hi:
                 label += " (off scale: %.0f to %.0f)" % (min(v), max(v))
-            ax.plot(t, v, color=COLORS.get(m, None), lw=1.8 if bold else 0.6, alpha=1.0 if bold else 0.45,
+            ax.plot(t, v, color=color_of(m), lw=1.8 if bold else 0.6, alpha=1.0 if bold else 0.45,
                     label=label if bold else None)
     ax.set_ylim(lo, hi)
     ax.set_xlabel("tau")
@@ -109,7 +118,7 @@ def plot_learning(curves, out):
     fig, axes = plt.subplots(2, len(methods), figsize=(3.4 * len(methods), 5.8), sharex=True, squeeze=False)
     for col, m in enumerate(methods):
         seeds = curves[m]
-        color = COLORS.get(m, None)
+        color = color_of(m)
         by_end = defaultdict(list)
         for pts in seeds.values():
             for x, y in pts:

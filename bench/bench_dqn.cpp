@@ -8,6 +8,7 @@
 #include "splinerl/agents/dqn.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
+#include "splinerl/losses/losses.h"
 #include "splinerl/nets/mlp.h"
 #include "splinerl/nets/optim.h"
 
@@ -75,6 +76,21 @@ void BM_GradNorm(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(splinerl::nets::grad_norm(params));
 }
 
+// The quantile Huber loss (Eq. 6-7), forward and backward, at the shapes of the CartPole
+// presets' updates: batch 32, N predictions against M = N targets (qr, iqn: 8; ndqfn1: 24).
+void BM_QuantileHuber(benchmark::State& state) {
+  torch::set_num_threads(1);
+  torch::manual_seed(0);
+  const int64_t B = 32, N = state.range(0);
+  torch::Tensor pred = torch::randn({B, N}).requires_grad_(true);
+  const torch::Tensor taus = torch::rand({B, N}), target = torch::randn({B, N});
+  for (auto _ : state) {
+    torch::Tensor loss = splinerl::losses::quantile_huber(pred, taus, target).mean();
+    loss.backward();
+    benchmark::DoNotOptimize(pred.grad().data_ptr());
+  }
+}
+
 // One optimizer step (zero_grad + step; the gradients are fixed) over the parameters the
 // update/qr row trains, with LibTorch's Adam and with the flat-buffer FusedAdam that the
 // agents use (issue 19). The two give the same bits (tests/core/test_optim.cpp).
@@ -132,6 +148,7 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark(("population_update/" + p).c_str(), BM_PopulationUpdate, p)
         ->Arg(1)->Arg(2)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
   }
+  benchmark::RegisterBenchmark("quantile_huber", BM_QuantileHuber)->Arg(8)->Arg(24)->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("grad_norm/qr", BM_GradNorm)->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("adam_step/qr/torch", BM_AdamStep<false>)->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("adam_step/qr/fused", BM_AdamStep<true>)->Unit(benchmark::kMicrosecond);

@@ -31,3 +31,9 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/nets/optim_kernels.cpp
                             ${CMAKE_CURRENT_SOURCE_DIR}/heads/ndqfn_kernels.cpp PROPERTIES
   COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno"
   SKIP_PRECOMPILE_HEADERS ON)
+# The loss loops select between computed values (where(...)); -fno-trapping-math lets the
+# compiler vectorize such selects (without it, a possible trap in the side not taken keeps
+# each one a branch). Values and roundings are unchanged (QuantileHuber.Fused*, Huber.Fused*
+# and Mmd.Fused* compare them bit for bit with ATen).
+set_property(SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/losses/loss_kernels.cpp APPEND PROPERTY COMPILE_OPTIONS
+             "-fno-trapping-math")

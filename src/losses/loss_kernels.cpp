@@ -24,6 +24,10 @@ T huber_gradient(T g, T d, T kappa) {
 
 }  // namespace
 
+// The loops below are written without branches (both sides of each `where` computed, one
+// selected) so that the compiler vectorizes them; selecting a computed value gives the
+// same bits as branching to it. Random signs of delta made the branches mispredict about
+// every other element (issue 19: the loss was 115 us of an NDQFN1 update).
 template <typename T>
 void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64_t B, int64_t N, int64_t M,
                             int64_t tau_rows, double kappa, T* delta, T* weighted) {
@@ -31,17 +35,19 @@ void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64
   const T k = static_cast<T>(kappa), half = static_cast<T>(0.5), half_k = static_cast<T>(0.5 * kappa);
   for (int64_t b = 0; b < B; ++b) {
     const T* tau = taus + (tau_rows == 1 ? 0 : b * N);
+    const T* __restrict z = target + b * M;
     for (int64_t i = 0; i < N; ++i) {
-      const T p = pred[b * N + i];
-      T* d_out = delta + (b * N + i) * M;
-      T* w_out = weighted + (b * N + i) * M;
+      const T p = pred[b * N + i], t = tau[i], t_below = t - T(1);
+      T* __restrict d_out = delta + (b * N + i) * M;
+      T* __restrict w_out = weighted + (b * N + i) * M;
       for (int64_t j = 0; j < M; ++j) {
-        const T d = target[b * M + j] - p;                          // target.unsqueeze(1) - pred.unsqueeze(2)
-        const T a = std::abs(d);                                     // delta.abs()
-        const T huber = a <= k ? (half * d) * d : k * (a - half_k);  // where(|d| <= kappa, 0.5 d d, kappa (|d| - kappa/2))
-        const T w = std::abs(tau[i] - (d < 0 ? T(1) : T(0)));        // (tau - 1{d < 0}).abs()
+        const T d = z[j] - p;                                  // target.unsqueeze(1) - pred.unsqueeze(2)
+        const T a = std::abs(d);                               // delta.abs()
+        const T inside = (half * d) * d, outside = k * (a - half_k);
+        const T huber = a <= k ? inside : outside;             // where(|d| <= kappa, 0.5 d d, kappa (|d| - kappa/2))
+        const T w = std::abs(d < 0 ? t_below : t);             // (tau - 1{d < 0}).abs(): tau - 1 or tau - 0
         d_out[j] = d;
-        w_out[j] = w * huber;                                        // weight * huber
+        w_out[j] = w * huber;                                  // weight * huber
       }
     }
   }
@@ -55,13 +61,17 @@ void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64
     const T* tau = taus + (tau_rows == 1 ? 0 : b * N);
     const T g = grad[b] / m;  // sum(1) backward expands; mean(2) backward divides by M
     for (int64_t i = 0; i < N; ++i) {
-      const T* d_in = delta + (b * N + i) * M;
-      T* out = minus_grad_delta + (b * N + i) * M;
+      const T t = tau[i], t_below = t - T(1);
+      const T* __restrict d_in = delta + (b * N + i) * M;
+      T* __restrict out = minus_grad_delta + (b * N + i) * M;
       for (int64_t j = 0; j < M; ++j) {
         const T d = d_in[j];
-        const T w = std::abs(tau[i] - (d < 0 ? T(1) : T(0)));
-        const T gh = g * w;                     // MulBackward0: grad * weight
-        out[j] = -huber_gradient(gh, d, k);     // SubBackward0: the gradient of -pred
+        const T w = std::abs(d < 0 ? t_below : t);
+        const T gh = g * w;  // MulBackward0: grad * weight
+        // huber_gradient(gh, d, kappa), branch-free: inside gh d, outside (gh kappa) sgn(d).
+        const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
+        const T inside = gh * d, outside = (gh * k) * sgn;
+        out[j] = -(std::abs(d) <= k ? inside : outside);  // SubBackward0: the gradient of -pred
       }
     }
   }

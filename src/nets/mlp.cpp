@@ -79,7 +79,13 @@ struct ReluMlpBackward : public torch::autograd::Node {
         const float* yp = y.data_ptr<float>();
         float* mp = gm.data_ptr<float>();
         const int64_t n = y.numel();
-        for (int64_t i = 0; i < n; ++i) mp[i] = yp[i] <= 0.0f ? 0.0f : gp[i];  // threshold_backward(g, y, 0)
+        // threshold_backward(g, y, 0). The gradient is loaded whatever the sign, so that the
+        // loop is a vectorized select: as a conditional load it was a branch, mispredicted at
+        // about every other element of a ReLU layer (issue 19: 380 us of a DDPG update).
+        for (int64_t i = 0; i < n; ++i) {
+          const float gv = gp[i];
+          mp[i] = yp[i] <= 0.0f ? 0.0f : gv;
+        }
       }
       if (task_should_compute_output(1 + 2 * k)) out[1 + 2 * k] = gm.t().mm(inputs[k]);
       if (task_should_compute_output(2 + 2 * k)) out[2 + 2 * k] = gm.sum(0);

@@ -12,7 +12,9 @@
 # microseconds per update) and each target of the issue (3x for every update, 5x for SPL).
 # Needs python3-torch (bash scripts/install-deps.sh --bench) and a Release build.
 # Usage: bash bench/dqn_vs_python.sh [BUILD_DIR] [REPETITIONS] [PRESETS...]
-# (UPDATES=n sets the Python updates per repetition, default 2000.)
+# (UPDATES=n sets the Python updates per repetition, default 2000. CPU=n runs both sides on
+# core n only (taskset): the two cores of the project machine differ by up to 1.5x in speed,
+# 2026-12-22, so unpinned figures depend on where the scheduler put each process.)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build}"
@@ -20,6 +22,8 @@ reps="${2:-3}"
 shift $(( $# < 2 ? $# : 2 ))
 presets="${*:-dqn qr iqn fqf ncqr mm ndqfn spl spl1 ndqfn1 spl-rnd ndqfn-uni}"
 updates="${UPDATES:-2000}"
+pin=()
+if [ -n "${CPU:-}" ]; then pin=(taskset -c "$CPU"); echo "dqn_vs_python: both sides on core $CPU" >&2; fi
 py="$root/bench/python/bench_dqn_update.py"
 tmp="$(mktemp -d)"
 arch=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || echo x86_64-linux-gnu)
@@ -33,15 +37,15 @@ for p in $presets; do
   /usr/bin/python3 "$py" --check --preset "$p" >&2
 done
 for p in $presets; do
-  "$build/bench/bench_dqn" --benchmark_filter="^update/$p\$" --benchmark_repetitions="$reps" \
+  "${pin[@]}" "$build/bench/bench_dqn" --benchmark_filter="^update/$p\$" --benchmark_repetitions="$reps" \
       --benchmark_report_aggregates_only=true --benchmark_format=json --benchmark_min_time=1 \
       > "$tmp/cpp-$p.json" 2> /dev/null
-  /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" --threads 1 \
+  "${pin[@]}" /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" --threads 1 \
       | tail -1 >> "$tmp/py-default.txt"
   GLIBC_TUNABLES=glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=1073741824 \
-      /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" --threads 1 \
+      "${pin[@]}" /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" --threads 1 \
       | tail -1 >> "$tmp/py-tuned.txt"
-  LD_PRELOAD="$tcmalloc" /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" \
+  LD_PRELOAD="$tcmalloc" "${pin[@]}" /usr/bin/python3 "$py" --preset "$p" --updates "$updates" --warmup 20 --repeats "$reps" \
       --threads 1 | tail -1 >> "$tmp/py-tcmalloc.txt"
   echo "done: $p" >&2
 done

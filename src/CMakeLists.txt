@@ -28,7 +28,9 @@ splinerl_use_torch(splinerl_core)
 # so no precompiled header.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/nets/optim_kernels.cpp
                             ${CMAKE_CURRENT_SOURCE_DIR}/losses/loss_kernels.cpp
-                            ${CMAKE_CURRENT_SOURCE_DIR}/heads/ndqfn_kernels.cpp PROPERTIES
+                            ${CMAKE_CURRENT_SOURCE_DIR}/heads/ndqfn_kernels.cpp
+                            ${CMAKE_CURRENT_SOURCE_DIR}/heads/ncqr_kernels.cpp
+                            ${CMAKE_CURRENT_SOURCE_DIR}/heads/cosine_kernels.cpp PROPERTIES
   COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno"
   SKIP_PRECOMPILE_HEADERS ON)
 # The loss loops select between computed values (where(...)); -fno-trapping-math lets the

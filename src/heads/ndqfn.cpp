@@ -27,6 +27,8 @@ using torch::autograd::variable_list;
 // interpolation's backward and cumsum's in loops (ndqfn_kernels.cpp), the baseline's sum
 // over the increments' gradients and softplus's backward by ATen's own kernels on the same
 // operands. What it saves is the graph and the small operations around it.
+Tensor knots_input_gradient(const Tensor& grad_y, const Tensor& grad_inc, const Tensor& o);
+
 struct NdqfnBackward : public torch::autograd::Node {
   Tensor o;        // detached alias of the Linear output, viewed [B, A, K + 1]
   Tensor lo;       // [tau_rows, N] knot index below each fraction
@@ -53,13 +55,42 @@ struct NdqfnBackward : public torch::autograd::Node {
       kernels::knots_backward_cumsum<scalar_t>(grad_y.data_ptr<scalar_t>(), B * A, K,
                                                grad_inc.data_ptr<scalar_t>());
     });
-    // cat's backward hands the baseline grad_y[..., 0] and the sum its slice [..., 1:]
-    // sums to (the broadcast add's sum_to_size); softplus's backward on its own input.
-    const Tensor rest = grad_y.narrow(-1, 1, K);
-    const Tensor base_grad = grad_y.narrow(-1, 0, 1) + rest.sum(-1, /*keepdim=*/true);
-    const Tensor inc_grad = at::softplus_backward(grad_inc, o.narrow(-1, 1, K), 1.0, 20.0);
-    Tensor grad_o = torch::cat({base_grad, inc_grad}, -1);
-    return {grad_o.view({B, A * (K + 1)})};
+    return {knots_input_gradient(grad_y, grad_inc, o)};
+  }
+};
+
+// The knots' backward from their gradient grad_y [B, A, K + 1] (contiguous) and cumsum's
+// backward grad_inc [B, A, K] to the layer output o [B, A, K + 1], viewed [B, A (K + 1)]:
+// cat's backward hands the baseline grad_y[..., 0] and the sum its slice [..., 1:] sums to
+// (the broadcast add's sum_to_size); softplus's backward on its own input.
+Tensor knots_input_gradient(const Tensor& grad_y, const Tensor& grad_inc, const Tensor& o) {
+  const int64_t B = o.size(0), A = o.size(1), K = o.size(2) - 1;
+  const Tensor rest = grad_y.narrow(-1, 1, K);
+  const Tensor base_grad = grad_y.narrow(-1, 0, 1) + rest.sum(-1, /*keepdim=*/true);
+  const Tensor inc_grad = at::softplus_backward(grad_inc, o.narrow(-1, 1, K), 1.0, 20.0);
+  return torch::cat({base_grad, inc_grad}, -1).view({B, A * (K + 1)});
+}
+
+// The knots' own backward node, for passes whose gradient reaches the knots through tensor
+// operations (the mean of DDPG's and SAC's actor steps): from grad_y to the layer output,
+// as the reference's graph of NdqfnHead::knots computes it.
+struct NdqfnKnotsBackward : public torch::autograd::Node {
+  Tensor o;  // detached alias of the Linear output, viewed [B, A, K + 1]
+  int64_t o_version = 0;
+  std::string name() const override { return "NdqfnKnotsBackward"; }
+  void release_variables() override { o.reset(); }
+  variable_list apply(variable_list&& grads) override {
+    TORCH_CHECK(o.defined(), "ndqfn: backward through the graph a second time; use retain_graph=true");
+    TORCH_CHECK(static_cast<int64_t>(o._version()) == o_version,
+                "ndqfn: the head's layer output was modified in place after the forward pass");
+    if (!grads[0].defined()) return {Tensor()};
+    const int64_t B = o.size(0), A = o.size(1), K = o.size(2) - 1;
+    const Tensor grad_y = grads[0].contiguous();
+    Tensor grad_inc = torch::empty({B, A, K}, o.options());
+    AT_DISPATCH_FLOATING_TYPES(o.scalar_type(), "ndqfn_knots_backward", [&] {
+      kernels::knots_backward_cumsum<scalar_t>(grad_y.data_ptr<scalar_t>(), B * A, K, grad_inc.data_ptr<scalar_t>());
+    });
+    return {knots_input_gradient(grad_y, grad_inc, o)};
   }
 };
 
@@ -120,14 +151,15 @@ class NdqfnHead : public HeadImpl {
     torch::Tensor y0 = y.gather(-1, idx), y1 = y.gather(-1, idx + 1);
     return y0 + frac * (y1 - y0);
   }
-  // The fused forward of the Train pass and of every pass without gradients (issue 19):
-  // the same values, knots and bits as knots() + interpolate(), with one autograd node
-  // (NdqfnBackward) when the values need a gradient. Passes that need the mean's gradient
-  // (DDPG's actor step) and anything but CPU float32/64 take the reference.
-  bool fusable(const torch::Tensor& x, Pass pass) const {
+  // The fused forward (issue 19): the same values, knots and bits as knots() +
+  // interpolate(). The Train pass and every pass without gradients run fused throughout,
+  // with one autograd node (NdqfnBackward) when the values need a gradient; the other
+  // passes with gradients (the mean of DDPG's and SAC's actor steps) fuse the knots, with
+  // their own node (NdqfnKnotsBackward), and take the reference's operations from there.
+  // Anything but CPU float32/64 takes the reference.
+  bool fusable(const torch::Tensor& x) const {
     const auto t = x.scalar_type();
-    return (t == torch::kFloat32 || t == torch::kFloat64) && x.device().is_cpu() &&
-           (pass == Pass::Train || !torch::autograd::GradMode::is_enabled());
+    return (t == torch::kFloat32 || t == torch::kFloat64) && x.device().is_cpu();
   }
   // Knots y [B, A, K + 1] from the layer output o [B, A (K + 1)], without autograd.
   torch::Tensor knots_fused(const torch::Tensor& o3) {
@@ -163,6 +195,7 @@ class NdqfnHead : public HeadImpl {
     return out;
   }
   ReturnSamples forward_fused(const torch::Tensor& x, Pass pass) {
+    if (pass != Pass::Train && torch::autograd::GradMode::is_enabled()) return forward_knots_fused(x, pass);
     ReturnSamples r;
     const int64_t K = config_.num_bins;
     const torch::Tensor o = out_->forward(x);
@@ -194,8 +227,26 @@ class NdqfnHead : public HeadImpl {
     }
     return r;
   }
+  // Knots y by the fused loop with NdqfnKnotsBackward when the layer output needs a
+  // gradient, then the values and the mean as the reference computes them from y.
+  ReturnSamples forward_knots_fused(const torch::Tensor& x, Pass pass) {
+    const int64_t K = config_.num_bins;
+    const torch::Tensor o = out_->forward(x);
+    const torch::Tensor o3 = o.view({x.size(0), num_actions_, K + 1});
+    torch::Tensor y = knots_fused(o3);
+    if (o.requires_grad()) {
+      auto node = std::shared_ptr<NdqfnKnotsBackward>(new NdqfnKnotsBackward(), torch::autograd::deleteNode);
+      node->set_next_edges(torch::autograd::collect_next_edges(o));
+      node->o = o3.detach();
+      node->o_version = static_cast<int64_t>(node->o._version());
+      torch::autograd::set_history(y, node);
+    }
+    ReturnSamples r;
+    from_knots(y, x, pass, r);
+    return r;
+  }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
-    if (fused_ && fusable(x, pass)) return forward_fused(x, pass);
+    if (fused_ && fusable(x)) return forward_fused(x, pass);
     return forward_reference(x, pass);
   }
   // knots() + interpolate() as LibTorch operations: the reference the fused pass is held
@@ -203,6 +254,11 @@ class NdqfnHead : public HeadImpl {
   ReturnSamples forward_reference(const torch::Tensor& x, Pass pass) {
     ReturnSamples r;
     torch::Tensor y = knots(x, pass == Pass::Train ? &r.diagnostics : nullptr);
+    from_knots(y, x, pass, r);
+    return r;
+  }
+  // The reference's values and mean from knots y (r.diagnostics already set).
+  void from_knots(const torch::Tensor& y, const torch::Tensor& x, Pass pass, ReturnSamples& r) {
     if (pass != Pass::Act) {
       r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
       r.values = interpolate(y, r.taus);
@@ -214,7 +270,6 @@ class NdqfnHead : public HeadImpl {
         r.mean = trapezoid_mean(y);
       }
     }
-    return r;
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return interpolate(knots(x), taus.unsqueeze(0));

@@ -6,6 +6,7 @@
 # HalfCheetahBullet sizes with the presets' networks, one thread. Prints a markdown table.
 # Needs python3-torch (bash scripts/install-deps.sh --bench) and a Release build.
 # Usage: bash bench/continuous_vs_python.sh [BUILD_DIR] [REPETITIONS]
+# (CPU=n runs both sides on core n only, as in bench/dqn_vs_python.sh.)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build}"
@@ -13,17 +14,19 @@ reps="${2:-3}"
 combos="ddpg/expected ddpg/qr ddpg/spl sac/expected sac/qr sac/spl"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
+pin=()
+if [ -n "${CPU:-}" ]; then pin=(taskset -c "$CPU"); echo "continuous_vs_python: both sides on core $CPU" >&2; fi
 /usr/bin/python3 "$root/bench/python/bench_update.py" --check-spline "$build/splinerl" >&2
 filter="^(update|gemm)/($(echo $combos | sed 's/ /|/g'))\$"
-"$build/bench/bench_agents" --benchmark_filter="$filter" --benchmark_repetitions="$reps" \
+"${pin[@]}" "$build/bench/bench_agents" --benchmark_filter="$filter" --benchmark_repetitions="$reps" \
     --benchmark_report_aggregates_only=true --benchmark_format=json --benchmark_min_time=1 \
     > "$tmp/cpp.json" 2> /dev/null
 for c in $combos; do
   a="${c%/*}" h="${c#*/}"
-  /usr/bin/python3 "$root/bench/python/bench_update.py" --agent "$a" --head "$h" --updates 400 \
+  "${pin[@]}" /usr/bin/python3 "$root/bench/python/bench_update.py" --agent "$a" --head "$h" --updates 400 \
       --repeats "$reps" | tail -1 >> "$tmp/py-default.txt"
   GLIBC_TUNABLES=glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=1073741824 \
-      /usr/bin/python3 "$root/bench/python/bench_update.py" --agent "$a" --head "$h" --updates 400 \
+      "${pin[@]}" /usr/bin/python3 "$root/bench/python/bench_update.py" --agent "$a" --head "$h" --updates 400 \
       --repeats "$reps" | tail -1 >> "$tmp/py-tuned.txt"
 done
 /usr/bin/python3 - "$tmp" $combos <<'PY'

@@ -4,6 +4,15 @@
 
 #include <cmath>
 
+// The two loops over every (prediction, target) pair are also compiled for AVX2 (8 floats
+// a vector instead of SSE2's 4), chosen at load time where the CPU has it. Each element is
+// the same IEEE operations either way (no FMA: -ffp-contract=off), so the bits agree.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SPLINERL_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SPLINERL_VECTOR_CLONES
+#endif
+
 namespace splinerl::losses::kernels {
 
 namespace {
@@ -29,7 +38,7 @@ T huber_gradient(T g, T d, T kappa) {
 // same bits as branching to it. Random signs of delta made the branches mispredict about
 // every other element (issue 19: the loss was 115 us of an NDQFN1 update).
 template <typename T>
-void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64_t B, int64_t N, int64_t M,
+SPLINERL_VECTOR_CLONES void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64_t B, int64_t N, int64_t M,
                             int64_t tau_rows, double kappa, T* delta, T* weighted) {
   // The scalars as ATen's kernels receive them (double Scalars cast to the tensor type).
   const T k = static_cast<T>(kappa), half = static_cast<T>(0.5), half_k = static_cast<T>(0.5 * kappa);
@@ -54,7 +63,7 @@ void quantile_huber_forward(const T* pred, const T* taus, const T* target, int64
 }
 
 template <typename T>
-void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64_t B, int64_t N, int64_t M,
+SPLINERL_VECTOR_CLONES void quantile_huber_backward(const T* delta, const T* taus, const T* grad, int64_t B, int64_t N, int64_t M,
                              int64_t tau_rows, double kappa, T* minus_grad_delta) {
   const T k = static_cast<T>(kappa), m = static_cast<T>(M);
   for (int64_t b = 0; b < B; ++b) {

@@ -2,10 +2,18 @@
 // every product and sum below is rounded on its own, as the ATen operation it stands for.
 #include "cosine_kernels.h"
 
+// The loops over [B, T, F] are also compiled for AVX2, chosen at load time where the CPU
+// has it: the same IEEE operations per element either way (no FMA), so the same bits.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SPLINERL_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SPLINERL_VECTOR_CLONES
+#endif
+
 namespace splinerl::heads::kernels {
 
 template <typename T>
-void cosine_arguments(const T* taus, const T* freq, int64_t rows, int64_t E, T* arg) {
+SPLINERL_VECTOR_CLONES void cosine_arguments(const T* taus, const T* freq, int64_t rows, int64_t E, T* arg) {
   for (int64_t r = 0; r < rows; ++r) {
     const T tau = taus[r];
     T* __restrict out = arg + r * E;
@@ -14,7 +22,7 @@ void cosine_arguments(const T* taus, const T* freq, int64_t rows, int64_t E, T* 
 }
 
 template <typename T>
-void embed_mix_forward(const T* e, const T* bias, const T* x, int64_t B, int64_t R, int64_t Tn, int64_t F, T* phi,
+SPLINERL_VECTOR_CLONES void embed_mix_forward(const T* e, const T* bias, const T* x, int64_t B, int64_t R, int64_t Tn, int64_t F, T* phi,
                        T* mixed) {
   for (int64_t r = 0; r < R * Tn; ++r) {
     const T* __restrict in = e + r * F;
@@ -35,7 +43,7 @@ void embed_mix_forward(const T* e, const T* bias, const T* x, int64_t B, int64_t
 }
 
 template <typename T>
-void embed_mix_backward(const T* g, const T* phi, const T* x, int64_t B, int64_t R, int64_t Tn, int64_t F, T* to_x,
+SPLINERL_VECTOR_CLONES void embed_mix_backward(const T* g, const T* phi, const T* x, int64_t B, int64_t R, int64_t Tn, int64_t F, T* to_x,
                         T* to_phi) {
   for (int64_t b = 0; b < B; ++b) {
     const T* __restrict xb = x + b * F;
@@ -53,7 +61,7 @@ void embed_mix_backward(const T* g, const T* phi, const T* x, int64_t B, int64_t
 }
 
 template <typename T>
-void relu_backward_in_place(T* grad, const T* phi, int64_t n) {
+SPLINERL_VECTOR_CLONES void relu_backward_in_place(T* grad, const T* phi, int64_t n) {
   for (int64_t i = 0; i < n; ++i) {
     const T g = grad[i];
     grad[i] = phi[i] <= T(0) ? T(0) : g;

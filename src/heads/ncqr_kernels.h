@@ -1,7 +1,7 @@
 // The loops of NC-QR's fused head (ncqr.cpp), free of torch so that their translation unit
 // has its own floating-point flags (src/CMakeLists.txt: no multiply-add fused by the
 // compiler). Each step is one ATen operation of the head's reference
-// (NcqrHead::from_outputs_reference), rounded as ATen rounds it. Rows are (batch, action)
+// (NcqrHead::values_reference), rounded as ATen rounds it. Rows are (batch, action)
 // pairs; each has N softmax weights p and the two raw outputs (alpha, beta) of Eq. 8.
 #pragma once
 

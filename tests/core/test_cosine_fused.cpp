@@ -4,59 +4,19 @@
 // the mean (the DDPG and SAC actor steps), float and double; and FQF's fraction loss.
 #include <gtest/gtest.h>
 
-#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
 #include <string>
 #include <vector>
 
+#include "core/head_passes.h"
 #include "splinerl/heads/head.h"
 
 namespace {
 
 namespace sh = splinerl::heads;
+namespace st = splinerl::testing;
 using torch::Tensor;
-
-struct Result {
-  sh::ReturnSamples r;
-  std::vector<Tensor> grads;  // features, then the head's parameters
-  Tensor aux;                 // FQF: the fraction loss
-};
-
-// One pass on features x (a fresh leaf) with the global generator at `state` (IQN draws its
-// fractions from it). mode 0: no gradients; 1: the gradient of sum(values * upstream);
-// 2: of sum(mean * upstream_mean).
-Result run(sh::HeadImpl& head, const Tensor& x0, sh::Pass pass, int mode, const Tensor& state,
-           const Tensor& upstream, const Tensor& upstream_mean) {
-  at::Generator gen = at::detail::getDefaultCPUGenerator();
-  gen.set_state(state);
-  Result out;
-  const Tensor x = x0.clone().requires_grad_(mode != 0);
-  for (auto& q : head.parameters()) q.mutable_grad() = Tensor();
-  if (mode == 0) {
-    torch::NoGradGuard ng;
-    out.r = head.forward(x, pass);
-    return out;
-  }
-  out.r = head.forward(x, pass);
-  Tensor objective = mode == 1 ? (out.r.values * upstream).sum() : (out.r.mean * upstream_mean).sum();
-  objective.backward();
-  out.grads.push_back(x.grad());
-  for (auto& q : head.parameters()) out.grads.push_back(q.grad().defined() ? q.grad().clone() : Tensor());
-  if (mode == 1 && !head.auxiliary_parameters().empty()) {
-    const Tensor actions = torch::randint(0, upstream.size(1), {x0.size(0)}, torch::kLong);
-    out.aux = head.auxiliary_loss(x.detach(), actions, out.r).detach();
-  }
-  return out;
-}
-
-void expect_same(const Tensor& a, const Tensor& b, const std::string& what) {
-  ASSERT_EQ(a.defined(), b.defined()) << what;
-  if (!a.defined()) return;
-  ASSERT_EQ(a.sizes(), b.sizes()) << what;
-  ASSERT_EQ(a.scalar_type(), b.scalar_type()) << what;
-  EXPECT_TRUE(torch::equal(a, b)) << what << ": largest difference " << (a - b).abs().max().item<double>();
-}
 
 }  // namespace
 
@@ -86,26 +46,18 @@ TEST(CosineFused, GivesTheReferencesBitsInEveryPass) {
         const std::string name = kind + " N=" + std::to_string(Nq) + " E=" + std::to_string(E) + " B=" +
                                  std::to_string(B) + (dtype == torch::kFloat32 ? " float" : " double");
         for (const auto pass : {sh::Pass::Train, sh::Pass::Target, sh::Pass::Act}) {
-          for (const int mode : {0, 1, 2}) {
-            if (mode == 2 && pass == sh::Pass::Train) continue;   // no mean in the Train pass
-            if (mode == 1 && pass == sh::Pass::Act && kind == "iqn") continue;  // IQN's Act pass has no values
+          for (const auto objective : {st::Objective::None, st::Objective::Values, st::Objective::Mean}) {
+            if (objective == st::Objective::Mean && pass == sh::Pass::Train) continue;  // no mean in the Train pass
+            if (objective == st::Objective::Values && pass == sh::Pass::Act && kind == "iqn") continue;  // no values
             head->set_fused(true);
-            const Result f = run(*head, x, pass, mode, state, upstream, upstream_mean);
+            const st::PassResult f = st::run_pass(*head, x, pass, objective, state, upstream, upstream_mean);
             head->set_fused(false);
-            const Result r = run(*head, x, pass, mode, state, upstream, upstream_mean);
+            const st::PassResult r = st::run_pass(*head, x, pass, objective, state, upstream, upstream_mean);
             head->set_fused(true);
-            const std::string what = name + " pass " + std::to_string(static_cast<int>(pass)) + " mode " +
-                                     std::to_string(mode);
-            expect_same(f.r.values, r.r.values, what + " values");
-            expect_same(f.r.taus, r.r.taus, what + " taus");
-            expect_same(f.r.mean, r.r.mean, what + " mean");
-            expect_same(f.aux, r.aux, what + " fraction loss");
-            EXPECT_EQ(f.r.diagnostics, r.r.diagnostics) << what;
-            ASSERT_EQ(f.grads.size(), r.grads.size()) << what;
-            for (size_t i = 0; i < f.grads.size(); ++i) {
-              expect_same(f.grads[i], r.grads[i], what + " grad " + std::to_string(i));
-            }
-            if (mode != 0) {
+            const std::string what = name + " pass " + std::to_string(static_cast<int>(pass)) + " objective " +
+                                     std::to_string(static_cast<int>(objective));
+            st::expect_same(f, r, what);
+            if (objective != st::Objective::None) {
               EXPECT_GT(f.grads[0].abs().sum().item<double>(), 0.0) << what;
             }
             ++cases;
@@ -118,7 +70,7 @@ TEST(CosineFused, GivesTheReferencesBitsInEveryPass) {
         head->set_fused(false);
         const Tensor qr = head->quantile_function(x, taus).detach();
         head->set_fused(true);
-        expect_same(qf, qr, name + " quantile function");
+        st::expect_same(qf, qr, name + " quantile function");
       }
     }
   }

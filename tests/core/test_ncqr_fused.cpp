@@ -8,48 +8,14 @@
 #include <string>
 #include <vector>
 
+#include "core/head_passes.h"
 #include "splinerl/heads/head.h"
 
 namespace {
 
 namespace sh = splinerl::heads;
+namespace st = splinerl::testing;
 using torch::Tensor;
-
-struct Result {
-  sh::ReturnSamples r;
-  std::vector<Tensor> grads;  // features, then the head's parameters
-};
-
-// One pass on features x (a fresh leaf). mode 0: no gradients; 1: the gradient of
-// sum(values * upstream); 2: of sum(mean * upstream_mean) (the actor's objective).
-Result run(sh::HeadImpl& head, const Tensor& x0, sh::Pass pass, int mode, const Tensor& upstream,
-           const Tensor& upstream_mean) {
-  Result out;
-  const Tensor x = x0.clone().requires_grad_(mode != 0);
-  for (auto& q : head.parameters()) q.mutable_grad() = Tensor();
-  if (mode == 0) {
-    torch::NoGradGuard ng;
-    out.r = head.forward(x, pass);
-    return out;
-  }
-  out.r = head.forward(x, pass);
-  if (mode == 1) {
-    (out.r.values * upstream).sum().backward();
-  } else {
-    (out.r.mean * upstream_mean).sum().backward();
-  }
-  out.grads.push_back(x.grad());
-  for (auto& q : head.parameters()) out.grads.push_back(q.grad().defined() ? q.grad().clone() : Tensor());
-  return out;
-}
-
-void expect_same(const Tensor& a, const Tensor& b, const std::string& what) {
-  ASSERT_EQ(a.defined(), b.defined()) << what;
-  if (!a.defined()) return;
-  ASSERT_EQ(a.sizes(), b.sizes()) << what;
-  ASSERT_EQ(a.scalar_type(), b.scalar_type()) << what;
-  EXPECT_TRUE(torch::equal(a, b)) << what << ": largest difference " << (a - b).abs().max().item<double>();
-}
 
 }  // namespace
 
@@ -75,26 +41,22 @@ TEST(NcqrFused, GivesTheReferencesBitsInEveryPass) {
       const Tensor upstream = torch::randn({B, A, N}, opts), upstream_mean = torch::randn({B, A}, opts);
       const std::string name = "N=" + std::to_string(N) + (dtype == torch::kFloat32 ? " float" : " double");
       for (const auto pass : {sh::Pass::Train, sh::Pass::Target, sh::Pass::Act}) {
-        for (const int mode : {0, 1, 2}) {
-          if (mode == 2 && pass == sh::Pass::Train) continue;  // no mean in the Train pass
+        for (const auto objective : {st::Objective::None, st::Objective::Values, st::Objective::Mean}) {
+          if (objective == st::Objective::Mean && pass == sh::Pass::Train) continue;  // no mean in the Train pass
           head->set_fused(true);
-          const Result f = run(*head, x, pass, mode, upstream, upstream_mean);
+          const st::PassResult f = st::run_pass(*head, x, pass, objective, Tensor(), upstream, upstream_mean);
           head->set_fused(false);
-          const Result r = run(*head, x, pass, mode, upstream, upstream_mean);
+          const st::PassResult r = st::run_pass(*head, x, pass, objective, Tensor(), upstream, upstream_mean);
           head->set_fused(true);
-          const std::string what = name + " pass " + std::to_string(static_cast<int>(pass)) + " mode " +
-                                   std::to_string(mode);
-          expect_same(f.r.values, r.r.values, what + " values");
-          expect_same(f.r.mean, r.r.mean, what + " mean");
-          EXPECT_EQ(f.r.diagnostics, r.r.diagnostics) << what;
-          ASSERT_EQ(f.grads.size(), r.grads.size()) << what;
-          for (size_t i = 0; i < f.grads.size(); ++i) {
-            expect_same(f.grads[i], r.grads[i], what + " grad " + std::to_string(i));
-          }
-          if (mode != 0) {
+          const std::string what = name + " pass " + std::to_string(static_cast<int>(pass)) + " objective " +
+                                   std::to_string(static_cast<int>(objective));
+          st::expect_same(f, r, what);
+          if (objective != st::Objective::None) {
             EXPECT_GT(f.grads[0].abs().sum().item<double>(), 0.0) << what;
           }
-          if (mode == 0 && pass == sh::Pass::Train) zero_scales += static_cast<int>(f.r.diagnostics.at(2) > 0);
+          if (objective == st::Objective::None && pass == sh::Pass::Train) {
+            zero_scales += static_cast<int>(f.r.diagnostics.at(2) > 0);
+          }
           ++cases;
         }
       }

@@ -2,52 +2,19 @@
 // means, diagnostics and gradients, to the last bit, in every pass and fraction regime.
 #include <gtest/gtest.h>
 
-#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
 #include <string>
 #include <vector>
 
+#include "core/head_passes.h"
 #include "splinerl/heads/head.h"
 
 namespace {
 
 namespace sh = splinerl::heads;
+namespace st = splinerl::testing;
 using torch::Tensor;
-
-struct Pass {
-  sh::ReturnSamples r;
-  std::vector<Tensor> grads;  // features, then the head's parameters
-};
-
-// One pass of `head` on features x (a fresh leaf), with the global generator reset to
-// `state` first (random fractions are drawn from it); for the Train pass also the
-// gradients of sum(values * upstream).
-Pass run(sh::HeadImpl& head, const Tensor& x0, sh::Pass pass, const Tensor& state, const Tensor& upstream) {
-  at::Generator gen = at::detail::getDefaultCPUGenerator();
-  gen.set_state(state);
-  Pass p;
-  const Tensor x = x0.clone().requires_grad_(pass == sh::Pass::Train);
-  for (auto& q : head.parameters()) q.mutable_grad() = Tensor();
-  if (pass == sh::Pass::Train) {
-    p.r = head.forward(x, pass);
-    (p.r.values * upstream).sum().backward();
-    p.grads.push_back(x.grad());
-    for (auto& q : head.parameters()) p.grads.push_back(q.grad().clone());
-  } else {
-    torch::NoGradGuard ng;
-    p.r = head.forward(x, pass);
-  }
-  return p;
-}
-
-void expect_same(const Tensor& a, const Tensor& b, const std::string& what) {
-  ASSERT_EQ(a.defined(), b.defined()) << what;
-  if (!a.defined()) return;
-  ASSERT_EQ(a.sizes(), b.sizes()) << what;
-  ASSERT_EQ(a.scalar_type(), b.scalar_type()) << what;
-  EXPECT_TRUE(torch::equal(a, b)) << what << ": largest difference " << (a - b).abs().max().item<double>();
-}
 
 }  // namespace
 
@@ -78,17 +45,13 @@ TEST(NdqfnFused, GivesTheReferencesBitsInEveryPass) {
           const std::string name = fractions + "/" + mean + " K=" + std::to_string(K) + " N=" + std::to_string(N) +
                                    (dtype == torch::kFloat32 ? " float" : " double");
           for (const auto pass : {sh::Pass::Train, sh::Pass::Target, sh::Pass::Act}) {
+            // The Train pass with the gradient of sum(values * upstream), the others without.
+            const auto objective = pass == sh::Pass::Train ? st::Objective::Values : st::Objective::None;
             head->set_fused(true);
-            const Pass f = run(*head, x, pass, state, upstream);
+            const st::PassResult f = st::run_pass(*head, x, pass, objective, state, upstream);
             head->set_fused(false);
-            const Pass r = run(*head, x, pass, state, upstream);
-            const std::string what = name + " pass " + std::to_string(static_cast<int>(pass));
-            expect_same(f.r.values, r.r.values, what + " values");
-            expect_same(f.r.taus, r.r.taus, what + " taus");
-            expect_same(f.r.mean, r.r.mean, what + " mean");
-            EXPECT_EQ(f.r.diagnostics, r.r.diagnostics) << what;
-            ASSERT_EQ(f.grads.size(), r.grads.size()) << what;
-            for (size_t i = 0; i < f.grads.size(); ++i) expect_same(f.grads[i], r.grads[i], what + " grad " + std::to_string(i));
+            const st::PassResult r = st::run_pass(*head, x, pass, objective, state, upstream);
+            st::expect_same(f, r, name + " pass " + std::to_string(static_cast<int>(pass)));
             ++cases;
           }
           head->set_fused(true);
@@ -143,7 +106,9 @@ TEST(NdqfnFused, GradientsThroughTheMeanAndTheTargetValuesAreTheReferences) {
                                    (dtype == torch::kFloat32 ? " float" : " double") + " pass " +
                                    std::to_string(static_cast<int>(pass));
           ASSERT_EQ(out[0].size(), out[1].size());
-          for (size_t i = 0; i < out[0].size(); ++i) expect_same(out[1][i], out[0][i], what + " output " + std::to_string(i));
+          for (size_t i = 0; i < out[0].size(); ++i) {
+            st::expect_same(out[1][i], out[0][i], what + " output " + std::to_string(i));
+          }
           EXPECT_GT(out[1][1].abs().sum().item<double>(), 0.0) << what;
           ++cases;
         }

@@ -27,7 +27,7 @@ using torch::autograd::variable_list;
 // interpolation's backward and cumsum's in loops (ndqfn_kernels.cpp), the baseline's sum
 // over the increments' gradients and softplus's backward by ATen's own kernels on the same
 // operands. What it saves is the graph and the small operations around it.
-Tensor knots_input_gradient(const Tensor& grad_y, const Tensor& grad_inc, const Tensor& o);
+Tensor knots_input_gradient(const Tensor& grad_y, const Tensor& o);
 
 struct NdqfnBackward : public torch::autograd::Node {
   Tensor o;        // detached alias of the Linear output, viewed [B, A, K + 1]
@@ -47,24 +47,26 @@ struct NdqfnBackward : public torch::autograd::Node {
     const int64_t B = o.size(0), A = o.size(1), K = o.size(2) - 1, N = frac.size(1);
     const Tensor g = grads[0].contiguous();
     Tensor grad_y = torch::empty_like(o), scratch = torch::empty_like(o);
-    Tensor grad_inc = torch::empty({B, A, K}, o.options());
     AT_DISPATCH_FLOATING_TYPES(o.scalar_type(), "ndqfn_backward", [&] {
       kernels::interpolate_backward<scalar_t>(g.data_ptr<scalar_t>(), lo.data_ptr<int64_t>(),
                                               frac.data_ptr<scalar_t>(), B, A, K, N, frac.size(0),
                                               grad_y.data_ptr<scalar_t>(), scratch.data_ptr<scalar_t>());
-      kernels::knots_backward_cumsum<scalar_t>(grad_y.data_ptr<scalar_t>(), B * A, K,
-                                               grad_inc.data_ptr<scalar_t>());
     });
-    return {knots_input_gradient(grad_y, grad_inc, o)};
+    return {knots_input_gradient(grad_y, o)};
   }
 };
 
-// The knots' backward from their gradient grad_y [B, A, K + 1] (contiguous) and cumsum's
-// backward grad_inc [B, A, K] to the layer output o [B, A, K + 1], viewed [B, A (K + 1)]:
-// cat's backward hands the baseline grad_y[..., 0] and the sum its slice [..., 1:] sums to
-// (the broadcast add's sum_to_size); softplus's backward on its own input.
-Tensor knots_input_gradient(const Tensor& grad_y, const Tensor& grad_inc, const Tensor& o) {
+// The knots' backward from their gradient grad_y [B, A, K + 1] (contiguous) to the layer
+// output o [B, A, K + 1], viewed [B, A (K + 1)]: cumsum's backward in a loop
+// (ndqfn_kernels.cpp); cat's backward hands the baseline grad_y[..., 0] and the sum its
+// slice [..., 1:] sums to (the broadcast add's sum_to_size); softplus's backward on its own
+// input.
+Tensor knots_input_gradient(const Tensor& grad_y, const Tensor& o) {
   const int64_t B = o.size(0), A = o.size(1), K = o.size(2) - 1;
+  Tensor grad_inc = torch::empty({B, A, K}, o.options());
+  AT_DISPATCH_FLOATING_TYPES(o.scalar_type(), "ndqfn_knots_backward", [&] {
+    kernels::knots_backward_cumsum<scalar_t>(grad_y.data_ptr<scalar_t>(), B * A, K, grad_inc.data_ptr<scalar_t>());
+  });
   const Tensor rest = grad_y.narrow(-1, 1, K);
   const Tensor base_grad = grad_y.narrow(-1, 0, 1) + rest.sum(-1, /*keepdim=*/true);
   const Tensor inc_grad = at::softplus_backward(grad_inc, o.narrow(-1, 1, K), 1.0, 20.0);
@@ -84,13 +86,7 @@ struct NdqfnKnotsBackward : public torch::autograd::Node {
     TORCH_CHECK(static_cast<int64_t>(o._version()) == o_version,
                 "ndqfn: the head's layer output was modified in place after the forward pass");
     if (!grads[0].defined()) return {Tensor()};
-    const int64_t B = o.size(0), A = o.size(1), K = o.size(2) - 1;
-    const Tensor grad_y = grads[0].contiguous();
-    Tensor grad_inc = torch::empty({B, A, K}, o.options());
-    AT_DISPATCH_FLOATING_TYPES(o.scalar_type(), "ndqfn_knots_backward", [&] {
-      kernels::knots_backward_cumsum<scalar_t>(grad_y.data_ptr<scalar_t>(), B * A, K, grad_inc.data_ptr<scalar_t>());
-    });
-    return {knots_input_gradient(grad_y, grad_inc, o)};
+    return {knots_input_gradient(grads[0].contiguous(), o)};
   }
 };
 

@@ -76,11 +76,8 @@ SPLINERL_VECTOR_CLONES void quantile_huber_backward(const T* delta, const T* tau
       for (int64_t j = 0; j < M; ++j) {
         const T d = d_in[j];
         const T w = std::abs(d < 0 ? t_below : t);
-        const T gh = g * w;  // MulBackward0: grad * weight
-        // huber_gradient(gh, d, kappa), branch-free: inside gh d, outside (gh kappa) sgn(d).
-        const T sgn = d > 0 ? T(1) : (d < 0 ? T(-1) : T(0));
-        const T inside = gh * d, outside = (gh * k) * sgn;
-        out[j] = -(std::abs(d) <= k ? inside : outside);  // SubBackward0: the gradient of -pred
+        const T gh = g * w;                  // MulBackward0: grad * weight
+        out[j] = -huber_gradient(gh, d, k);  // SubBackward0: the gradient of -pred
       }
     }
   }

@@ -85,3 +85,24 @@ TEST(CosineFused, RefusesASecondBackward) {
   loss.backward();
   EXPECT_THROW(loss.backward(), c10::Error);
 }
+
+// The node keeps the features for the backward pass; writing into them after the forward
+// pass would make the gradient wrong, so backward refuses with a message that says so.
+TEST(CosineFused, RefusesFeaturesChangedInPlaceAfterTheForwardPass) {
+  sh::HeadConfig c;
+  c.kind = "iqn";
+  sh::Head head = sh::make_head(c, 4, 2);
+  const Tensor leaf = torch::randn({3, 4}).requires_grad_(true);
+  const Tensor features = leaf * 1.0;  // not a leaf: it may be written in place
+  Tensor loss = head->forward(features, sh::Pass::Train).values.sum();
+  {
+    torch::NoGradGuard ng;
+    features.add_(1.0);
+  }
+  try {
+    loss.backward();
+    FAIL() << "backward ran on features changed in place";
+  } catch (const c10::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("modified in place"), std::string::npos) << e.what();
+  }
+}

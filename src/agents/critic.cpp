@@ -35,18 +35,19 @@ Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_
   }
 }
 
-double Critic::step(const Tensor& loss) {
+double Critic::step(const Tensor& loss, bool want_norm) {
   optimizer_->zero_grad();
   loss.backward();
-  return apply_gradients();
+  return apply_gradients(want_norm);
 }
 
-double Critic::apply_gradients() {
+double Critic::apply_gradients(bool want_norm) {
+  optimizer_->flat().bind();  // the gradients into their slots (zero_grad released them)
   const std::vector<Tensor>& params = optimizer_->params();
-  double norm;
+  double norm = 0.0;
   if (options_.max_grad_norm > 0) {
     norm = torch::nn::utils::clip_grad_norm_(params, options_.max_grad_norm);  // the norm before clipping
-  } else {
+  } else if (want_norm) {
     norm = nets::grad_norm(params);
   }
   optimizer_->step();

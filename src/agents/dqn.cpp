@@ -312,7 +312,7 @@ std::vector<UpdateStats> DqnAgent::update_population(const std::vector<DqnAgent*
   // Each member's loss is the mean over its own rows; their sum's gradient is each member's
   // own loss's gradient on its own parameters.
   const Tensor losses = head.loss(pred, train.taus, target).view({S, B}).mean(1);
-  for (DqnAgent* m : members) m->critic_->zero_grad();
+  for (DqnAgent* m : members) m->critic_->zero_grad_in_place();
   losses.sum().backward();
   const Tensor lv = losses.detach().to(torch::kDouble).contiguous();
   const size_t D = train.diagnostics.size() / static_cast<size_t>(S);

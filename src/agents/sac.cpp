@@ -160,7 +160,7 @@ UpdateStats SacAgent::update(const replay::Batch& b) {
     const Tensor features = net->features(in);
     heads::ReturnSamples train = net->head->forward(features, heads::Pass::Train);
     const Tensor loss = net->head->loss(train.values.select(1, 0), train.taus, target).mean();
-    const double norm = critics_[i]->step(loss);
+    const double norm = critics_[i]->step(loss, i == 0);  // only critic 1's norm is logged
     const double aux = critics_[i]->auxiliary_step(features, zeros, train);
     loss_sum += loss.item<double>();
     if (i == 0) {

@@ -52,6 +52,7 @@ FlatParameters::FlatParameters(std::vector<Tensor> params) : params_(std::move(p
     Tensor g = grad_slot(i);
     if (p.grad().defined()) g.copy_(p.grad());
     p.mutable_grad() = g;
+    grad_views_.push_back(g);
   }
 }
 
@@ -83,14 +84,17 @@ bool FlatParameters::bind() {
       tied = true;
     }
     const Tensor& g = p.grad();
-    if (!g.defined() || g.data_ptr() != grads + offsets_[i] || !g.is_contiguous()) {
-      Tensor view = grad_slot(i);
-      if (g.defined()) {
-        view.copy_(g);
+    float* slot_data = grads + offsets_[i];
+    if (!g.defined() || g.data_ptr() != slot_data || !g.is_contiguous()) {
+      if (!g.defined()) {
+        std::fill_n(slot_data, p.numel(), 0.0f);
+      } else if (g.is_contiguous() && g.scalar_type() == torch::kFloat32 && g.device().is_cpu() &&
+                 g.sizes() == p.sizes()) {
+        std::memcpy(slot_data, g.data_ptr<float>(), sizeof(float) * static_cast<size_t>(p.numel()));
       } else {
-        view.zero_();
+        grad_views_[i].copy_(g);
       }
-      p.mutable_grad() = view;
+      p.mutable_grad() = grad_views_[i];
       tied = true;
     }
   }
@@ -98,6 +102,11 @@ bool FlatParameters::bind() {
 }
 
 void FlatParameters::zero_grad() {
+  bind();  // ties the values (a Module::load may have replaced them) before they are used
+  for (Tensor& p : params_) p.mutable_grad().reset();
+}
+
+void FlatParameters::zero_grad_in_place() {
   bind();
   if (numel_ > 0) std::fill_n(grads_.data_ptr<float>(), numel_, 0.0f);
 }

@@ -52,13 +52,15 @@ class Critic {
   bool has_auxiliary() const { return aux_optimizer_ != nullptr; }
 
   // One Adam step on `loss` (zero_grad, backward, clip when set, step). Returns the
-  // gradient norm before any clip.
-  double step(const torch::Tensor& loss);
+  // gradient norm before any clip; with want_norm false and no clip, it skips that norm
+  // (one reduction per parameter tensor) and returns 0.
+  double step(const torch::Tensor& loss, bool want_norm = true);
   // step() in its parts, for callers that run the backward pass themselves (a population,
-  // agents/dqn.h): zero the gradients; then, once they hold the loss's gradient, clip
-  // (when set) and step, returning the norm before any clip.
-  void zero_grad() { optimizer_->zero_grad(); }
-  double apply_gradients();
+  // agents/dqn.h): zero the gradients (in place: the population's grouped backward adds
+  // into them itself); then, once they hold the loss's gradient, clip (when set) and step,
+  // returning the norm before any clip.
+  void zero_grad_in_place() { optimizer_->zero_grad_in_place(); }
+  double apply_gradients(bool want_norm = true);
   // One RMSProp step of the head's auxiliary network on its loss for the Train pass
   // `train` (features detached inside); returns the loss, 0 without an auxiliary network.
   double auxiliary_step(const torch::Tensor& features, const torch::Tensor& actions,

@@ -47,16 +47,27 @@ class FlatParameters {
   float* grad_data() { return grads_.data_ptr<float>(); }
 
   // Ties every parameter and gradient to the buffers again where something untied it;
-  // returns whether anything had to be tied.
+  // returns whether anything had to be tied. A gradient that a backward pass made after
+  // zero_grad() is copied into its slot; a parameter without one gets a zero slot.
   bool bind();
-  // Zeroes every gradient: one fill of grads() (LibTorch 1.13's zero_grad zeroes each
-  // gradient in place, so nothing else differs).
+  // Zeroes every gradient. The gradients are released (as set_to_none would), so that the
+  // next backward pass's AccumulateGrad keeps each new gradient as it is instead of adding
+  // it to zeros, and bind() copies them in: a copy instead of a fill of grads() and an
+  // add per tensor. The values are those of LibTorch 1.13's zero_grad (zeroes in place,
+  // then accumulates), since 0 + g == g, except for the sign of a zero: an entry -0 stays
+  // -0 instead of becoming +0. Adam and RMSprop take the same step from both, up to the
+  // sign of a parameter or moment that is exactly zero. Whoever reads gradients between a
+  // backward pass and the step calls bind() first.
   void zero_grad();
+  // Zeroes every gradient in place (one fill of grads()), for code that adds into .grad()
+  // itself rather than through autograd's AccumulateGrad (nets::grouped_forward).
+  void zero_grad_in_place();
 
  private:
   torch::Tensor grad_slot(size_t i) const;
   std::vector<torch::Tensor> params_;
   std::vector<int64_t> offsets_;
+  std::vector<torch::Tensor> grad_views_;  // grad_slot(i), made once
   int64_t numel_ = 0;
   torch::Tensor values_, grads_;
 };
@@ -88,6 +99,7 @@ class FusedAdam {
   int64_t steps() const { return step_; }
 
   void zero_grad();
+  void zero_grad_in_place() { flat_.zero_grad_in_place(); }  // FlatParameters::zero_grad_in_place
   void step();
 
   // torch::optim::Adam's archive: the param group with its options, and per parameter

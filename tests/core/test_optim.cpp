@@ -105,6 +105,42 @@ INSTANTIATE_TEST_SUITE_P(Options, FusedAdamMatchesTorch,
                                            AdamCase{3e-4, 1e-8, 1e-2, 0.9, 0.999},    // DDPG's critic decay
                                            AdamCase{5e-2, 1e-6, 0.1, 0.5, 0.9}));
 
+// zero_grad releases the gradients and bind() copies the new ones into the flat buffer:
+// a parameter that a step's loss does not reach must step with a zero gradient (not the
+// previous step's, which its slot still holds), and two backward passes before a step
+// must add up as LibTorch's in-place gradients do.
+TEST(FusedAdam, MatchesTorchWhenALossMissesParametersOrTwoLossesAdd) {
+  torch::manual_seed(11);
+  Net ref, ours;
+  copy_params(ours, ref);
+  torch::optim::Adam torch_adam(ref.parameters(), torch::optim::AdamOptions(1e-2));
+  FusedAdamOptions o;
+  o.lr = 1e-2;
+  FusedAdam fused(ours.parameters(), o);
+  auto head_only = [](Net& net, const Tensor& h, const Tensor& y) {  // reaches c, not a or b
+    (net.c(h) - y).pow(2).mean().backward();
+  };
+  for (int step = 0; step < 60; ++step) {
+    const Tensor x = torch::randn({6, 5}), h = torch::randn({6, 7}), y = torch::randn({6, 3});
+    torch_adam.zero_grad();
+    fused.zero_grad();
+    if (step % 3 == 1) {  // (after step 0, so that LibTorch holds a gradient for every parameter)
+      head_only(ref, h, y);
+      head_only(ours, h, y);
+    } else {
+      loss_of(ref, x, y);
+      loss_of(ours, x, y);
+      if (step % 3 == 2) {  // a second loss added to the same gradients
+        head_only(ref, h, y);
+        head_only(ours, h, y);
+      }
+    }
+    torch_adam.step();
+    fused.step();
+    ASSERT_TRUE(same_bits(ours.parameters(), ref.parameters())) << "after step " << step;
+  }
+}
+
 TEST(FusedRmsprop, MatchesTorchStepForStepToTheLastBit) {
   torch::manual_seed(8);
   Net ref, ours;

@@ -96,7 +96,7 @@ namespace {
 // machine (a futex wake and a reschedule per member per update).
 class Turns {
  public:
-  explicit Turns(size_t n) : members_(n) {
+  Turns(size_t n, std::chrono::milliseconds slice) : members_(n), slice_(slice) {
     switch_out(0);  // every member starts from the generator as it is now
     for (auto& m : members_) m.generator = members_[0].generator;
   }
@@ -142,9 +142,24 @@ class Turns {
 
   void attach(size_t k, agents::Agent* agent) { members_[k].agent = agent; }
   // In member k: waits until every member still training has asked for an update, then
-  // returns k's.
+  // returns k's. A member whose updates cannot be batched updates at once, on its own
+  // generator (which is the global one while it runs), and hands the turn on only once
+  // it has run for the slice: switching members at every update cost 3-8 % (the
+  // scheduler's round trip, and the members' networks evicting one another from the
+  // caches).
   agents::UpdateStats update(size_t k) {
     Member& me = members_[k];
+    if (!batchable(me.agent)) {
+      if (std::chrono::steady_clock::now() >= me.slice_end) {
+        me.state = State::Yielded;
+        fiber_leaving(&me.fake_stack, scheduler_stack_, scheduler_stack_size_);
+        swapcontext(&me.context, &scheduler_);
+        fiber_arrived(me.fake_stack, nullptr, nullptr);
+        me.state = State::Running;
+      }
+      ++sequential_;
+      return me.agent->update();
+    }
     me.state = State::Asked;
     me.answered = false;
     fiber_leaving(&me.fake_stack, scheduler_stack_, scheduler_stack_size_);
@@ -159,7 +174,8 @@ class Turns {
 
  private:
   static constexpr size_t kStack = size_t(16) << 20;  // reserved, touched as used
-  enum class State { Waiting, Running, Asked, Done };
+  // Waiting: not started; Yielded: handed the turn on between two of its own updates.
+  enum class State { Waiting, Running, Asked, Yielded, Done };
   struct Generator {
     at::mt19937 engine;
     c10::optional<float> next_float;
@@ -175,7 +191,13 @@ class Turns {
     ucontext_t context;
     void* stack = nullptr;
     void* fake_stack = nullptr;  // AddressSanitizer's, while this member is switched out
+    std::chrono::steady_clock::time_point slice_end;  // unbatched members: when to hand on
   };
+
+  static bool batchable(agents::Agent* a) {
+    auto* d = dynamic_cast<agents::DqnAgent*>(a);
+    return d && d->batchable();
+  }
 
   static void entry(unsigned hi, unsigned lo, unsigned k) {
     auto* self = reinterpret_cast<Turns*>((static_cast<uintptr_t>(hi) << 32) | lo);
@@ -187,7 +209,8 @@ class Turns {
 
   void resume(size_t k) {
     Member& m = members_[k];
-    if (m.state == State::Waiting) m.state = State::Running;
+    if (m.state == State::Waiting || m.state == State::Yielded) m.state = State::Running;
+    m.slice_end = std::chrono::steady_clock::now() + slice_;
     switch_in(k);
     void* fake = nullptr;
     fiber_leaving(&fake, m.stack, kStack);
@@ -228,13 +251,14 @@ class Turns {
   }
 
   // The next member after `last` (in order, wrapping) that can run: one not started yet,
-  // or one whose update is answered; -1 if none.
+  // one that handed the turn on, or one whose update is answered; -1 if none.
   int runnable_after(size_t last) const {
     const size_t n = members_.size();
     for (size_t i = 1; i <= n; ++i) {
       const size_t j = (last + i) % n;
       const Member& m = members_[j];
-      if (m.state == State::Waiting || (m.state == State::Asked && m.answered)) return static_cast<int>(j);
+      if (m.state == State::Waiting || m.state == State::Yielded || (m.state == State::Asked && m.answered))
+        return static_cast<int>(j);
     }
     return -1;
   }
@@ -280,6 +304,7 @@ class Turns {
   size_t scheduler_stack_size_ = 0;
   const std::function<void(size_t)>* body_ = nullptr;
   int64_t batched_ = 0, sequential_ = 0;
+  std::chrono::milliseconds slice_;
 };
 
 // A member's agent: the real one, whose updates go through the turns.
@@ -337,7 +362,7 @@ PopulationSummary train_population(const config::RunConfig& config, const Popula
   const size_t S = options.seeds.size();
   PopulationSummary sum;
   sum.members.resize(S);
-  Turns turns(S);
+  Turns turns(S, options.turn_slice);
   const auto t0 = std::chrono::steady_clock::now();
   for (size_t k = 0; k < S; ++k) {
     sum.members[k].seed = options.seeds[k];

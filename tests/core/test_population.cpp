@@ -244,16 +244,19 @@ void expect_same_run(const fs::path& a, const fs::path& b) {
 // counter) or a population's update that differs from a lone one: the members' logs equal
 // lone runs' byte for byte, for batched heads (CartPole spl; the gridworld's qr with its
 // leaky-ReLU extractor and gradient clip) and one updated member by member (iqn, which
-// also draws from the global generator every step).
+// also draws from the global generator every step), handing the turn on at every update
+// (turn_slice 0) and after its default slice.
 TEST(Population, MembersEqualLoneRunsByteForByte) {
-  for (const std::string preset : {"spl", "iqn", "gridworld/qr"}) {
-    SCOPED_TRACE(preset);
+  const std::vector<std::pair<std::string, int>> cases = {{"spl", 200}, {"iqn", 0}, {"iqn", 200}, {"gridworld/qr", 200}};
+  for (const auto& [preset, slice_ms] : cases) {
+    SCOPED_TRACE(preset + ", turn_slice " + std::to_string(slice_ms) + " ms");
     const auto cfg = cartpole(preset, 12);
     const fs::path dir = fresh_dir(preset.substr(preset.find('/') + 1));
     st::PopulationOptions p;
     p.out_dir = (dir / "pop").string();
     p.seeds = {0, 1, 2};
     p.quiet = true;
+    p.turn_slice = std::chrono::milliseconds(slice_ms);
     const st::PopulationSummary sum = st::train_population(cfg, p);
     for (const auto& m : sum.members) EXPECT_EQ(m.error, "") << m.seed;
     if (preset != "iqn") {

@@ -13,14 +13,16 @@
 // test_population.cpp). The global torch generator is saved and restored per member at
 // every turn, so each member draws from it as it would alone. Agents whose updates cannot
 // be batched (DDPG, SAC, and DQN heads that are not row-wise: iqn, fqf, ndqfn, spl at
-// random fractions) take the same turns and update one after another: the same results,
-// without the batching's speed.
+// random fractions) update at once, each member on its own, and hand the turn on after
+// PopulationOptions::turn_slice of their own run: the same results, without the
+// batching's speed.
 //
 // A member that fails (a refused resume, an error in its run) or diverges (the divergence
 // watch) leaves the population; the others go on.
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -38,6 +40,9 @@ struct PopulationOptions {
   // sweep asks for: some of a group's runs may have been cut off, others not started).
   bool resume_existing = false;
   bool quiet = false;           // no lines when members finish
+  // A member whose updates cannot be batched hands the turn on after running this long
+  // (0: at every update).
+  std::chrono::milliseconds turn_slice{200};
   const std::atomic<int>* stop = nullptr;  // as TrainOptions::stop, for every member
   // As TrainOptions (tests); make_agent's agent is wrapped for the population.
   std::function<std::unique_ptr<envs::Env>(const config::RunConfig&)> make_env;
@@ -57,7 +62,7 @@ struct PopulationSummary {
   int64_t updates = 0;              // all members' updates made in this invocation
   double updates_per_second = 0.0;  // of all members together, over the wall time
   int64_t batched_rounds = 0;       // population updates computed as one batch ...
-  int64_t sequential_rounds = 0;    // ... and member by member
+  int64_t sequential_rounds = 0;    // ... and member updates computed on their own
 };
 
 // "0-7", "0,2,5" or "3" -> the seeds; raises std::invalid_argument naming the bad part.

@@ -110,9 +110,9 @@ int train_population(const TrainArgs& a, const splinerl::config::RunConfig& cfg)
   if (a.resume_existing && a.config.empty()) throw std::runtime_error("--continue needs --config FILE");
   if (!a.quiet && !a.resume && !agents::population_batches(cfg)) {
     std::cerr << "splinerl: note: " << cfg.run.agent << " with head \"" << cfg.head.kind
-              << "\" does not batch (agents::population_batches): the members update one after another, which is "
-                 "slower than separate runs; a population helps DQN with expected, qr, ncqr, mm or spl (uniform "
-                 "fractions) heads\n";
+              << "\" does not batch (agents::population_batches): the members take turns on one core, each at "
+                 "about the speed of a separate run; a population is faster than separate runs only for DQN with "
+                 "expected, qr, ncqr, mm or spl (uniform fractions) heads\n";
   }
   train::PopulationOptions opt;
   opt.out_dir = a.out;

@@ -103,7 +103,7 @@ const std::vector<std::string>& agent_names();
 // Whether agents of this configuration batch in a population (DqnAgent::batchable, decided
 // from the configuration alone): DQN with a row-wise head (expected, qr, ncqr, mm, spl at
 // uniform fractions), a ReLU or leaky-ReLU extractor and agent.risk = "mean". A population of other
-// agents updates its members one after another.
+// agents runs its members in turns (train::PopulationOptions::turn_slice), each updating on its own.
 bool population_batches(const config::RunConfig& config);
 
 }  // namespace splinerl::agents

@@ -39,12 +39,12 @@ class FlatParameters {
   int64_t numel() const { return numel_; }
   int64_t offset(size_t i) const { return offsets_[i]; }
   torch::Tensor values() const { return values_; }
-  torch::Tensor grads() const { return grads_; }
+  torch::Tensor grads() const { return grads_; }  // the gradients as of the last bind()
   float* value_data() { return values_.data_ptr<float>(); }
   // Parameter i's part of `flat`, any [numel()] buffer laid out as values() (an
   // optimizer's state), viewed in the parameter's shape.
   torch::Tensor slot(const torch::Tensor& flat, size_t i) const;
-  float* grad_data() { return grads_.data_ptr<float>(); }
+  float* grad_data() { return grads_.data_ptr<float>(); }  // likewise
 
   // Ties every parameter and gradient to the buffers again where something untied it;
   // returns whether anything had to be tied. A gradient that a backward pass made after

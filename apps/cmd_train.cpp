@@ -146,7 +146,7 @@ int train_population(const TrainArgs& a, const splinerl::config::RunConfig& cfg)
   }
   std::cout << "population of " << p.members.size() << ": " << p.updates << " updates in " << p.wall_seconds << " s, "
             << p.updates_per_second << " updates/s (" << p.batched_rounds << " batched rounds, " << p.sequential_rounds
-            << " member by member)\n";
+            << " member updates on their own)\n";
   return status;
 }
 

@@ -2,13 +2,8 @@
 // every product and sum below is rounded on its own, as the ATen operation it stands for.
 #include "cosine_kernels.h"
 
-// The loops over [B, T, F] are also compiled for AVX2, chosen at load time where the CPU
-// has it: the same IEEE operations per element either way (no FMA), so the same bits.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SPLINERL_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define SPLINERL_VECTOR_CLONES
-#endif
+// The loops over [B, T, F] are also compiled for AVX2 (the same bits, vector_clones.h).
+#include "../common/vector_clones.h"
 
 namespace splinerl::heads::kernels {
 

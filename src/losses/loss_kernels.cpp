@@ -5,13 +5,8 @@
 #include <cmath>
 
 // The two loops over every (prediction, target) pair are also compiled for AVX2 (8 floats
-// a vector instead of SSE2's 4), chosen at load time where the CPU has it. Each element is
-// the same IEEE operations either way (no FMA: -ffp-contract=off), so the bits agree.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SPLINERL_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define SPLINERL_VECTOR_CLONES
-#endif
+// a vector instead of SSE2's 4; the same bits, vector_clones.h).
+#include "../common/vector_clones.h"
 
 namespace splinerl::losses::kernels {
 

@@ -140,7 +140,11 @@ class Turns {
     }
   }
 
-  void attach(size_t k, agents::Agent* agent) { members_[k].agent = agent; }
+  void attach(size_t k, agents::Agent* agent) {
+    members_[k].agent = agent;
+    auto* d = dynamic_cast<agents::DqnAgent*>(agent);
+    members_[k].dqn = d && d->batchable() ? d : nullptr;  // decided by the configuration alone
+  }
   // In member k: waits until every member still training has asked for an update, then
   // returns k's. A member whose updates cannot be batched updates at once, on its own
   // generator (which is the global one while it runs), and hands the turn on only once
@@ -149,7 +153,7 @@ class Turns {
   // caches).
   agents::UpdateStats update(size_t k) {
     Member& me = members_[k];
-    if (!batchable(me.agent)) {
+    if (!me.dqn) {
       if (std::chrono::steady_clock::now() >= me.slice_end) {
         me.state = State::Yielded;
         fiber_leaving(&me.fake_stack, scheduler_stack_, scheduler_stack_size_);
@@ -187,17 +191,13 @@ class Turns {
     agents::UpdateStats result;
     std::exception_ptr error;
     agents::Agent* agent = nullptr;
+    agents::DqnAgent* dqn = nullptr;  // the agent when its updates batch, else nullptr
     Generator generator;  // the global torch generator's state while this member is out
     ucontext_t context;
     void* stack = nullptr;
     void* fake_stack = nullptr;  // AddressSanitizer's, while this member is switched out
     std::chrono::steady_clock::time_point slice_end;  // unbatched members: when to hand on
   };
-
-  static bool batchable(agents::Agent* a) {
-    auto* d = dynamic_cast<agents::DqnAgent*>(a);
-    return d && d->batchable();
-  }
 
   static void entry(unsigned hi, unsigned lo, unsigned k) {
     auto* self = reinterpret_cast<Turns*>((static_cast<uintptr_t>(hi) << 32) | lo);
@@ -263,38 +263,24 @@ class Turns {
     return -1;
   }
 
-  // The update every member asked for: one batched computation when every one is a
-  // batchable DQN agent, else member by member (each with its own generator).
+  // The update every member asked for, as one batched computation. Only members whose
+  // updates batch ask (update()); the others update on their own.
   void compute() {
     std::vector<size_t> asked;
-    for (size_t j = 0; j < members_.size(); ++j) {
-      if (members_[j].state == State::Asked && !members_[j].answered) asked.push_back(j);
-    }
     std::vector<agents::DqnAgent*> dqn;
-    for (size_t j : asked) {
-      auto* d = dynamic_cast<agents::DqnAgent*>(members_[j].agent);
-      if (d && d->batchable()) dqn.push_back(d);
-    }
-    if (dqn.size() == asked.size()) {
-      try {
-        std::vector<agents::UpdateStats> r = agents::DqnAgent::update_population(dqn);
-        for (size_t i = 0; i < asked.size(); ++i) members_[asked[i]].result = std::move(r[i]);
-      } catch (...) {
-        for (size_t j : asked) members_[j].error = std::current_exception();
+    for (size_t j = 0; j < members_.size(); ++j) {
+      if (members_[j].state == State::Asked && !members_[j].answered) {
+        asked.push_back(j);
+        dqn.push_back(members_[j].dqn);
       }
-      ++batched_;
-    } else {
-      for (size_t j : asked) {
-        switch_in(j);
-        try {
-          members_[j].result = members_[j].agent->update();
-        } catch (...) {
-          members_[j].error = std::current_exception();
-        }
-        switch_out(j);
-      }
-      ++sequential_;
     }
+    try {
+      std::vector<agents::UpdateStats> r = agents::DqnAgent::update_population(dqn);
+      for (size_t i = 0; i < asked.size(); ++i) members_[asked[i]].result = std::move(r[i]);
+    } catch (...) {
+      for (size_t j : asked) members_[j].error = std::current_exception();
+    }
+    ++batched_;
     for (size_t j : asked) members_[j].answered = true;
   }
 

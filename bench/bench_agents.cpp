@@ -254,6 +254,8 @@ int profile(const std::string& which, int updates, bool by_caller) {
 const std::vector<std::pair<std::string, std::vector<std::string>>> kCombos = {
     {"ddpg", {"expected", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl"}},
     {"sac", {"expected", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl"}},
+    // The DQN presets at bench_dqn's sizes, for their floors (docs/benchmarks.md, "Floors").
+    {"cartpole", {"dqn", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl"}},
 };
 
 }  // namespace

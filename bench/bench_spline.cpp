@@ -13,6 +13,11 @@
 //   SplineOnly6:   the six-tensor spline_quantiles on five leaves, default outputs.
 //   SplTarget / QrTarget: a target-network pass under NoGradGuard: the linear layer, the
 //                  quantiles and the mean (the exact integral for SPL, the average for QR).
+//   SplineInUpdate/train|target/N: the two spline calls of one CartPole SPL update (batch
+//                  32 x 2 actions = 64 rows, K = 8) on leaves, no linear layer: the Train
+//                  pass (quantiles with the saved partials, then backward) and the target
+//                  pass (quantiles and the exact mean, no gradient). N = 1 against N = 8
+//                  splits a row's cost (its knots, and the mean's integral) from a query's.
 // Each training iteration drops the gradients (zero_grad with set_to_none), as a training
 // step does. Results and the SPL/QR ratios: docs/benchmarks.md ("Spline vs QR head").
 #include <benchmark/benchmark.h>
@@ -162,6 +167,27 @@ void BM_QrTarget(benchmark::State& state) {
   }
 }
 
+void BM_SplineInUpdate(benchmark::State& state, bool train) {
+  constexpr int64_t kRows = 32, K = 8;
+  const int64_t N = state.range(0);
+  torch::manual_seed(0);
+  torch::Tensor leaf = torch::randn({kRows, kActions, 3 * K + 1}).requires_grad_(train);
+  const torch::Tensor tau = tau_hat(N);
+  const dist::SplineQuery query = head_query(!train);
+  for (auto _ : state) {
+    if (train) {
+      leaf.mutable_grad().reset();
+      const dist::SplineQuantiles q = dist::spline_quantiles_packed(leaf, tau, {}, query);
+      q.quantiles.sum().backward();
+      benchmark::DoNotOptimize(leaf.grad().data_ptr());
+    } else {
+      torch::NoGradGuard no_grad;
+      const dist::SplineQuantiles q = dist::spline_quantiles_packed(leaf, tau, {}, query);
+      benchmark::DoNotOptimize(q.mean.data_ptr());
+    }
+  }
+}
+
 // (K, N): K in {8, 32}, N in {8, 24, 32}. The QR head ignores K; it is listed with the same
 // pairs so that every SPL row has its QR row beside it.
 void args(benchmark::internal::Benchmark* b) {
@@ -179,6 +205,8 @@ BENCHMARK(BM_SplineOnly)->Apply(args);
 BENCHMARK(BM_SplineOnly6)->Apply(args);
 BENCHMARK(BM_QrTarget)->Apply(args);
 BENCHMARK(BM_SplTarget)->Apply(args);
+BENCHMARK_CAPTURE(BM_SplineInUpdate, train, true)->Arg(1)->Arg(8)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SplineInUpdate, target, false)->Arg(1)->Arg(8)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -8,7 +8,7 @@
 //                           their shapes and operand layouts, from one update), alone, on
 //                           preallocated operands (at::mm_out / at::addmm_out)
 //
-// Run: ./build/bench/bench_agents [--benchmark_filter=...]
+// Run: ./build/bench/bench_agents [--benchmark_filter=...] [--one-row: the spline one row at a time]
 // Profile one update's operators (self time per operator, from ATen's RecordFunction
 // callbacks; the shares, not the absolute times, are what to read, since the callbacks
 // themselves cost time):
@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "one_row_flag.h"
 #include "splinerl/agents/agent.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
@@ -263,6 +264,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>> kCombos = {
 int main(int argc, char** argv) {
   splinerl::configure_allocator();
   benchmark::AddCustomContext("malloc", splinerl::malloc_in_use());  // cmake/Tcmalloc.cmake
+  take_one_row_flag(argc, argv);
   std::string which;
   int updates = 2000;
   bool by_caller = false;

@@ -1,10 +1,11 @@
 // DQN update cost for every CartPole preset's head (Table 2 network: [128, 128], batch 32,
-// 2 actions), one thread. Run: ./build/bench/bench_dqn
+// 2 actions), one thread. Run: ./build/bench/bench_dqn [--one-row: the spline one row at a time]
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
 #include <random>
 
+#include "one_row_flag.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
@@ -140,6 +141,7 @@ void BM_ZeroGrad(benchmark::State& state, bool fused) {
 int main(int argc, char** argv) {
   splinerl::configure_allocator();
   benchmark::AddCustomContext("malloc", splinerl::malloc_in_use());  // cmake/Tcmalloc.cmake
+  take_one_row_flag(argc, argv);
   for (std::string p : {"dqn", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl", "spl1", "ndqfn1", "spl-rnd", "ndqfn-uni"}) {
     benchmark::RegisterBenchmark(("update/" + p).c_str(), BM_DqnUpdate, p)->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark(("act/" + p).c_str(), BM_Act, p)->Unit(benchmark::kMicrosecond);

@@ -18,12 +18,14 @@
 //                  pass (quantiles with the saved partials, then backward) and the target
 //                  pass (quantiles and the exact mean, no gradient). N = 1 against N = 8
 //                  splits a row's cost (its knots, and the mean's integral) from a query's.
+// --one-row runs the forward kernel one row at a time instead of in groups of four.
 // Each training iteration drops the gradients (zero_grad with set_to_none), as a training
 // step does. Results and the SPL/QR ratios: docs/benchmarks.md ("Spline vs QR head").
 #include <benchmark/benchmark.h>
 
 #include <vector>
 
+#include "one_row_flag.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/distributions/spline.h"
 
@@ -214,6 +216,7 @@ int main(int argc, char** argv) {
   splinerl::configure_allocator();
   benchmark::AddCustomContext("malloc", splinerl::malloc_in_use());  // cmake/Tcmalloc.cmake
   torch::set_num_threads(1);
+  take_one_row_flag(argc, argv);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -12,8 +12,12 @@
 // instead of recomputing anything. The graph gets one node (SplineFunctionBackward) whose
 // inputs are params and tau, so a head's linear output receives its gradient as one tensor.
 // Non-finite logits are detected inside the forward kernel (a NaN-propagating sum per row)
-// and reported afterwards by a scan that names the argument.
+// and reported afterwards by a scan that names the argument. The forward kernel takes rows
+// four at a time where it can (forward_lanes, "Four rows at once"), with the bits of the
+// one-row code it transliterates.
 #include "splinerl/distributions/spline.h"
+
+#include "../common/vector_clones.h"
 
 #include <ATen/Parallel.h>
 #include <c10/util/SmallVector.h>
@@ -25,10 +29,12 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <mutex>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace splinerl::distributions {
@@ -182,13 +188,36 @@ struct Params {
 //   scale [1]         exp(alpha) (Eq. 13), or softplus(alpha)
 //   phi [4K]          only with the mean and a gradient: per bin Phi, dPhi/dg, dPhi/dd_k,
 //                     dPhi/dd_{k+1} (see bin_phi)
-struct Row {
-  double *sw, *sh, *x, *y, *d, *sig, *scale, *phi;
-  Row(double* b, int64_t K)
-      : sw(b), sh(b + K), x(b + 2 * K), y(b + 3 * K + 1), d(b + 4 * K + 2), sig(b + 5 * K + 3),
-        scale(b + 6 * K + 2), phi(b + 6 * K + 3) {}
-  static int64_t size(int64_t K, bool with_phi) { return 6 * K + 3 + (with_phi ? 4 * K : 0); }
+// Rows that the four-row forward kernel wrote are interleaved in the saved tensor: element
+// e of lane l of a group at 4 e + l. RowAt<4> reads one such row through Span<4>; RowAt<1>
+// (Row) is a contiguous row with plain pointers.
+template <int kStride>
+struct Span {
+  double* p;
+  double& operator[](int64_t i) const { return p[i * kStride]; }
+  double& operator*() const { return *p; }
+  Span operator+(int64_t i) const { return {p + i * kStride}; }
 };
+
+template <int kStride>
+struct RowAt {
+  using Ptr = std::conditional_t<kStride == 1, double*, Span<kStride>>;
+  Ptr sw, sh, x, y, d, sig, scale, phi;
+  RowAt(double* b, int64_t K)
+      : sw(at(b, 0)), sh(at(b, K)), x(at(b, 2 * K)), y(at(b, 3 * K + 1)), d(at(b, 4 * K + 2)),
+        sig(at(b, 5 * K + 3)), scale(at(b, 6 * K + 2)), phi(at(b, 6 * K + 3)) {}
+  static int64_t size(int64_t K, bool with_phi) { return 6 * K + 3 + (with_phi ? 4 * K : 0); }
+
+ private:
+  static Ptr at(double* b, int64_t offset) {
+    if constexpr (kStride == 1) {
+      return b + offset;
+    } else {
+      return Ptr{b + offset * kStride};
+    }
+  }
+};
+using Row = RowAt<1>;
 
 // Gradient accumulators with respect to a row's normalized knots.
 struct Grad {
@@ -291,7 +320,8 @@ struct BinValue {
 struct BinPoint {
   double inv_W, H, g, th, t, d0, d1, c, inv_den, ratio;  // ratio = the rational part of f
 };
-inline BinPoint bin_point(const Row& r, int64_t k, double tau) {
+template <class R>
+inline BinPoint bin_point(const R& r, int64_t k, double tau) {
   BinPoint p;
   const double xk = r.x[k];
   p.inv_W = 1.0 / (r.x[k + 1] - xk);
@@ -309,8 +339,8 @@ inline BinPoint bin_point(const Row& r, int64_t k, double tau) {
   return p;
 }
 
-template <bool kSlope>
-inline BinValue eval_bin(const Row& r, int64_t k, double tau) {
+template <bool kSlope, class R>
+inline BinValue eval_bin(const R& r, int64_t k, double tau) {
   const BinPoint p = bin_point(r, k, tau);
   BinValue e;
   e.f = r.y[k] + p.ratio;
@@ -325,7 +355,8 @@ inline BinValue eval_bin(const Row& r, int64_t k, double tau) {
 
 // Eq. 11 inside bin k with its partial derivatives: returns f and writes, into part[0..6],
 // df/dx_k, df/dx_{k+1}, df/dy_k, df/dy_{k+1}, df/dd_k, df/dd_{k+1} and df/dtau.
-inline double eval_bin_partials(const Row& r, int64_t k, double tau, double* part) {
+template <class R>
+inline double eval_bin_partials(const R& r, int64_t k, double tau, double* part) {
   const BinPoint p = bin_point(r, k, tau);
   const double inv_W = p.inv_W, H = p.H, g = p.g, th = p.th, t = p.t, d0 = p.d0, c = p.c;
   const double inv_den = p.inv_den, ratio = p.ratio;
@@ -348,7 +379,8 @@ inline double eval_bin_partials(const Row& r, int64_t k, double tau, double* par
 }
 
 // Adds coef * (partials of f in bin k) to the knot gradients; returns coef * df/dtau.
-inline double add_partials(const Grad& gr, int64_t k, const double* part, double coef) {
+template <class P>
+inline double add_partials(const Grad& gr, int64_t k, const P& part, double coef) {
   gr.gx[k] += coef * part[0];
   gr.gx[k + 1] += coef * part[1];
   gr.gy[k] += coef * part[2];
@@ -471,7 +503,8 @@ inline Phi bin_phi(double g, double d0, double d1) {
 
 // Integral of f over the whole of bin k, W (y_k + H Phi), and its knot gradient (times
 // coef) from Phi and its partials.
-inline void full_bin_grad(const Row& r, const Grad& gr, int64_t k, const Phi& phi, double coef) {
+template <class R>
+inline void full_bin_grad(const R& r, const Grad& gr, int64_t k, const Phi& phi, double coef) {
   const double W = r.x[k + 1] - r.x[k], H = r.y[k + 1] - r.y[k], g = H / W;
   // g = H / W: dg/dH = 1 / W, dg/dW = -g / W.
   const double dI_dW = r.y[k] + H * phi.v - H * g * phi.dg;
@@ -519,7 +552,8 @@ inline double integrate_all(const Row& r, int64_t K, double* work) {
 // Gauss-Legendre. With `gr`, adds coef * d(integral)/d(knots) to it; the cut bin's exact
 // derivative with respect to its lower edge is taken, so the gradient is that of the
 // number computed.
-inline double integrate_to(const Row& r, const Grad* gr, int64_t K, double a, const Quadrature& q,
+template <class R>
+inline double integrate_to(const R& r, const Grad* gr, int64_t K, double a, const Quadrature& q,
                            double coef) {
   double total = 0.0;
   const size_t n = q.nodes.size();
@@ -563,10 +597,10 @@ inline double integrate_to(const Row& r, const Grad* gr, int64_t K, double a, co
 
 // Chains knot gradients back to the packed logits `out` [3K+1] (softmax, cumulative sums,
 // softplus); alpha's and beta's entries are written by the caller.
-template <typename T>
-inline void knots_to_logits(const Params& p, const Row& r, const Grad& gr, T* out, double* tmp) {
+template <typename T, class R>
+inline void knots_to_logits(const Params& p, const R& r, const Grad& gr, T* out, double* tmp) {
   const int64_t K = p.K;
-  auto chain = [&](const double* gknot, const double* s, double c, T* o) {
+  auto chain = [&](const double* gknot, const auto& s, double c, T* o) {
     // knot_k = sum_{j<k} w_j for 1 <= k <= K-1 (knot_0 and knot_K are constants)
     double acc = 0.0;
     for (int64_t j = K - 1; j >= 0; --j) {
@@ -602,6 +636,7 @@ struct Job {
   bool want_mean = false;
   double cvar_alpha = -1.0;  // <= 0: no CVaR
   int order = 32;
+  bool lanes = false;  // the forward kernel ran rows 0 .. M / 4 * 4 - 1 in four-row groups
 };
 
 // What the forward pass keeps per row for backward: the knots (Row), then per query
@@ -623,18 +658,369 @@ struct Outputs {
   T *x = nullptr, *y = nullptr, *d = nullptr;
 };
 
+// ---------------------------------------------------------------------------------------
+// Four rows at once (issue 19)
+// ---------------------------------------------------------------------------------------
+// The forward kernel's row work (build_row, the queries of eval_bin / eval_bin_partials,
+// integrate_all), written over four rows at a time: each double of the scalar code becomes
+// a 4-vector (GCC's vector extension: AVX2 where the CPU has it, two SSE2 halves
+// otherwise) holding that double of four rows, and each operation is the scalar code's, in
+// its order, lane by lane. IEEE arithmetic, sqrt, comparisons and selects are exact per
+// lane and no multiply-add is fused (neither target has FMA enabled), so every row gets
+// the bits of the scalar kernel; tests/core/test_spline.cpp holds the two together. The
+// transcendentals keep their assignment: element i of a length-n array goes through
+// libmvec exactly where apply_fn sends it there (i < n rounded down to 4, on AVX2 + FMA),
+// which is sound because a libmvec lane depends on its own input alone; the others go
+// through scalar libm, lane by lane. Rows are a chunk's four latency-bound chains side by
+// side, so the core overlaps them: the scalar kernel runs one row's chain at a time.
+//
+// Layout: a group's block of 4 S doubles holds its rows interleaved, element e of lane l
+// at 4 e + l (RowAt<4> reads one row of it); `in` and the queries are [.][4] the same way.
+
+// Every function below that takes or returns a vector is always inlined (into the clones of
+// forward_lanes), so none is ever called across the vector ABI that -Wpsabi warns about.
+// (GCC reports it at the end of the file, so the pragma holds to there.)
+#pragma GCC diagnostic ignored "-Wpsabi"
+using v4d = double __attribute__((vector_size(32)));
+using v4l = long long __attribute__((vector_size(32)));
+
+[[gnu::always_inline]] inline v4d vld(const double* p) {
+  v4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+[[gnu::always_inline]] inline void vst(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
+[[gnu::always_inline]] inline v4d vset(double s) { return v4d{s, s, s, s}; }
+// std::max(a, b) is (a < b) ? b : a and std::min(a, b) is (b < a) ? b : a.
+[[gnu::always_inline]] inline v4d vmax(v4d a, v4d b) { return a < b ? b : a; }
+[[gnu::always_inline]] inline v4d vmin(v4d a, v4d b) { return b < a ? b : a; }
+[[gnu::always_inline]] inline v4d vabs(v4d a) {
+  const long long m = std::numeric_limits<long long>::max();
+  return (v4d)((v4l)a & v4l{m, m, m, m});
+}
+
+// apply_fn on the [n][4] elements of an interleaved array: element i of every lane through
+// libmvec where apply_fn would send element i of one row there.
+template <Fn F>
+inline void apply_fn_lanes(double* v, int64_t n) {
+  int64_t done = 0;
+#ifdef SPLINERL_SPLINE_MVEC
+  if (kHaveAvx2 && n >= 4) {
+    done = n & ~int64_t{3};
+    if constexpr (F == Fn::Exp) mvec_exp(v, 4 * done);
+    if constexpr (F == Fn::Log1p) mvec_log1p(v, 4 * done);
+    if constexpr (F == Fn::Atan) mvec_atan(v, 4 * done);
+  }
+#endif
+  for (int64_t i = 4 * done; i < 4 * n; ++i) {
+    if constexpr (F == Fn::Exp) v[i] = std::exp(v[i]);
+    if constexpr (F == Fn::Log1p) v[i] = std::log1p(v[i]);
+    if constexpr (F == Fn::Atan) v[i] = std::atan(v[i]);
+  }
+}
+
+// A group's knots: Row's arrays, each [.][4] (where RowAt<4> of the group's lane 0 starts them).
+struct RowLanes {
+  double *sw, *sh, *x, *y, *d, *sig, *scale, *phi;
+  explicit RowLanes(const RowAt<4>& r)
+      : sw(r.sw.p), sh(r.sh.p), x(r.x.p), y(r.y.p), d(r.d.p), sig(r.sig.p), scale(r.scale.p), phi(r.phi.p) {}
+};
+
+// softmax_knots, four rows.
+[[gnu::always_inline]] inline v4d softmax_knots_lanes(const double* l, int64_t K, double min_v, double* s,
+                                                      double* knot) {
+  v4d mx = vld(l), chk = vset(0.0);
+  for (int64_t i = 0; i < K; ++i) {
+    const v4d v = vld(l + 4 * i);
+    chk += v - v;
+    mx = vmax(mx, v);
+  }
+  for (int64_t i = 0; i < K; ++i) vst(s + 4 * i, vld(l + 4 * i) - mx);
+  apply_fn_lanes<Fn::Exp>(s, K);
+  v4d sum = vset(0.0);
+  for (int64_t i = 0; i < K; ++i) sum += vld(s + 4 * i);
+  const v4d inv = 1.0 / sum;
+  const double c = 1.0 - min_v * K;
+  for (int64_t i = 0; i < K; ++i) vst(s + 4 * i, vld(s + 4 * i) * inv);
+  v4d acc = vset(0.0);
+  vst(knot, vset(0.0));
+  for (int64_t k = 1; k < K; ++k) {
+    acc += min_v + c * vld(s + 4 * (k - 1));
+    vst(knot + 4 * k, acc);
+  }
+  vst(knot + 4 * K, vset(1.0));
+  return chk;
+}
+
+// build_row, four rows: in [3K+1][4].
+[[gnu::always_inline]] inline v4d build_row_lanes(const Params& p, const double* in, const RowLanes& r) {
+  const int64_t K = p.K;
+  v4d chk = softmax_knots_lanes(in, K, p.min_w, r.sw, r.x);
+  chk += softmax_knots_lanes(in + 4 * K, K, p.min_h, r.sh, r.y);
+  vst(r.d, vset(p.bound_d));
+  vst(r.d + 4 * K, vset(p.bound_d));
+  const double* dl = in + 4 * (2 * K);
+  double* e = r.sig;
+  double* lg = r.d + 4;
+  for (int64_t k = 0; k + 1 < K; ++k) {
+    const v4d v = vld(dl + 4 * k);
+    chk += v - v;
+    vst(e + 4 * k, -vabs(v));
+  }
+  apply_fn_lanes<Fn::Exp>(e, K - 1);
+  std::memcpy(lg, e, sizeof(double) * 4 * (K - 1));
+  apply_fn_lanes<Fn::Log1p>(lg, K - 1);
+  for (int64_t k = 0; k + 1 < K; ++k) {
+    const v4d v = vld(dl + 4 * k), ek = vld(e + 4 * k);
+    const v4d inv = 1.0 / (1.0 + ek);
+    vst(lg + 4 * k, vld(lg + 4 * k) + (p.min_d + vmax(v, vset(0.0))));
+    vst(e + 4 * k, v >= 0.0 ? inv : ek * inv);
+  }
+  const v4d alpha = vld(in + 4 * (3 * K - 1)), beta = vld(in + 4 * (3 * K));
+  chk += (alpha - alpha) + (beta - beta);
+  for (int l = 0; l < 4; ++l) {  // scalar libm, as build_row
+    const double a = alpha[l];
+    r.scale[l] = p.softplus_scale ? std::max(a, 0.0) + std::log1p(std::exp(-std::abs(a))) : std::exp(a);
+  }
+  if (p.absolute_d) {
+    const v4d inv = 1.0 / vld(r.scale);
+    for (int64_t k = 0; k <= K; ++k) vst(r.d + 4 * k, vld(r.d + 4 * k) * inv);
+  }
+  return chk;
+}
+
+// bin_point and eval_bin_partials, four rows, each lane in its own bin kb[l].
+struct BinLanes {
+  v4d xk, xk1, yk, yk1, d0, d1;
+};
+[[gnu::always_inline]] inline BinLanes gather_bin(const RowLanes& r, const v4l& kb) {
+  BinLanes b;
+  for (int l = 0; l < 4; ++l) {
+    const int64_t k = 4 * kb[l] + l;
+    b.xk[l] = r.x[k];
+    b.xk1[l] = r.x[k + 4];
+    b.yk[l] = r.y[k];
+    b.yk1[l] = r.y[k + 4];
+    b.d0[l] = r.d[k];
+    b.d1[l] = r.d[k + 4];
+  }
+  return b;
+}
+
+// f at tau, and with `part` its seven partial derivatives (eval_bin_partials' order).
+[[gnu::always_inline]] inline v4d eval_bin_lanes(const BinLanes& b, v4d tau, v4d* part) {
+  const v4d inv_W = 1.0 / (b.xk1 - b.xk);
+  const v4d H = b.yk1 - b.yk;
+  const v4d g = H * inv_W;
+  const v4d th0 = tau >= b.xk1 ? vset(1.0) : (tau - b.xk) * inv_W;
+  const v4d th = vmin(vset(1.0), vmax(vset(0.0), th0));
+  const v4d t = th * (1.0 - th);
+  const v4d d0 = b.d0, d1 = b.d1;
+  const v4d c = d0 + d1 - 2.0 * g;
+  const v4d inv_den = 1.0 / (g + c * t);
+  const v4d ratio = H * (g * th * th + d0 * t) * inv_den;
+  if (part) {
+    const v4d omt = 1.0 - 2.0 * t;
+    const v4d one_m_2th = 1.0 - 2.0 * th;
+    const v4d dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
+    const v4d dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
+    const v4d dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
+    const v4d dth = dr_dth * inv_W;
+    const v4d df_dW = dr_dW - dth * th;
+    part[0] = -dth - df_dW;
+    part[1] = df_dW;
+    part[2] = 1.0 - dr_dH;
+    part[3] = dr_dH;
+    part[4] = (H - ratio) * t * inv_den;
+    part[5] = -ratio * t * inv_den;
+    part[6] = dth;
+  }
+  return b.yk + ratio;
+}
+
+// integrate_all, four rows: both of bin_phi_j0's branches on every lane, each lane keeping
+// the one the scalar code takes. `work` holds 4 [K][4] arrays.
+template <bool kStore>
+[[gnu::always_inline]] inline v4d integrate_all_lanes(const RowLanes& r, int64_t K, double* work) {
+  double *g = work, *la = work + 4 * K, *ta = work + 8 * K, *den = work + 12 * K;
+  for (int64_t k = 0; k < K; ++k) {
+    const v4d x0 = vld(r.x + 4 * k), x1 = vld(r.x + 4 * k + 4), y0 = vld(r.y + 4 * k), y1 = vld(r.y + 4 * k + 4);
+    const v4d d0 = vld(r.d + 4 * k), d1 = vld(r.d + 4 * k + 4);
+    const v4d gk = (y1 - y0) / (x1 - x0);
+    vst(g + 4 * k, gk);
+    // use_series, then j0_argument on both signs of c.
+    const v4l series = vabs(d0 + d1 - 2.0 * gk) < 1e-2 * gk;
+    const v4d c = d0 + d1 - 2.0 * gk;
+    const v4d A = gk + 0.25 * c;
+    v4d sp, sn;
+    const v4d qp = c / A, qn = -c / A;
+    for (int l = 0; l < 4; ++l) {
+      sp[l] = std::sqrt(qp[l]);
+      sn[l] = std::sqrt(qn[l]);
+    }
+    const v4l pos = c > 0.0;
+    const v4d arg = pos ? sp * A * (2.0 + sp) * (0.5 / gk) : 0.5 * sn;
+    const v4d dk = pos ? A * sp : -(A * sn);
+    const v4d zero = vset(0.0);
+    vst(den + 4 * k, series ? zero : dk);
+    vst(la + 4 * k, series ? zero : (dk > 0.0 ? arg : zero));
+    vst(ta + 4 * k, series ? zero : (dk > 0.0 ? zero : arg));
+  }
+  apply_fn_lanes<Fn::Log1p>(la, K);
+  apply_fn_lanes<Fn::Atan>(ta, K);
+  v4d total = vset(0.0);
+  for (int64_t k = 0; k < K; ++k) {
+    const v4d gk = vld(g + 4 * k), d0 = vld(r.d + 4 * k), d1 = vld(r.d + 4 * k + 4);
+    const v4d dk = vld(den + 4 * k);
+    // j0_from
+    const v4d fv = dk > 0.0 ? vld(la + 4 * k) : vld(ta + 4 * k);
+    const v4d J0 = dk == 0.0 ? vset(0.0) : (dk > 0.0 ? fv / dk : 2.0 * fv / -dk);
+    // bin_phi_j0
+    const v4d c = d0 + d1 - 2.0 * gk;
+    const v4d inv_g = 1.0 / gk;
+    const v4d z = c * inv_g;
+    const v4l series = vabs(d0 + d1 - 2.0 * gk) < 1e-2 * gk;
+    static constexpr double m[] = {1.0,       1.0 / 6,    1.0 / 30,   1.0 / 140,
+                                   1.0 / 630, 1.0 / 2772, 1.0 / 12012};
+    v4d Gs = vset(m[6]), Ss = vset(m[6]), Gp = vset(0.0), Sp = vset(0.0);
+    for (int n = 5; n >= 0; --n) {
+      if constexpr (kStore) Gp = -Gs - z * Gp;
+      Gs = m[n] - z * Gs;
+    }
+    for (int n = 5; n >= 1; --n) {
+      if constexpr (kStore) Sp = -Ss - z * Sp;
+      Ss = m[n] - z * Ss;
+    }
+    const v4d e = d0 * inv_g - 1.0;
+    const v4d v_series = 0.5 * Gs + e * Ss;
+    const v4d A = gk + 0.25 * c;
+    const v4d G = gk * J0;
+    const v4d inv_c = 1.0 / c;
+    const v4d Rr = (1.0 - G) * inv_c;
+    const v4d v_closed = 0.5 * G + (d0 - gk) * Rr;
+    const v4d pv = series ? v_series : v_closed;
+    if constexpr (kStore) {
+      const v4d dg_s = (-0.5 * Gp * z - d0 * inv_g * Ss - e * Sp * z) * inv_g;
+      const v4d dd0_s = Ss * inv_g;
+      const v4d dc_s = (0.5 * Gp + e * Sp) * inv_g;
+      const v4d P = (1.0 + G) / (2.0 * A) - J0;
+      const v4d Pc = P * inv_c;
+      const v4d dg_f = -0.5 * P - Rr + (d0 - gk) * Pc;
+      const v4d dd0_f = Rr;
+      const v4d dc_f = 0.5 * gk * Pc - (d0 - gk) * (gk * Pc + Rr) * inv_c;
+      const v4d dg_c = series ? dg_s : dg_f, dd0_c = series ? dd0_s : dd0_f, dc = series ? dc_s : dc_f;
+      double* o = r.phi + 4 * (4 * k);
+      vst(o, pv);
+      vst(o + 4, dg_c - 2.0 * dc);
+      vst(o + 8, dd0_c + dc);
+      vst(o + 12, dc);
+    }
+    const v4d x0 = vld(r.x + 4 * k), x1 = vld(r.x + 4 * k + 4), y0 = vld(r.y + 4 * k), y1 = vld(r.y + 4 * k + 4);
+    total += (x1 - x0) * (y0 + (y1 - y0) * pv);
+  }
+  return total;
+}
+
+// Rows 4 g .. 4 g + 3 of the forward kernel (no slopes, CVaR or knots; K <= 48). in [3K+1][4]
+// and tau [N][4] as doubles; blk the group's block (the saved tensor's when `store`, else
+// scratch of Row::size(K, false) per row); work 4 [K][4] arrays. Writes q [N][4] (the
+// quantiles sc f + beta, before the cast to T), mean [4] and chk [4] (the rows' checks: 0,
+// or NaN for a row with a non-finite input). No vector crosses this function's boundary,
+// whose two clones differ in their vector ABI.
+SPLINERL_VECTOR_CLONES
+void forward_lanes(const Job& j, const double* in, const double* tau, double* blk, bool store, double* work,
+                   double* q, double* mean, double* chk_out) {
+  const int64_t K = j.p.K, N = j.N;
+  const RowLanes r(RowAt<4>(blk, K));
+  const v4d chk = build_row_lanes(j.p, in, r);
+  const v4d sc = vld(r.scale), sh = vld(in + 4 * (3 * K));
+  // The slots of query n (kQuerySlot doubles per lane) after the knots (and phi).
+  double* slots = blk + 4 * Row::size(K, store && j.want_mean);
+  for (int64_t n = 0; n < N; ++n) {
+    const v4d t = vld(tau + 4 * n);
+    // The bin: the number of inner knots <= tau (find_bin; the merge pass of sorted
+    // fractions lands on the same bin, the knots being non-decreasing).
+    v4l kb = {0, 0, 0, 0};
+    for (int64_t k = 1; k < K; ++k) kb -= (vld(r.x + 4 * k) <= t);
+    const BinLanes b = gather_bin(r, kb);
+    v4d f;
+    if (store) {
+      v4d part[7];
+      f = eval_bin_lanes(b, t, part);
+      double* slot = slots + 4 * (kQuerySlot * n);
+      vst(slot, v4d{static_cast<double>(kb[0]), static_cast<double>(kb[1]), static_cast<double>(kb[2]),
+                    static_cast<double>(kb[3])});
+      vst(slot + 4, f);
+      for (int i = 0; i < 7; ++i) vst(slot + 4 * (2 + i), part[i]);
+    } else {
+      f = eval_bin_lanes(b, t, nullptr);
+    }
+    vst(q + 4 * n, sc * f + sh);
+  }
+  if (j.want_mean) {
+    const v4d total = store ? integrate_all_lanes<true>(r, K, work) : integrate_all_lanes<false>(r, K, work);
+    vst(mean, sc * total + sh);
+  }
+  vst(chk_out, chk);
+}
+
+// Whether the four-row kernel serves a job (set_spline_lanes switches it off for tests).
+std::atomic<bool> g_lanes{true};
+
+template <typename T>
+bool lanes_serve(const Job& j, const Outputs<T>& o) {
+  return g_lanes.load(std::memory_order_relaxed) && j.M >= 4 && j.p.K <= 48 && !o.cvar && !o.slope && !o.x;
+}
+
+
 // Forward over all rows. `saved` [M, saved_row_size] receives the knots and the per-query
 // partials when a gradient will be needed (nullptr otherwise). Returns false when some
 // input was not finite.
+// Rows in groups of four through forward_lanes where it serves the job (j.lanes), the rest
+// one at a time; either way the same bits.
 template <typename T>
-bool forward_kernel(const Job& j, const T* in, const T* tau, const Outputs<T>& o, double* saved) {
+bool forward_kernel(Job& j, const T* in, const T* tau, const Outputs<T>& o, double* saved) {
   const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;
   const bool store = saved != nullptr;
   const int64_t S = store ? saved_row_size(j) : Row::size(K, false);
   const int64_t R = Row::size(K, store && j.want_mean);  // offset of the query slots
   const Quadrature* quad = j.cvar_alpha > 0 ? &quadrature(j.order) : nullptr;
   std::atomic<bool> finite{true};
-  at::parallel_for(0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
+  j.lanes = lanes_serve(j, o);
+  const int64_t grouped = j.lanes ? j.M / 4 * 4 : 0;
+  if (grouped > 0) {
+    at::parallel_for(0, grouped / 4, std::max<int64_t>(1, grain(N, K, j.order) / 4), [&](int64_t begin, int64_t end) {
+      // in [L][4], tau [N][4], q [N][4], mean [4], chk [4], integrate_all's work 4 [K][4],
+      // and without a saved tensor the group's block.
+      std::vector<double> buf(4 * L + 8 * N + 8 + 16 * K + (store ? 0 : 4 * S));
+      double *in4 = buf.data(), *tau4 = in4 + 4 * L, *q4 = tau4 + 4 * N, *mean4 = q4 + 4 * N;
+      double *chk4 = mean4 + 4, *work = chk4 + 4, *scratch = work + 16 * K;
+      for (int64_t n = 0; n < N && j.shared_tau; ++n) {
+        for (int l = 0; l < 4; ++l) tau4[4 * n + l] = static_cast<double>(tau[n]);
+      }
+      bool ok = true;
+      for (int64_t g = begin; g < end; ++g) {
+        const int64_t m0 = 4 * g;
+        for (int l = 0; l < 4; ++l) {
+          const T* pin = in + (m0 + l) * L;
+          for (int64_t e = 0; e < L; ++e) in4[4 * e + l] = static_cast<double>(pin[e]);
+          if (!j.shared_tau) {
+            for (int64_t n = 0; n < N; ++n) tau4[4 * n + l] = static_cast<double>(tau[(m0 + l) * N + n]);
+          }
+        }
+        forward_lanes(j, in4, tau4, store ? saved + m0 * S : scratch, store, work, q4, mean4, chk4);
+        for (int l = 0; l < 4; ++l) {
+          ok &= chk4[l] == 0.0;  // false for NaN
+          T* qr = o.q + (m0 + l) * N;
+          for (int64_t n = 0; n < N; ++n) qr[n] = static_cast<T>(q4[4 * n + l]);
+          if (o.mean) o.mean[m0 + l] = static_cast<T>(mean4[l]);
+        }
+      }
+      if (!ok) finite.store(false);
+    });
+  }
+  if (grouped == j.M) return finite.load();
+  at::parallel_for(grouped, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
     c10::SmallVector<double, 256> scratch((store ? 0 : S) + 4 * K);
     double* work = scratch.data() + (store ? 0 : S);  // integrate_all's
     bool ok = true;
@@ -712,21 +1098,20 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
     c10::SmallVector<double, 128> scratch(Grad::size(K) + K);
     const Grad gr(scratch.data(), K);
     double* tmp = scratch.data() + Grad::size(K);
-    for (int64_t m = begin; m < end; ++m) {
-      // The saved tensor is only read; Row holds mutable pointers for the forward pass.
-      const Row r(const_cast<double*>(saved + m * S), K);
+    // Row m of the saved tensor, contiguous or in a four-row group (see RowAt), and its
+    // query slots. The saved tensor is only read; rows hold mutable pointers for the forward.
+    auto row_body = [&](int64_t m, const auto& r, const auto& slots) {
       std::fill(scratch.begin(), scratch.begin() + Grad::size(K), 0.0);
       const double sc = *r.scale;
       double g_alpha = 0.0, g_beta = 0.0;
       bool any = false;
       if (g.q) {
         const T* up = g.q + m * N;
-        const double* slots = saved + m * S + R;
         for (int64_t n = 0; n < N; ++n) {
           const double u = static_cast<double>(up[n]);
           if (u == 0.0) continue;  // e.g. the actions not taken, after a gather
           any = true;
-          const double* slot = slots + kQuerySlot * n;
+          const auto slot = slots + kQuerySlot * n;
           // q = sc * f + beta
           const double gt = add_partials(gr, static_cast<int64_t>(slot[0]), slot + 2, u * sc);
           g_alpha += u * sc * slot[1];
@@ -739,7 +1124,7 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
         const double u = static_cast<double>(g.mean[m]), coef = u * sc;
         double total = 0.0;
         for (int64_t k = 0; k < K; ++k) {
-          const double* ph = r.phi + 4 * k;
+          const auto ph = r.phi + 4 * k;
           full_bin_grad(r, gr, k, Phi{ph[0], ph[1], ph[2], ph[3]}, coef);
           total += (r.x[k + 1] - r.x[k]) * (r.y[k] + (r.y[k + 1] - r.y[k]) * ph[0]);
         }
@@ -773,7 +1158,7 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
       T* o = gp + m * L;
       if (!any) {
         std::fill(o, o + L, T(0));
-        continue;
+        return;
       }
       knots_to_logits(j.p, r, gr, o, tmp);
       // Absolute derivatives: the unit square's d_k = a_k / scale also moves with the
@@ -787,6 +1172,16 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
       if (j.p.softplus_scale && sc > 0) g_alpha *= -std::expm1(-sc) / sc;
       o[3 * K - 1] = static_cast<T>(g_alpha);
       o[3 * K] = static_cast<T>(g_beta);
+    };
+    const int64_t grouped = j.lanes ? j.M / 4 * 4 : 0;  // rows the four-row kernel wrote
+    for (int64_t m = begin; m < end; ++m) {
+      double* b = const_cast<double*>(saved);
+      if (m < grouped) {
+        double* lane = b + m / 4 * 4 * S + m % 4;
+        row_body(m, RowAt<4>(lane, K), Span<4>{lane} + R);
+      } else {
+        row_body(m, Row(b + m * S, K), b + m * S + R);
+      }
     }
   });
 }
@@ -1099,5 +1494,9 @@ SplineQuantiles spline_quantiles(const Tensor& width_logits, const Tensor& heigh
   };
   return run(packed, batch, K, t, shared, options, query, report);
 }
+
+namespace detail {
+void set_spline_lanes(bool on) { g_lanes.store(on, std::memory_order_relaxed); }
+}  // namespace detail
 
 }  // namespace splinerl::distributions

@@ -651,3 +651,104 @@ TEST(Spline, PackedInvalidInputsRaiseNamingTheArgument) {
   expect_error([&] { sd::spline_quantiles_packed(inf.requires_grad_(), tau); },
                "params must be finite");
 }
+
+// The forward kernel runs rows in groups of four (sd::detail::set_spline_lanes). Every
+// output and gradient must have the bits of the kernel that runs one row at a time: both
+// dtypes; fractions shared and ascending, shared in any order, per row, and on the knots
+// themselves (and 0 and 1); with and without the mean; the other option settings; K from 1
+// up; row counts that leave rows outside the groups; upstream gradients with zeros; and
+// rows on both sides of the mean's series switch (the switch test's construction).
+TEST(Spline, FourRowGroupsGiveTheBitsOfOneRowAtATime) {
+  struct Out {
+    Tensor q, mean, gp, gt;
+  };
+  auto run = [](const Tensor& params, const Tensor& tau, const sd::SplineOptions& o, bool mean, bool lanes) {
+    sd::detail::set_spline_lanes(lanes);
+    Tensor p = params.detach().clone().requires_grad_();
+    Tensor t = tau.detach().clone().requires_grad_();
+    sd::SplineQuery query;
+    query.mean = mean;
+    query.slopes = false;
+    query.knots = false;
+    auto r = sd::spline_quantiles_packed(p, t, o, query);
+    // Upstream gradients with zeros in them (the backward skips those queries and rows).
+    torch::manual_seed(3);
+    Tensor w = torch::randn(r.quantiles.sizes(), r.quantiles.options()) * (torch::rand(r.quantiles.sizes()) > 0.3);
+    Tensor loss = (r.quantiles * w).sum();
+    if (mean) loss = loss + (r.mean * torch::randn(r.mean.sizes(), r.mean.options())).sum();
+    loss.backward();
+    sd::detail::set_spline_lanes(true);
+    return Out{r.quantiles.detach(), mean ? r.mean.detach() : Tensor(), p.grad(), t.grad()};
+  };
+  auto same = [](const Out& a, const Out& b) {
+    return torch::equal(a.q, b.q) && (!a.mean.defined() || torch::equal(a.mean, b.mean)) &&
+           torch::equal(a.gp, b.gp) && torch::equal(a.gt, b.gt);
+  };
+  std::vector<sd::SplineOptions> options(3);
+  options[1].scale_map = sd::ScaleMap::Softplus;
+  options[1].derivative_scale = sd::DerivativeScale::Absolute;
+  options[2].min_derivative = 0.0;
+  options[2].boundary_derivative = 1.0;
+  int cases = 0;
+  torch::manual_seed(21);
+  for (int64_t K : {1, 2, 3, 4, 5, 8, 9, 16, 33}) {
+    for (auto dt : {torch::kFloat32, torch::kFloat64}) {
+      for (int tk = 0; tk < 4; ++tk) {
+        for (size_t oi = 0; oi < options.size(); ++oi) {
+          const int64_t M = (K + tk) % 3 == 0 ? 4 : 13, N = std::vector<int64_t>{1, 8, 13}[(K + oi) % 3];
+          Tensor params = torch::randn({M, 3 * K + 1}, dt) * 2.5;
+          Tensor tau;
+          if (tk == 0) tau = (torch::arange(N, dt) + 0.5) / static_cast<double>(N);
+          if (tk == 1) tau = torch::rand({N}, dt);
+          if (tk == 2) tau = torch::rand({M, N}, dt);
+          if (tk == 3) {  // row 0's knots (from the one-row kernel, which gives them) and the ends
+            sd::SplineQuery kq;
+            kq.knots = true;
+            tau = torch::cat({sd::spline_quantiles_packed(params, torch::rand({1}, dt), options[oi], kq).x[0],
+                              torch::tensor({0.0, 1.0, 1.0}, dt)});
+          }
+          for (bool mean : {false, true}) {
+            const Out on = run(params, tau, options[oi], mean, true), off = run(params, tau, options[oi], mean, false);
+            EXPECT_TRUE(same(on, off)) << "K " << K << " dtype " << dt << " tau kind " << tk << " options " << oi
+                                       << " mean " << mean;
+            ++cases;
+          }
+        }
+      }
+    }
+  }
+  // Rows near the mean's series switch, with bin slopes g_k != 1: K = 3 bins of slopes g_k
+  // (read off the knots at alpha = beta = 0), the boundary derivative b = g_0 + g_2 - g_1 and
+  // the inner derivatives d_1 = 2 g_0 - b + dz_1, d_2 = 2 g_2 - b + dz_2 (min_derivative 0),
+  // so that c_k = d_k + d_{k+1} - 2 g_k is dz_1, dz_1 + dz_2 and dz_2.
+  const std::vector<double> wl = {0.0, 0.1, -0.1}, hl = {0.05, -0.05, 0.1};
+  sd::SplineQuery kq;
+  kq.knots = true;
+  sd::SplineOptions so = options[2];
+  Tensor shape = torch::tensor({wl[0], wl[1], wl[2], hl[0], hl[1], hl[2], 0.0, 0.0, 0.0, 0.0}, torch::kFloat64);
+  const auto knots = sd::spline_quantiles_packed(shape, torch::rand({1}, torch::kFloat64), so, kq);
+  std::vector<double> g(3);
+  for (int k = 0; k < 3; ++k) {
+    g[k] = (knots.y[k + 1] - knots.y[k]).item<double>() / (knots.x[k + 1] - knots.x[k]).item<double>();
+  }
+  so.boundary_derivative = g[0] + g[2] - g[1];
+  ASSERT_GT(so.boundary_derivative, 0.0);
+  std::vector<Tensor> rows;
+  int series = 0;
+  const std::vector<double> dzs = {0.0, 1e-9, 0.004, -0.004, 0.00999, 0.01001, -0.00999, -0.01001, 0.05, -0.3, 0.2};
+  for (size_t i = 0; i < dzs.size(); ++i) {
+    const double dz1 = dzs[i], dz2 = dzs[(i + 3) % dzs.size()];
+    const double d1 = 2 * g[0] - so.boundary_derivative + dz1, d2 = 2 * g[2] - so.boundary_derivative + dz2;
+    ASSERT_GT(d1, 0.0);
+    ASSERT_GT(d2, 0.0);
+    series += (std::abs(dz1) < 1e-2 * g[0]) + (std::abs(dz2) < 1e-2 * g[2]);
+    rows.push_back(torch::tensor({wl[0], wl[1], wl[2], hl[0], hl[1], hl[2], std::log(std::expm1(d1)),
+                                  std::log(std::expm1(d2)), 0.3, -1.0},
+                                 torch::kFloat64));
+  }
+  EXPECT_GT(series, 6);
+  const Tensor series_rows = torch::stack(rows);
+  const Tensor mid = (torch::arange(7, torch::kFloat64) + 0.5) / 7.0;
+  EXPECT_TRUE(same(run(series_rows, mid, so, true, true), run(series_rows, mid, so, true, false)));
+  EXPECT_EQ(cases, 9 * 2 * 4 * 3 * 2);
+}

@@ -131,4 +131,12 @@ SplineQuantiles spline_quantiles_packed(const torch::Tensor& params, const torch
 // Gauss-Legendre nodes and weights on [0, 1] (weights sum to 1), order 1..64.
 void gauss_legendre_unit(int order, std::vector<double>& nodes, std::vector<double>& weights);
 
+namespace detail {
+// The forward kernel evaluates rows in groups of four where it can (no slopes, CVaR or
+// knots asked for, K <= 48, at least four rows), with the bits of one row at a time;
+// tests/core/test_spline.cpp holds the two together. Off: every row alone, the reference.
+// Process-wide; for tests and benchmarks.
+void set_spline_lanes(bool on);
+}  // namespace detail
+
 }  // namespace splinerl::distributions

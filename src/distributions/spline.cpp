@@ -852,15 +852,14 @@ template <bool kStore>
     const v4l series = vabs(d0 + d1 - 2.0 * gk) < 1e-2 * gk;
     const v4d c = d0 + d1 - 2.0 * gk;
     const v4d A = gk + 0.25 * c;
-    v4d sp, sn;
-    const v4d qp = c / A, qn = -c / A;
-    for (int l = 0; l < 4; ++l) {
-      sp[l] = std::sqrt(qp[l]);
-      sn[l] = std::sqrt(qn[l]);
-    }
     const v4l pos = c > 0.0;
-    const v4d arg = pos ? sp * A * (2.0 + sp) * (0.5 / gk) : 0.5 * sn;
-    const v4d dk = pos ? A * sp : -(A * sn);
+    // s = sqrt(c / A) or sqrt(-c / A): one square root per lane, of the side it takes (the
+    // other side's would be of a negative number, which costs libm's error path).
+    const v4d q = pos ? c / A : -c / A;
+    v4d sq;
+    for (int l = 0; l < 4; ++l) sq[l] = std::sqrt(q[l]);
+    const v4d arg = pos ? sq * A * (2.0 + sq) * (0.5 / gk) : 0.5 * sq;
+    const v4d dk = pos ? A * sq : -(A * sq);
     const v4d zero = vset(0.0);
     vst(den + 4 * k, series ? zero : dk);
     vst(la + 4 * k, series ? zero : (dk > 0.0 ? arg : zero));

@@ -151,18 +151,21 @@ const bool kHaveAvx2 = have_avx2_fma();
 
 enum class Fn { Exp, Log1p, Atan };
 
-template <Fn F>
+// F on the n elements of a row (kRows = 1), or on the [n][4] elements of four interleaved
+// rows (kRows = 4, the four-row kernel's): element i of every row through libmvec where
+// i < n rounded down to 4, so a row's element gets the same function in either layout.
+template <Fn F, int kRows = 1>
 inline void apply_fn(double* v, int64_t n) {
   int64_t done = 0;
 #ifdef SPLINERL_SPLINE_MVEC
   if (kHaveAvx2 && n >= 4) {
     done = n & ~int64_t{3};
-    if constexpr (F == Fn::Exp) mvec_exp(v, done);
-    if constexpr (F == Fn::Log1p) mvec_log1p(v, done);
-    if constexpr (F == Fn::Atan) mvec_atan(v, done);
+    if constexpr (F == Fn::Exp) mvec_exp(v, kRows * done);
+    if constexpr (F == Fn::Log1p) mvec_log1p(v, kRows * done);
+    if constexpr (F == Fn::Atan) mvec_atan(v, kRows * done);
   }
 #endif
-  for (int64_t i = done; i < n; ++i) {
+  for (int64_t i = kRows * done; i < kRows * n; ++i) {
     if constexpr (F == Fn::Exp) v[i] = std::exp(v[i]);
     if constexpr (F == Fn::Log1p) v[i] = std::log1p(v[i]);
     if constexpr (F == Fn::Atan) v[i] = std::atan(v[i]);
@@ -699,26 +702,6 @@ using v4l = long long __attribute__((vector_size(32)));
   return (v4d)((v4l)a & v4l{m, m, m, m});
 }
 
-// apply_fn on the [n][4] elements of an interleaved array: element i of every lane through
-// libmvec where apply_fn would send element i of one row there.
-template <Fn F>
-inline void apply_fn_lanes(double* v, int64_t n) {
-  int64_t done = 0;
-#ifdef SPLINERL_SPLINE_MVEC
-  if (kHaveAvx2 && n >= 4) {
-    done = n & ~int64_t{3};
-    if constexpr (F == Fn::Exp) mvec_exp(v, 4 * done);
-    if constexpr (F == Fn::Log1p) mvec_log1p(v, 4 * done);
-    if constexpr (F == Fn::Atan) mvec_atan(v, 4 * done);
-  }
-#endif
-  for (int64_t i = 4 * done; i < 4 * n; ++i) {
-    if constexpr (F == Fn::Exp) v[i] = std::exp(v[i]);
-    if constexpr (F == Fn::Log1p) v[i] = std::log1p(v[i]);
-    if constexpr (F == Fn::Atan) v[i] = std::atan(v[i]);
-  }
-}
-
 // A group's knots: Row's arrays, each [.][4] (where RowAt<4> of the group's lane 0 starts them).
 struct RowLanes {
   double *sw, *sh, *x, *y, *d, *sig, *scale, *phi;
@@ -736,7 +719,7 @@ struct RowLanes {
     mx = vmax(mx, v);
   }
   for (int64_t i = 0; i < K; ++i) vst(s + 4 * i, vld(l + 4 * i) - mx);
-  apply_fn_lanes<Fn::Exp>(s, K);
+  apply_fn<Fn::Exp, 4>(s, K);
   v4d sum = vset(0.0);
   for (int64_t i = 0; i < K; ++i) sum += vld(s + 4 * i);
   const v4d inv = 1.0 / sum;
@@ -767,9 +750,9 @@ struct RowLanes {
     chk += v - v;
     vst(e + 4 * k, -vabs(v));
   }
-  apply_fn_lanes<Fn::Exp>(e, K - 1);
+  apply_fn<Fn::Exp, 4>(e, K - 1);
   std::memcpy(lg, e, sizeof(double) * 4 * (K - 1));
-  apply_fn_lanes<Fn::Log1p>(lg, K - 1);
+  apply_fn<Fn::Log1p, 4>(lg, K - 1);
   for (int64_t k = 0; k + 1 < K; ++k) {
     const v4d v = vld(dl + 4 * k), ek = vld(e + 4 * k);
     const v4d inv = 1.0 / (1.0 + ek);
@@ -865,8 +848,8 @@ template <bool kStore>
     vst(la + 4 * k, series ? zero : (dk > 0.0 ? arg : zero));
     vst(ta + 4 * k, series ? zero : (dk > 0.0 ? zero : arg));
   }
-  apply_fn_lanes<Fn::Log1p>(la, K);
-  apply_fn_lanes<Fn::Atan>(ta, K);
+  apply_fn<Fn::Log1p, 4>(la, K);
+  apply_fn<Fn::Atan, 4>(ta, K);
   v4d total = vset(0.0);
   for (int64_t k = 0; k < K; ++k) {
     const v4d gk = vld(g + 4 * k), d0 = vld(r.d + 4 * k), d1 = vld(r.d + 4 * k + 4);

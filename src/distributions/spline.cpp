@@ -318,28 +318,84 @@ struct BinValue {
   double slope;  // normalized df/dtau (only when asked)
 };
 
-// The pieces of Eq. 11 at tau inside bin k that the value and its partials share. Two
-// divisions (1 / W and 1 / den); everything else multiplies.
-struct BinPoint {
-  double inv_W, H, g, th, t, d0, d1, c, inv_den, ratio;  // ratio = the rational part of f
+// The arithmetic of one bin below is written once for V = double (one row) and for V = a
+// vector of four rows' doubles (forward_lanes, "Four rows at once"), with selects in place
+// of branches: max_of and min_of are std::max and std::min, (a < b) ? b : a and (b < a) ? b
+// : a, and splat<V>(s) is s in every lane.
+//
+// Every function from here on that takes or returns a vector is inlined into the clones
+// of forward_lanes (always_inline, and flatten on forward_lanes for these templates, which
+// the one-row code leaves to the inliner), so none is ever called across the vector ABI
+// that -Wpsabi warns about; the pragma holds to the end of the file, where GCC reports it.
+#pragma GCC diagnostic ignored "-Wpsabi"
+template <class V>
+inline V splat(double s) {
+  if constexpr (std::is_same_v<V, double>) {
+    return s;
+  } else {
+    return V{s, s, s, s};
+  }
+}
+template <class V>
+inline V max_of(V a, V b) {
+  return a < b ? b : a;
+}
+template <class V>
+inline V min_of(V a, V b) {
+  return b < a ? b : a;
+}
+
+// The pieces of Eq. 11 at tau inside bin k (knots x_k, x_{k+1}, y_k, y_{k+1}, d_k, d_{k+1})
+// that the value and its partials share. Two divisions (1 / W and 1 / den); everything
+// else multiplies.
+template <class V>
+struct BinPointOf {
+  V inv_W, H, g, th, t, d0, d1, c, inv_den, ratio;  // ratio = the rational part of f
 };
-template <class R>
-inline BinPoint bin_point(const R& r, int64_t k, double tau) {
-  BinPoint p;
-  const double xk = r.x[k];
-  p.inv_W = 1.0 / (r.x[k + 1] - xk);
-  p.H = r.y[k + 1] - r.y[k];
+template <class V>
+inline BinPointOf<V> bin_point_of(V xk, V xk1, V yk, V yk1, V d0, V d1, V tau) {
+  BinPointOf<V> p;
+  p.inv_W = 1.0 / (xk1 - xk);
+  p.H = yk1 - yk;
   p.g = p.H * p.inv_W;
   // tau at the right edge (tau = 1 in the last bin) gives theta = 1 exactly.
-  const double th = tau >= r.x[k + 1] ? 1.0 : (tau - xk) * p.inv_W;
-  p.th = std::min(1.0, std::max(0.0, th));
+  const V th = tau >= xk1 ? splat<V>(1.0) : (tau - xk) * p.inv_W;
+  p.th = min_of(splat<V>(1.0), max_of(splat<V>(0.0), th));
   p.t = p.th * (1.0 - p.th);
-  p.d0 = r.d[k];
-  p.d1 = r.d[k + 1];
+  p.d0 = d0;
+  p.d1 = d1;
   p.c = p.d0 + p.d1 - 2.0 * p.g;
   p.inv_den = 1.0 / (p.g + p.c * p.t);
   p.ratio = p.H * (p.g * p.th * p.th + p.d0 * p.t) * p.inv_den;
   return p;
+}
+// The partial derivatives of f = y_k + ratio into part[0..6]: df/dx_k, df/dx_{k+1},
+// df/dy_k, df/dy_{k+1}, df/dd_k, df/dd_{k+1} and df/dtau.
+template <class V>
+inline void bin_partials(const BinPointOf<V>& p, V* part) {
+  const V inv_W = p.inv_W, H = p.H, g = p.g, th = p.th, t = p.t, d0 = p.d0, c = p.c;
+  const V inv_den = p.inv_den, ratio = p.ratio;
+  const V omt = 1.0 - 2.0 * t;
+  const V one_m_2th = 1.0 - 2.0 * th;
+  const V dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
+  const V dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
+  const V dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
+  // theta = (tau - x_k) / W: d/dtau = 1/W, d/dx_k = -1/W, d/dW = -theta/W.
+  const V dth = dr_dth * inv_W;
+  const V df_dW = dr_dW - dth * th;
+  part[0] = -dth - df_dW;  // W = x_{k+1} - x_k
+  part[1] = df_dW;
+  part[2] = 1.0 - dr_dH;  // H = y_{k+1} - y_k, plus the y_k term
+  part[3] = dr_dH;
+  part[4] = (H - ratio) * t * inv_den;
+  part[5] = -ratio * t * inv_den;
+  part[6] = dth;
+}
+
+using BinPoint = BinPointOf<double>;
+template <class R>
+inline BinPoint bin_point(const R& r, int64_t k, double tau) {
+  return bin_point_of<double>(r.x[k], r.x[k + 1], r.y[k], r.y[k + 1], r.d[k], r.d[k + 1], tau);
 }
 
 template <bool kSlope, class R>
@@ -356,29 +412,13 @@ inline BinValue eval_bin(const R& r, int64_t k, double tau) {
   return e;
 }
 
-// Eq. 11 inside bin k with its partial derivatives: returns f and writes, into part[0..6],
-// df/dx_k, df/dx_{k+1}, df/dy_k, df/dy_{k+1}, df/dd_k, df/dd_{k+1} and df/dtau.
+// Eq. 11 inside bin k with its partial derivatives: returns f and writes them, as
+// bin_partials orders them, into part[0..6].
 template <class R>
 inline double eval_bin_partials(const R& r, int64_t k, double tau, double* part) {
   const BinPoint p = bin_point(r, k, tau);
-  const double inv_W = p.inv_W, H = p.H, g = p.g, th = p.th, t = p.t, d0 = p.d0, c = p.c;
-  const double inv_den = p.inv_den, ratio = p.ratio;
-  const double omt = 1.0 - 2.0 * t;
-  const double one_m_2th = 1.0 - 2.0 * th;
-  const double dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
-  const double dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
-  const double dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
-  // theta = (tau - x_k) / W: d/dtau = 1/W, d/dx_k = -1/W, d/dW = -theta/W.
-  const double dth = dr_dth * inv_W;
-  const double df_dW = dr_dW - dth * th;
-  part[0] = -dth - df_dW;  // W = x_{k+1} - x_k
-  part[1] = df_dW;
-  part[2] = 1.0 - dr_dH;  // H = y_{k+1} - y_k, plus the y_k term
-  part[3] = dr_dH;
-  part[4] = (H - ratio) * t * inv_den;
-  part[5] = -ratio * t * inv_den;
-  part[6] = dth;
-  return r.y[k] + ratio;
+  bin_partials(p, part);
+  return r.y[k] + p.ratio;
 }
 
 // Adds coef * (partials of f in bin k) to the knot gradients; returns coef * df/dtau.
@@ -680,10 +720,6 @@ struct Outputs {
 // Layout: a group's block of 4 S doubles holds its rows interleaved, element e of lane l
 // at 4 e + l (RowAt<4> reads one row of it); `in` and the queries are [.][4] the same way.
 
-// Every function below that takes or returns a vector is always inlined (into the clones of
-// forward_lanes), so none is ever called across the vector ABI that -Wpsabi warns about.
-// (GCC reports it at the end of the file, so the pragma holds to there.)
-#pragma GCC diagnostic ignored "-Wpsabi"
 using v4d = double __attribute__((vector_size(32)));
 using v4l = long long __attribute__((vector_size(32)));
 
@@ -790,35 +826,11 @@ struct BinLanes {
   return b;
 }
 
-// f at tau, and with `part` its seven partial derivatives (eval_bin_partials' order).
+// f at tau, and with `part` its seven partial derivatives (bin_partials' order).
 [[gnu::always_inline]] inline v4d eval_bin_lanes(const BinLanes& b, v4d tau, v4d* part) {
-  const v4d inv_W = 1.0 / (b.xk1 - b.xk);
-  const v4d H = b.yk1 - b.yk;
-  const v4d g = H * inv_W;
-  const v4d th0 = tau >= b.xk1 ? vset(1.0) : (tau - b.xk) * inv_W;
-  const v4d th = vmin(vset(1.0), vmax(vset(0.0), th0));
-  const v4d t = th * (1.0 - th);
-  const v4d d0 = b.d0, d1 = b.d1;
-  const v4d c = d0 + d1 - 2.0 * g;
-  const v4d inv_den = 1.0 / (g + c * t);
-  const v4d ratio = H * (g * th * th + d0 * t) * inv_den;
-  if (part) {
-    const v4d omt = 1.0 - 2.0 * t;
-    const v4d one_m_2th = 1.0 - 2.0 * th;
-    const v4d dr_dH = ((2.0 * g * th * th + d0 * t) - ratio * omt * inv_W) * inv_den;
-    const v4d dr_dW = ((-g * g * th * th) + ratio * g * omt * inv_W) * inv_den;
-    const v4d dr_dth = (H * (2.0 * g * th + d0 * one_m_2th) - ratio * c * one_m_2th) * inv_den;
-    const v4d dth = dr_dth * inv_W;
-    const v4d df_dW = dr_dW - dth * th;
-    part[0] = -dth - df_dW;
-    part[1] = df_dW;
-    part[2] = 1.0 - dr_dH;
-    part[3] = dr_dH;
-    part[4] = (H - ratio) * t * inv_den;
-    part[5] = -ratio * t * inv_den;
-    part[6] = dth;
-  }
-  return b.yk + ratio;
+  const BinPointOf<v4d> p = bin_point_of<v4d>(b.xk, b.xk1, b.yk, b.yk1, b.d0, b.d1, tau);
+  if (part) bin_partials(p, part);
+  return b.yk + p.ratio;
 }
 
 // integrate_all, four rows: both of bin_phi_j0's branches on every lane, each lane keeping
@@ -909,7 +921,7 @@ template <bool kStore>
 // quantiles sc f + beta, before the cast to T), mean [4] and chk [4] (the rows' checks: 0,
 // or NaN for a row with a non-finite input). No vector crosses this function's boundary,
 // whose two clones differ in their vector ABI.
-SPLINERL_VECTOR_CLONES
+SPLINERL_VECTOR_CLONES [[gnu::flatten]]
 void forward_lanes(const Job& j, const double* in, const double* tau, double* blk, bool store, double* work,
                    double* q, double* mean, double* chk_out) {
   const int64_t K = j.p.K, N = j.N;

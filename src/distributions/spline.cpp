@@ -729,10 +729,6 @@ using v4l = long long __attribute__((vector_size(32)));
   return v;
 }
 [[gnu::always_inline]] inline void vst(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
-[[gnu::always_inline]] inline v4d vset(double s) { return v4d{s, s, s, s}; }
-// std::max(a, b) is (a < b) ? b : a and std::min(a, b) is (b < a) ? b : a.
-[[gnu::always_inline]] inline v4d vmax(v4d a, v4d b) { return a < b ? b : a; }
-[[gnu::always_inline]] inline v4d vmin(v4d a, v4d b) { return b < a ? b : a; }
 [[gnu::always_inline]] inline v4d vabs(v4d a) {
   const long long m = std::numeric_limits<long long>::max();
   return (v4d)((v4l)a & v4l{m, m, m, m});
@@ -748,26 +744,26 @@ struct RowLanes {
 // softmax_knots, four rows.
 [[gnu::always_inline]] inline v4d softmax_knots_lanes(const double* l, int64_t K, double min_v, double* s,
                                                       double* knot) {
-  v4d mx = vld(l), chk = vset(0.0);
+  v4d mx = vld(l), chk = splat<v4d>(0.0);
   for (int64_t i = 0; i < K; ++i) {
     const v4d v = vld(l + 4 * i);
     chk += v - v;
-    mx = vmax(mx, v);
+    mx = max_of(mx, v);
   }
   for (int64_t i = 0; i < K; ++i) vst(s + 4 * i, vld(l + 4 * i) - mx);
   apply_fn<Fn::Exp, 4>(s, K);
-  v4d sum = vset(0.0);
+  v4d sum = splat<v4d>(0.0);
   for (int64_t i = 0; i < K; ++i) sum += vld(s + 4 * i);
   const v4d inv = 1.0 / sum;
   const double c = 1.0 - min_v * K;
   for (int64_t i = 0; i < K; ++i) vst(s + 4 * i, vld(s + 4 * i) * inv);
-  v4d acc = vset(0.0);
-  vst(knot, vset(0.0));
+  v4d acc = splat<v4d>(0.0);
+  vst(knot, splat<v4d>(0.0));
   for (int64_t k = 1; k < K; ++k) {
     acc += min_v + c * vld(s + 4 * (k - 1));
     vst(knot + 4 * k, acc);
   }
-  vst(knot + 4 * K, vset(1.0));
+  vst(knot + 4 * K, splat<v4d>(1.0));
   return chk;
 }
 
@@ -776,8 +772,8 @@ struct RowLanes {
   const int64_t K = p.K;
   v4d chk = softmax_knots_lanes(in, K, p.min_w, r.sw, r.x);
   chk += softmax_knots_lanes(in + 4 * K, K, p.min_h, r.sh, r.y);
-  vst(r.d, vset(p.bound_d));
-  vst(r.d + 4 * K, vset(p.bound_d));
+  vst(r.d, splat<v4d>(p.bound_d));
+  vst(r.d + 4 * K, splat<v4d>(p.bound_d));
   const double* dl = in + 4 * (2 * K);
   double* e = r.sig;
   double* lg = r.d + 4;
@@ -792,7 +788,7 @@ struct RowLanes {
   for (int64_t k = 0; k + 1 < K; ++k) {
     const v4d v = vld(dl + 4 * k), ek = vld(e + 4 * k);
     const v4d inv = 1.0 / (1.0 + ek);
-    vst(lg + 4 * k, vld(lg + 4 * k) + (p.min_d + vmax(v, vset(0.0))));
+    vst(lg + 4 * k, vld(lg + 4 * k) + (p.min_d + max_of(v, splat<v4d>(0.0))));
     vst(e + 4 * k, v >= 0.0 ? inv : ek * inv);
   }
   const v4d alpha = vld(in + 4 * (3 * K - 1)), beta = vld(in + 4 * (3 * K));
@@ -855,20 +851,20 @@ template <bool kStore>
     for (int l = 0; l < 4; ++l) sq[l] = std::sqrt(q[l]);
     const v4d arg = pos ? sq * A * (2.0 + sq) * (0.5 / gk) : 0.5 * sq;
     const v4d dk = pos ? A * sq : -(A * sq);
-    const v4d zero = vset(0.0);
+    const v4d zero = splat<v4d>(0.0);
     vst(den + 4 * k, series ? zero : dk);
     vst(la + 4 * k, series ? zero : (dk > 0.0 ? arg : zero));
     vst(ta + 4 * k, series ? zero : (dk > 0.0 ? zero : arg));
   }
   apply_fn<Fn::Log1p, 4>(la, K);
   apply_fn<Fn::Atan, 4>(ta, K);
-  v4d total = vset(0.0);
+  v4d total = splat<v4d>(0.0);
   for (int64_t k = 0; k < K; ++k) {
     const v4d gk = vld(g + 4 * k), d0 = vld(r.d + 4 * k), d1 = vld(r.d + 4 * k + 4);
     const v4d dk = vld(den + 4 * k);
     // j0_from
     const v4d fv = dk > 0.0 ? vld(la + 4 * k) : vld(ta + 4 * k);
-    const v4d J0 = dk == 0.0 ? vset(0.0) : (dk > 0.0 ? fv / dk : 2.0 * fv / -dk);
+    const v4d J0 = dk == 0.0 ? splat<v4d>(0.0) : (dk > 0.0 ? fv / dk : 2.0 * fv / -dk);
     // bin_phi_j0
     const v4d c = d0 + d1 - 2.0 * gk;
     const v4d inv_g = 1.0 / gk;
@@ -876,7 +872,7 @@ template <bool kStore>
     const v4l series = vabs(d0 + d1 - 2.0 * gk) < 1e-2 * gk;
     static constexpr double m[] = {1.0,       1.0 / 6,    1.0 / 30,   1.0 / 140,
                                    1.0 / 630, 1.0 / 2772, 1.0 / 12012};
-    v4d Gs = vset(m[6]), Ss = vset(m[6]), Gp = vset(0.0), Sp = vset(0.0);
+    v4d Gs = splat<v4d>(m[6]), Ss = splat<v4d>(m[6]), Gp = splat<v4d>(0.0), Sp = splat<v4d>(0.0);
     for (int n = 5; n >= 0; --n) {
       if constexpr (kStore) Gp = -Gs - z * Gp;
       Gs = m[n] - z * Gs;
@@ -966,7 +962,6 @@ bool lanes_serve(const Job& j, const Outputs<T>& o) {
   return g_lanes.load(std::memory_order_relaxed) && j.M >= 4 && j.p.K <= 48 && !o.cvar && !o.slope && !o.x;
 }
 
-
 // Forward over all rows. `saved` [M, saved_row_size] receives the knots and the per-query
 // partials when a gradient will be needed (nullptr otherwise). Returns false when some
 // input was not finite.
@@ -989,8 +984,10 @@ bool forward_kernel(Job& j, const T* in, const T* tau, const Outputs<T>& o, doub
       std::vector<double> buf(4 * L + 8 * N + 8 + 16 * K + (store ? 0 : 4 * S));
       double *in4 = buf.data(), *tau4 = in4 + 4 * L, *q4 = tau4 + 4 * N, *mean4 = q4 + 4 * N;
       double *chk4 = mean4 + 4, *work = chk4 + 4, *scratch = work + 16 * K;
-      for (int64_t n = 0; n < N && j.shared_tau; ++n) {
-        for (int l = 0; l < 4; ++l) tau4[4 * n + l] = static_cast<double>(tau[n]);
+      if (j.shared_tau) {  // the same fractions in every lane, for every group
+        for (int64_t n = 0; n < N; ++n) {
+          for (int l = 0; l < 4; ++l) tau4[4 * n + l] = static_cast<double>(tau[n]);
+        }
       }
       bool ok = true;
       for (int64_t g = begin; g < end; ++g) {

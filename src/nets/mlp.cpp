@@ -8,6 +8,7 @@
 #include <torch/csrc/autograd/function.h>
 #include <torch/csrc/autograd/functions/utils.h>
 
+#include <cstring>
 #include <stdexcept>
 
 namespace splinerl::nets {
@@ -196,13 +197,70 @@ void soft_update(torch::nn::Module& to, const torch::nn::Module& from, double si
   }
 }
 
-double grad_norm(const std::vector<torch::Tensor>& params) {
+namespace {
+
+// The reference: one at::norm per gradient, then the norm of their stack.
+double grad_norm_aten(const std::vector<torch::Tensor>& params) {
   std::vector<torch::Tensor> norms;
   norms.reserve(params.size());
   for (const auto& p : params) {
     if (p.grad().defined()) norms.push_back(p.grad().norm());
   }
   return norms.empty() ? 0.0 : torch::stack(norms).norm().item<double>();
+}
+
+}  // namespace
+
+bool norm_loop_matches_aten() {
+  // kernels::aten_avx2_norm models one kernel of ATen's; which one at::norm runs depends on
+  // the CPU and on ATEN_CPU_CAPABILITY. So it is held to at::norm once, on fixed vectors of
+  // every length up to 67 (every remainder class of the 8-lane loop and of its tail) and a
+  // few long ones, whose numbers have full mantissas and exponents over 2^-20..2^20 (from
+  // an integer hash: the torch RNG, which training uses, is not touched). Another kernel
+  // (AVX-512's 16 lanes, the default build's unfused ones) differs on most of them.
+  static const bool matches = [] {
+    if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return false;
+    torch::NoGradGuard ng;
+    uint32_t h = 2891336453u;
+    auto next = [&h] {
+      h ^= h << 13;
+      h ^= h >> 17;
+      h ^= h << 5;
+      const uint32_t bits = (h & 0x80000000u) | ((107u + (h >> 8) % 41u) << 23) | (h & 0x7fffffu);
+      float f;
+      std::memcpy(&f, &bits, sizeof f);
+      return f;
+    };
+    std::vector<int64_t> lengths;
+    for (int64_t n = 0; n < 68; ++n) lengths.push_back(n);
+    for (int64_t n : {257, 4099, 16389}) lengths.push_back(n);
+    for (int64_t n : lengths) {
+      Tensor t = torch::empty({n});
+      for (int64_t i = 0; i < n; ++i) t.data_ptr<float>()[i] = next();
+      const float aten = t.norm().item<float>(), ours = kernels::aten_avx2_norm(t.data_ptr<float>(), n);
+      if (std::memcmp(&aten, &ours, sizeof aten) != 0) return false;
+    }
+    return true;
+  }();
+  return matches;
+}
+
+double grad_norm(const std::vector<torch::Tensor>& params) {
+  // One loop per gradient instead of an ATen call each (issue 19), with at::norm's bits
+  // (the norm is logged in episodes.csv): only where the probe above found ATen's kernel,
+  // and for contiguous float32 CPU gradients (the flat buffer's views); else ATen itself.
+  if (!norm_loop_matches_aten()) return grad_norm_aten(params);
+  c10::SmallVector<float, 16> norms;
+  for (const auto& p : params) {
+    const Tensor& g = p.grad();
+    if (!g.defined()) continue;
+    if (g.scalar_type() != torch::kFloat32 || !g.is_contiguous() || !g.device().is_cpu()) {
+      return grad_norm_aten(params);
+    }
+    norms.push_back(kernels::aten_avx2_norm(g.data_ptr<float>(), g.numel()));
+  }
+  // The norm of the stack of norms, a float, as item<double>() widens it.
+  return norms.empty() ? 0.0 : static_cast<double>(kernels::aten_avx2_norm(norms.data(), norms.size()));
 }
 
 }  // namespace splinerl::nets

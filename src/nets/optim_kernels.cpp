@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include <immintrin.h>
+
 namespace splinerl::nets::kernels {
 
 namespace {
@@ -14,7 +16,7 @@ namespace {
 // order; kFused says whether that ATen build fuses add-with-alpha and addcmul.
 // ------------------------------------------------------------------------------------------
 
-template <bool kFused, bool kDecay>
+template <bool kFused, bool kDecay, bool kUnitCorrection>
 [[gnu::always_inline]] inline void adam_loop(float* __restrict p, const float* __restrict g, float* __restrict m,
                                              float* __restrict v, int64_t n, const AdamScalars& s) {
   for (int64_t i = 0; i < n; ++i) {
@@ -28,7 +30,11 @@ template <bool kFused, bool kDecay>
     const float scaled = s.one_minus_beta2 * grad;
     vi = kFused ? __builtin_fmaf(scaled, grad, vi) : vi + scaled * grad;
     // denom = (exp_avg_sq.sqrt() / sqrt(bias_correction2)).add_(eps)
-    const float denom = __builtin_sqrtf(vi) / s.sqrt_bias_correction2 + s.eps;
+    // Past the step where sqrt(bias_correction2) rounds to 1.0f (16,588 steps at the
+    // default beta2 0.999), the division is by exactly 1 and returns its operand's bits,
+    // so it is skipped: one of the loop's three sqrt/div instructions.
+    const float root = __builtin_sqrtf(vi);
+    const float denom = (kUnitCorrection ? root : root / s.sqrt_bias_correction2) + s.eps;
     p[i] = p[i] + (s.neg_step_size * mi) / denom;  // p.addcdiv_(exp_avg, denom, -step_size)
     m[i] = mi;
     v[i] = vi;
@@ -37,18 +43,20 @@ template <bool kFused, bool kDecay>
 
 __attribute__((target("avx2,fma"))) void adam_fused(float* p, const float* g, float* m, float* v, int64_t n,
                                                     const AdamScalars& s, bool decay) {
+  const bool unit = s.sqrt_bias_correction2 == 1.0f;
   if (decay) {
-    adam_loop<true, true>(p, g, m, v, n, s);
+    unit ? adam_loop<true, true, true>(p, g, m, v, n, s) : adam_loop<true, true, false>(p, g, m, v, n, s);
   } else {
-    adam_loop<true, false>(p, g, m, v, n, s);
+    unit ? adam_loop<true, false, true>(p, g, m, v, n, s) : adam_loop<true, false, false>(p, g, m, v, n, s);
   }
 }
 
 void adam_plain(float* p, const float* g, float* m, float* v, int64_t n, const AdamScalars& s, bool decay) {
+  const bool unit = s.sqrt_bias_correction2 == 1.0f;
   if (decay) {
-    adam_loop<false, true>(p, g, m, v, n, s);
+    unit ? adam_loop<false, true, true>(p, g, m, v, n, s) : adam_loop<false, true, false>(p, g, m, v, n, s);
   } else {
-    adam_loop<false, false>(p, g, m, v, n, s);
+    unit ? adam_loop<false, false, true>(p, g, m, v, n, s) : adam_loop<false, false, false>(p, g, m, v, n, s);
   }
 }
 
@@ -96,6 +104,33 @@ void soft_update_plain(float* to, const float* from, int64_t n, float keep, floa
 }
 
 }  // namespace
+
+// The vector loop: one accumulator of 8 lanes, a multiply-add per element (as the AVX2 build
+// of ATen contracts acc_vec += data_vec * data_vec), then the lanes added left to right. The
+// remainder (fewer than 8): GCC vectorized ATen's scalar loop `buffer[0] += x * x` four
+// elements at a time where four are left, the squares rounded and then added in order, and
+// contracted the last 0-3 into multiply-adds. Found by comparing with at::norm bit for bit
+// (tests/core/test_optim.cpp, GradNorm.*), not assumed.
+__attribute__((target("avx2,fma"))) float aten_avx2_norm(const float* x, int64_t n) {
+  __m256 acc = _mm256_setzero_ps();
+  int64_t d = 0;
+  for (; d + 8 <= n; d += 8) {
+    const __m256 v = _mm256_loadu_ps(x + d);
+    acc = _mm256_fmadd_ps(v, v, acc);
+  }
+  alignas(32) float lane[8];
+  _mm256_store_ps(lane, acc);
+  float sum = lane[0];
+  for (int j = 1; j < 8; ++j) sum = sum + lane[j];
+  if (n - d >= 4) {
+    float sq[4];
+    for (int k = 0; k < 4; ++k) sq[k] = x[d + k] * x[d + k];
+    for (int k = 0; k < 4; ++k) sum = sum + sq[k];
+    d += 4;
+  }
+  for (; d < n; ++d) sum = __builtin_fmaf(x[d], x[d], sum);
+  return __builtin_sqrtf(sum);
+}
 
 void soft_update(float* to, const float* from, int64_t n, float keep, float sigma, bool fused) {
   if (fused) {

@@ -25,6 +25,11 @@ void rmsprop(float* p, const float* g, float* square_avg, int64_t n, const Rmspr
 // to <- keep to + sigma from, as to.mul_(keep).add_(from, sigma) rounds it.
 void soft_update(float* to, const float* from, int64_t n, float keep, float sigma, bool fused);
 
+// The L2 norm of x[0..n) as LibTorch 1.13's AVX2 kernel computes it (the last-dimension
+// fast path of at::norm for float), bit for bit. Needs AVX2 and FMA; whether ATen runs that
+// kernel is for the caller to check (nets::grad_norm probes it).
+float aten_avx2_norm(const float* x, int64_t n);
+
 // a + alpha b and a + (alpha b) c, each rounded once (fused) or twice: what the probe of
 // ATen's kernels compares with.
 float multiply_add(float a, float alpha, float b, bool fused);

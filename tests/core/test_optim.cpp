@@ -5,6 +5,11 @@
 
 #include <sstream>
 
+#include <ATen/Version.h>
+
+#include <random>
+
+#include "../../src/nets/optim_kernels.h"
 #include "splinerl/nets/mlp.h"
 #include "splinerl/nets/optim.h"
 
@@ -103,7 +108,11 @@ INSTANTIATE_TEST_SUITE_P(Options, FusedAdamMatchesTorch,
                          ::testing::Values(AdamCase{1e-3, 1e-8, 0.0, 0.9, 0.999},     // the presets
                                            AdamCase{1e-2, 0.01 / 32, 0.0, 0.9, 0.999},  // a large eps
                                            AdamCase{3e-4, 1e-8, 1e-2, 0.9, 0.999},    // DDPG's critic decay
-                                           AdamCase{5e-2, 1e-6, 0.1, 0.5, 0.9}));
+                                           AdamCase{5e-2, 1e-6, 0.1, 0.5, 0.9},
+                                           // beta2 0.9: from step 158 on sqrt(bias_correction2)
+                                           // rounds to 1.0f, where the loop skips its division
+                                           // (with and without decay).
+                                           AdamCase{1e-2, 1e-8, 0.0, 0.9, 0.9}));
 
 // zero_grad releases the gradients and bind() copies the new ones into the flat buffer:
 // a parameter that a step's loss does not reach must step with a zero gradient (not the
@@ -379,3 +388,69 @@ TEST(FusedMlp, NoGraphWithoutGradientAndRefusesAnInputChangedInPlace) {
 }
 
 }  // namespace
+
+namespace {
+
+// at::norm's bits from its own kernel, or a reason why not.
+::testing::AssertionResult norm_bits_equal(const Tensor& t) {
+  const float aten = t.norm().item<float>();
+  const float ours = splinerl::nets::kernels::aten_avx2_norm(t.data_ptr<float>(), t.numel());
+  if (std::memcmp(&aten, &ours, sizeof aten) == 0) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "length " << t.numel() << ": at::norm " << aten << ", loop " << ours;
+}
+
+}  // namespace
+
+// Where ATen says it runs its AVX2 kernels (this project's machines), the probe must find
+// the loop equal to at::norm: otherwise grad_norm falls back to ATen and the loop below
+// would go untested.
+TEST(GradNorm, TheLoopServesWhereAtenRunsItsAvx2Kernels) {
+  const bool avx2 = at::show_config().find("CPU capability usage: AVX2") != std::string::npos;
+  if (!avx2) GTEST_SKIP() << "ATen does not run its AVX2 kernels here; grad_norm calls at::norm";
+  EXPECT_TRUE(splinerl::nets::norm_loop_matches_aten());
+}
+
+// The loop against at::norm on random vectors: lengths 0 to 70,000 (every remainder of
+// the 8-lane loop and of its tail among them), values over 40 binades, zeros, and
+// infinities and NaN.
+TEST(GradNorm, LoopGivesTheBitsOfAtNorm) {
+  if (!splinerl::nets::norm_loop_matches_aten()) GTEST_SKIP() << "the probe found another ATen kernel";
+  torch::manual_seed(11);
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 3000; ++trial) {
+    const int64_t n = trial < 400 ? trial % 100
+                                  : static_cast<int64_t>(std::exp(std::uniform_real_distribution<double>(0, 11.2)(rng)));
+    const double scale = std::exp(std::uniform_real_distribution<double>(-14, 14)(rng));
+    Tensor t = torch::randn({n}) * scale;
+    if (trial % 5 == 0 && n > 0) t[static_cast<int64_t>(rng() % n)] = 0.0;
+    ASSERT_TRUE(norm_bits_equal(t)) << "trial " << trial;
+  }
+  for (float special : {INFINITY, -INFINITY, NAN, 1e-41f, 3e38f}) {
+    Tensor t = torch::randn({13});
+    t[5] = special;
+    EXPECT_TRUE(norm_bits_equal(t)) << special;
+  }
+}
+
+// grad_norm against its formula in ATen (one norm per gradient, the norm of their stack),
+// loop or not: over a network whose tensors have every size class, with one parameter
+// without a gradient.
+TEST(GradNorm, EqualsTheNormOfTheStackOfAtNorms) {
+  torch::manual_seed(3);
+  Net net;
+  torch::nn::Linear unused(3, 2);
+  for (int step = 0; step < 50; ++step) {
+    net.zero_grad();
+    loss_of(net, torch::randn({17, 5}) * (1 + step), torch::randn({17, 3}));
+    std::vector<Tensor> params = net.parameters();
+    params.push_back(unused->weight);
+    std::vector<Tensor> norms;
+    for (const auto& p : params) {
+      if (p.grad().defined()) norms.push_back(p.grad().norm());
+    }
+    const double expected = torch::stack(norms).norm().item<double>();
+    const double got = splinerl::nets::grad_norm(params);
+    ASSERT_EQ(std::memcmp(&expected, &got, sizeof got), 0) << "step " << step << ": " << expected << " vs " << got;
+  }
+  EXPECT_EQ(splinerl::nets::grad_norm({unused->weight}), 0.0);
+}

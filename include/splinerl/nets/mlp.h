@@ -41,5 +41,9 @@ void soft_update(torch::nn::Module& to, const torch::nn::Module& from, double si
 // clip_grad_norm_ measures it but without clipping: what the update logs when
 // agent.max_grad_norm is 0.
 double grad_norm(const std::vector<torch::Tensor>& params);
+// Whether grad_norm computes the norms in its own loop (with at::norm's bits, issue 19): the
+// CPU has AVX2 and FMA and at::norm runs the ATen kernel that loop models. Else grad_norm
+// calls at::norm.
+bool norm_loop_matches_aten();
 
 }  // namespace splinerl::nets

@@ -1,6 +1,7 @@
 #include "splinerl/agents/dqn.h"
 
 #include "splinerl/config/config.h"
+#include "splinerl/losses/losses.h"
 #include "splinerl/nets/grouped.h"
 
 #include <algorithm>
@@ -223,7 +224,7 @@ UpdateStats DqnAgent::update(const replay::Batch& b) {
   Tensor pred = train.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
   const Tensor target = td_target(b);
 
-  Tensor loss = net->head->loss(pred, train.taus, target).mean();
+  Tensor loss = losses::batch_mean(net->head->loss(pred, train.taus, target));
   const double grad_norm = critic_->step(loss);
   const double loss_value = loss.item<double>();
   const double aux = critic_->auxiliary_step(features, actions, train);

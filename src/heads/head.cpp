@@ -58,7 +58,7 @@ const Tensor& HeadImpl::risk_tensor(const RiskMeasure& risk, bool step, int n, t
 
 Tensor HeadImpl::risk_value(const Tensor& features, const RiskMeasure& risk) {
   if (risk.is_mean()) return forward(features, Pass::Act).mean;
-  return quantile_function(features, risk_tensor(risk, false, kRiskFractions, features.options())).mean(-1);
+  return losses::mean_last_dim(quantile_function(features, risk_tensor(risk, false, kRiskFractions, features.options())));
 }
 
 Tensor HeadImpl::step_risk_value(const Tensor& values, const RiskMeasure& risk) {

@@ -4,6 +4,7 @@
 // integral that IQN estimates with 32 random draws).
 #include "cosine_embedding.h"
 #include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
 
 namespace splinerl::heads {
 namespace {
@@ -20,7 +21,7 @@ class IqnHead : public HeadImpl {
       r.values = net_->forward(x, r.taus);
     }
     if (pass != Pass::Train) {
-      r.mean = net_->forward(x, uniform_taus(config_.mean_fractions, x.options()).unsqueeze(0)).mean(-1);
+      r.mean = losses::mean_last_dim(net_->forward(x, uniform_taus(config_.mean_fractions, x.options()).unsqueeze(0)));
     }
     return r;
   }

@@ -16,7 +16,7 @@ class MmHead : public HeadImpl {
   ReturnSamples from_outputs(const std::vector<torch::Tensor>& o, Pass pass, int64_t) override {
     torch::Tensor v = o[0].view({o[0].size(0), num_actions_, config_.num_quantiles});
     ReturnSamples r{v, {}, {}, {}, {}};
-    if (pass != Pass::Train) r.mean = v.mean(-1);
+    if (pass != Pass::Train) r.mean = losses::mean_last_dim(v);
     return r;
   }
   torch::Tensor loss(const torch::Tensor& pred, const torch::Tensor&, const torch::Tensor& target) const override {

@@ -1,6 +1,7 @@
 // NC-QR-DQN (Eq. 8): theta_i = alpha * cumsum(softmax(Omega))_i + beta, with the
 // non-negative scale alpha = ReLU(.) that the paper discusses in Section 3.3.
 #include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
 
 #include "ncqr_kernels.h"
 
@@ -73,7 +74,7 @@ class NcqrHead : public HeadImpl {
                          o[0].device().is_cpu() && o[1].device().is_cpu();
     torch::Tensor v = fused_ && fusable ? values_fused(o[0], o[1]) : values_reference(o[0], ab);
     ReturnSamples r{v, uniform_taus(N, v.options()).unsqueeze(0), {}, {}, {}};
-    if (pass != Pass::Train) r.mean = v.mean(-1);
+    if (pass != Pass::Train) r.mean = losses::mean_last_dim(v);
     if (pass == Pass::Train) r.diagnostics = grouped_diagnostics(ab, groups, scale_and_shift);
     return r;
   }

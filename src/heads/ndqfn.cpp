@@ -5,6 +5,7 @@
 // acting is the exact integral of the piecewise-linear function (trapezoids), or with
 // head.mean = "quantiles" the average at the N uniform midpoints.
 #include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
 
 #include "ndqfn_kernels.h"
 
@@ -136,7 +137,7 @@ class NdqfnHead : public HeadImpl {
   // (trapezoids), [B, A]: both forward paths use it.
   torch::Tensor trapezoid_mean(const torch::Tensor& y) const {
     const int64_t K = config_.num_bins;
-    return 0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)).mean(-1);
+    return losses::mean_last_dim(0.5 * (y.narrow(-1, 0, K) + y.narrow(-1, 1, K)));
   }
   torch::Tensor interpolate(const torch::Tensor& y, const torch::Tensor& t) {
     const int64_t K = config_.num_bins, B = y.size(0), A = y.size(1);
@@ -216,7 +217,7 @@ class NdqfnHead : public HeadImpl {
     if (pass != Pass::Train) {
       if (config_.mean == "quantiles") {
         const torch::Tensor mid = training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options());
-        r.mean = interpolate_fused(y, mid, nullptr, nullptr).mean(-1);
+        r.mean = losses::mean_last_dim(interpolate_fused(y, mid, nullptr, nullptr));
       } else {
         r.mean = trapezoid_mean(y);
       }
@@ -261,7 +262,7 @@ class NdqfnHead : public HeadImpl {
     }
     if (pass != Pass::Train) {
       if (config_.mean == "quantiles") {
-        r.mean = interpolate(y, training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options())).mean(-1);
+        r.mean = losses::mean_last_dim(interpolate(y, training_taus(Fractions::Uniform, 1, config_.num_quantiles, x.options())));
       } else {
         r.mean = trapezoid_mean(y);
       }

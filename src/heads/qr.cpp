@@ -1,5 +1,6 @@
 // QR-DQN (Eq. 5-7): N quantile values per action at fixed midpoints tau_hat_i.
 #include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
 
 namespace splinerl::heads {
 namespace {
@@ -14,7 +15,7 @@ class QrHead : public HeadImpl {
   ReturnSamples from_outputs(const std::vector<torch::Tensor>& o, Pass pass, int64_t) override {
     torch::Tensor v = o[0].view({o[0].size(0), num_actions_, config_.num_quantiles});
     ReturnSamples r{v, uniform_taus(config_.num_quantiles, v.options()).unsqueeze(0), {}, {}, {}};
-    if (pass != Pass::Train) r.mean = v.mean(-1);  // Eq. 5: a uniform mixture of Diracs
+    if (pass != Pass::Train) r.mean = losses::mean_last_dim(v);  // Eq. 5: a uniform mixture of Diracs
     return r;
   }
   torch::Tensor risk_value(const torch::Tensor& x, const RiskMeasure& risk) override {

@@ -19,6 +19,7 @@
 #include <optional>
 
 #include "splinerl/heads/head.h"
+#include "splinerl/losses/losses.h"
 
 namespace splinerl::heads {
 namespace {
@@ -136,10 +137,10 @@ class SplHead : public HeadImpl {
       if (!midpoint_mean) {
         r.mean = s.mean;
       } else if (pass == Pass::Act || regime_ == Fractions::Uniform) {
-        r.mean = s.quantiles.mean(-1);
+        r.mean = losses::mean_last_dim(s.quantiles);
       } else {
         make_midpoints(x);  // random training fractions: the midpoints separately
-        r.mean = evaluate(x, uniform_query_, false).quantiles.mean(-1);
+        r.mean = losses::mean_last_dim(evaluate(x, uniform_query_, false).quantiles);
       }
     }
     return r;
@@ -167,7 +168,7 @@ class SplHead : public HeadImpl {
     auto s = evaluate_outputs(out, query, pass != Pass::Train && !midpoint_mean,
                               pass == Pass::Train ? &r.diagnostics : nullptr, {}, groups);
     if (pass != Pass::Act) r.values = s.quantiles;
-    if (pass != Pass::Train) r.mean = midpoint_mean ? s.quantiles.mean(-1) : s.mean;
+    if (pass != Pass::Train) r.mean = midpoint_mean ? losses::mean_last_dim(s.quantiles) : s.mean;
     return r;
   }
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {

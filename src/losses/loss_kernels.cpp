@@ -122,6 +122,23 @@ void scaled_signs(const T* a, const T* b, const T* scale, int64_t B, int64_t n, 
   }
 }
 
+bool aten_order_known(int64_t n) { return n >= 0 && (n <= 4 || (n % 8 == 0 && n <= 32)); }
+
+float aten_order_sum(const float* x, int64_t n) {
+  float sum = 0.0f;
+  if (n <= 4) {
+    for (int64_t i = 0; i < n; ++i) sum = sum + x[i];
+    return sum;
+  }
+  float lane[8] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+  for (int64_t d = 0; d < n; d += 8) {
+    for (int l = 0; l < 8; ++l) lane[l] = lane[l] + x[d + l];
+  }
+  sum = lane[0];
+  for (int l = 1; l < 8; ++l) sum = sum + lane[l];
+  return sum;
+}
+
 template void pairwise_distance<float>(const float*, const float*, int64_t, int64_t, int64_t, float*);
 template void pairwise_distance<double>(const double*, const double*, int64_t, int64_t, int64_t, double*);
 template void scaled_signs<float>(const float*, const float*, const float*, int64_t, int64_t, int64_t, float*);

@@ -41,4 +41,12 @@ void pairwise_distance(const T* a, const T* b, int64_t B, int64_t n, int64_t m, 
 template <typename T>
 void scaled_signs(const T* a, const T* b, const T* scale, int64_t B, int64_t n, int64_t m, T* out);
 
+// Sums of float32 in the order of ATen 1.13's float sum over a contiguous last dimension,
+// where that order is known (aten_order_known): n <= 4 left to right; n = 8, 16, 24, 32 in
+// eight lanes (lane l adds elements l, l + 8, ... in turn), then the lanes left to right.
+// Other lengths add a tail or a cascade not modelled here. Found by comparing with at::sum
+// bit for bit; losses.cpp probes it before relying on it (LibTorch may run another kernel).
+bool aten_order_known(int64_t n);
+float aten_order_sum(const float* x, int64_t n);
+
 }  // namespace splinerl::losses::kernels

@@ -6,6 +6,7 @@
 #include <torch/csrc/autograd/functions/utils.h>
 
 #include <cmath>
+#include <cstring>
 
 namespace splinerl::losses {
 
@@ -29,6 +30,88 @@ Tensor checked_taus(const Tensor& pred, const Tensor& taus, const Tensor& target
 }
 
 }  // namespace
+
+// Whether kernels::aten_order_sum gives ATen's bits here, for every length it claims: held
+// once to at::sum and at::mean over the last dimension of [3, n] and to the mean of a [n]
+// vector, on fixed numbers with full mantissas over 2^-20..2^20 (an integer hash, so the
+// torch RNG is not touched). AVX-512's 16 lanes would differ at n = 32, for one.
+bool sum_loop_matches_aten() {
+  static const bool matches = [] {
+    torch::NoGradGuard ng;
+    uint32_t h = 3266489917u;
+    auto next = [&h] {
+      h ^= h << 13;
+      h ^= h >> 17;
+      h ^= h << 5;
+      const uint32_t bits = (h & 0x80000000u) | ((107u + (h >> 8) % 41u) << 23) | (h & 0x7fffffu);
+      float f;
+      std::memcpy(&f, &bits, sizeof f);
+      return f;
+    };
+    auto same = [](float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+    for (int64_t n = 0; n <= 32; ++n) {
+      if (!kernels::aten_order_known(n)) continue;
+      Tensor t = torch::empty({3, n});
+      for (int64_t i = 0; i < 3 * n; ++i) t.data_ptr<float>()[i] = next();
+      const Tensor sum = t.sum(-1), mean = t.mean(-1), whole = t[1].mean();
+      for (int64_t r = 0; r < 3; ++r) {
+        const float s = kernels::aten_order_sum(t.data_ptr<float>() + r * n, n);
+        if (!same(s, sum[r].item<float>())) return false;
+        if (n > 0 && !same(s / static_cast<float>(n), mean[r].item<float>())) return false;
+      }
+      if (n > 0 && !same(kernels::aten_order_sum(t.data_ptr<float>() + n, n) / static_cast<float>(n),
+                         whole.item<float>())) {
+        return false;
+      }
+    }
+    return true;
+  }();
+  return matches;
+}
+
+namespace {
+
+// Whether the last dimension of t (float32, contiguous, on the CPU) can be summed by the loop.
+bool loop_sums(const Tensor& t) {
+  return t.scalar_type() == torch::kFloat32 && t.device().is_cpu() && t.is_contiguous() && t.dim() >= 1 && t.size(-1) > 0 &&
+         kernels::aten_order_known(t.size(-1)) && sum_loop_matches_aten();
+}
+
+// The gradient of the mean of a [B] loss, as MeanBackward0 computes it: the incoming
+// gradient expanded to the input's shape and divided by its number of elements.
+struct BatchMeanBackward : public torch::autograd::Node {
+  int64_t n = 0;
+  std::string name() const override { return "BatchMeanBackward"; }
+  variable_list apply(variable_list&& grads) override { return {grads[0].expand({n}) / n}; }
+};
+
+}  // namespace
+
+Tensor mean_last_dim(const Tensor& t) {
+  if ((torch::GradMode::is_enabled() && t.requires_grad()) || !loop_sums(t)) return t.mean(-1);
+  const int64_t n = t.size(-1), rows = n == 0 ? 0 : t.numel() / n;
+  std::vector<int64_t> shape(t.sizes().begin(), t.sizes().end() - 1);
+  Tensor out = torch::empty(shape, t.options());
+  const float* in = t.data_ptr<float>();
+  float* o = out.data_ptr<float>();
+  for (int64_t r = 0; r < rows; ++r) o[r] = kernels::aten_order_sum(in + r * n, n) / static_cast<float>(n);
+  return out;
+}
+
+Tensor batch_mean(const Tensor& loss) {
+  TORCH_CHECK(loss.dim() == 1, "batch_mean: the loss must be [B], got ", loss.sizes());
+  if (!loop_sums(loss) || loss.size(0) == 0) return loss.mean();
+  const int64_t n = loss.size(0);
+  const float value = kernels::aten_order_sum(loss.data_ptr<float>(), n) / static_cast<float>(n);
+  Tensor out = torch::full({}, value, loss.options().requires_grad(false));
+  if (torch::autograd::compute_requires_grad(loss)) {
+    auto node = std::shared_ptr<BatchMeanBackward>(new BatchMeanBackward(), torch::autograd::deleteNode);
+    node->set_next_edges(torch::autograd::collect_next_edges(loss));
+    node->n = n;
+    torch::autograd::set_history(out, node);
+  }
+  return out;
+}
 
 Tensor quantile_huber_reference(const Tensor& pred, const Tensor& taus, const Tensor& target, double kappa) {
   const Tensor t = checked_taus(pred, taus, target, kappa);
@@ -65,7 +148,12 @@ struct QuantileHuberBackward : public torch::autograd::Node {
                                                  g.data_ptr<scalar_t>(), B, N, M, taus.size(0), kappa,
                                                  minus_grad_delta.data_ptr<scalar_t>());
     });
-    return {minus_grad_delta.sum(2)};
+    if (!loop_sums(minus_grad_delta)) return {minus_grad_delta.sum(2)};
+    Tensor grad_pred = torch::empty({B, N}, delta.options());  // .sum(2), by the loop
+    const float* m = minus_grad_delta.data_ptr<float>();
+    float* out = grad_pred.data_ptr<float>();
+    for (int64_t r = 0; r < B * N; ++r) out[r] = kernels::aten_order_sum(m + r * M, M);
+    return {grad_pred};
   }
 };
 
@@ -91,7 +179,21 @@ Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& targ
                                               B, N, M, t.size(0), kappa, delta.data_ptr<scalar_t>(),
                                               weighted.data_ptr<scalar_t>());
   });
-  Tensor loss = weighted.mean(2).sum(1);  // the reference's own reductions, on the same numbers
+  // The reference's own reductions on the same numbers, mean(2).sum(1): by ATen, or by the
+  // loop in ATen's order where it is known (issue 19: two operations fewer).
+  Tensor loss;
+  if (loop_sums(weighted) && kernels::aten_order_known(N)) {
+    loss = torch::empty({B}, p.options());
+    const float* w = weighted.data_ptr<float>();
+    float* out = loss.data_ptr<float>();
+    std::vector<float> row(static_cast<size_t>(N));
+    for (int64_t b = 0; b < B; ++b) {
+      for (int64_t i = 0; i < N; ++i) row[i] = kernels::aten_order_sum(w + (b * N + i) * M, M) / static_cast<float>(M);
+      out[b] = kernels::aten_order_sum(row.data(), N);
+    }
+  } else {
+    loss = weighted.mean(2).sum(1);
+  }
   if (torch::autograd::compute_requires_grad(pred)) {
     auto node = std::shared_ptr<QuantileHuberBackward>(new QuantileHuberBackward(), torch::autograd::deleteNode);
     node->set_next_edges(torch::autograd::collect_next_edges(pred));

@@ -1,5 +1,9 @@
 // Golden values of the distributional losses, derived by hand in the comments.
 #include <gtest/gtest.h>
+#include <ATen/Version.h>
+
+#include <cmath>
+#include <cstring>
 #include <torch/torch.h>
 
 #include "splinerl/losses/losses.h"
@@ -216,4 +220,60 @@ TEST(Mmd, FusedGivesTheReferencesBitsValueAndGradient) {
     }
   }
   EXPECT_EQ(compared, 6);
+}
+
+// Where ATen runs its AVX2 kernels (this project's machines), the probe must find the loop
+// in ATen's order; otherwise the loops below would go untested behind ATen's own mean.
+TEST(SumLoop, ServesWhereAtenRunsItsAvx2Kernels) {
+  const bool avx2 = at::show_config().find("CPU capability usage: AVX2") != std::string::npos;
+  if (!avx2) GTEST_SKIP() << "ATen does not run its AVX2 kernels here; the means are ATen's";
+  EXPECT_TRUE(sl::sum_loop_matches_aten());
+}
+
+// mean_last_dim against mean(-1), bit for bit: every length up to 40 (the loop serves 1-4,
+// 8, 16, 24 and 32; the others go to ATen), values over 30 binades with zeros of both
+// signs, a non-contiguous input, and a tensor that needs a gradient (ATen's, with its graph).
+TEST(SumLoop, MeanLastDimGivesTheBitsOfMean) {
+  torch::manual_seed(5);
+  for (int64_t n = 1; n <= 40; ++n) {
+    for (int trial = 0; trial < 20; ++trial) {
+      Tensor t = torch::randn({6, 2, n}) * torch::exp(torch::randn({6, 2, n}) * 5);
+      t.view(-1)[trial % t.numel()] = (trial % 2) ? -0.0 : 0.0;
+      const Tensor ours = sl::mean_last_dim(t), aten = t.mean(-1);
+      ASSERT_EQ(ours.sizes(), aten.sizes());
+      ASSERT_EQ(std::memcmp(ours.data_ptr<float>(), aten.data_ptr<float>(), sizeof(float) * aten.numel()), 0)
+          << "n " << n << " trial " << trial;
+    }
+  }
+  const Tensor wide = torch::randn({8, 5});
+  EXPECT_TRUE(torch::equal(sl::mean_last_dim(wide.t()), wide.t().mean(-1)));  // not contiguous
+  Tensor leaf = torch::randn({4, 8}).requires_grad_();
+  const Tensor m = sl::mean_last_dim(leaf);
+  ASSERT_TRUE(m.requires_grad());
+  m.sum().backward();
+  EXPECT_TRUE(torch::equal(leaf.grad(), torch::full({4, 8}, 1.0f / 8)));
+}
+
+// batch_mean against loss.mean(), value and gradient bit for bit, for batch sizes the loop
+// serves and others, through a graph whose gradient depends on the mean's.
+TEST(SumLoop, BatchMeanGivesTheMeanAndItsGradient) {
+  torch::manual_seed(6);
+  for (int64_t B : {1, 2, 3, 4, 5, 8, 16, 24, 31, 32, 64}) {
+    for (int trial = 0; trial < 20; ++trial) {
+      const Tensor base = torch::randn({B}) * torch::exp(torch::randn({B}) * 4), w = torch::randn({B});
+      const double scale = std::exp(torch::randn({}).item<double>() * 3);  // the incoming gradient
+      Tensor a = base.clone().requires_grad_(), b = base.clone().requires_grad_();
+      const Tensor ours = sl::batch_mean(a * w), aten = (b * w).mean();
+      ASSERT_EQ(ours.dim(), 0);
+      const float x = ours.item<float>(), y = aten.item<float>();
+      ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << "B " << B;
+      (ours * scale).backward();
+      (aten * scale).backward();
+      ASSERT_EQ(std::memcmp(a.grad().data_ptr<float>(), b.grad().data_ptr<float>(), sizeof(float) * B), 0)
+          << "B " << B << " trial " << trial;
+    }
+  }
+  const Tensor plain = torch::randn({32});
+  EXPECT_FALSE(sl::batch_mean(plain).requires_grad());
+  EXPECT_THROW(sl::batch_mean(torch::randn({4, 8})), c10::Error);
 }

@@ -24,6 +24,15 @@ torch::Tensor quantile_huber_reference(const torch::Tensor& pred, const torch::T
 // Squared MMD of Eq. 9 with the unrectified kernel k(x, y) = -|x - y| (Section 4):
 //   (1/N^2) sum k(p_i, p_j) + (1/M^2) sum k(t_i, t_j) - (2/NM) sum k(p_i, t_j).
 //   pred [B, N], target [B, M] (constants).
+// t.mean(-1) and loss.mean() (loss [B], with its gradient), with their bits, computed by a
+// loop instead of ATen's reduction (issue 19) where the loop's order is known to be ATen's
+// (float32, contiguous, lengths 1-4, 8, 16, 24, 32; losses.cpp probes it), else by ATen.
+// mean_last_dim is for values without a gradient: a tensor that needs one goes to ATen.
+torch::Tensor mean_last_dim(const torch::Tensor& t);
+torch::Tensor batch_mean(const torch::Tensor& loss);
+// Whether those loops serve here: ATen runs the sum kernel they follow (probed once).
+bool sum_loop_matches_aten();
+
 // Fused like quantile_huber, with the bits of mmd_unrectified_reference.
 torch::Tensor mmd_unrectified(const torch::Tensor& pred, const torch::Tensor& target);
 torch::Tensor mmd_unrectified_reference(const torch::Tensor& pred, const torch::Tensor& target);

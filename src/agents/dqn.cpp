@@ -4,6 +4,9 @@
 #include "splinerl/losses/losses.h"
 #include "splinerl/nets/grouped.h"
 
+#include <torch/csrc/autograd/function.h>
+#include <torch/csrc/autograd/functions/utils.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -14,8 +17,30 @@ namespace splinerl::agents {
 
 using torch::Tensor;
 
-
 namespace {
+
+// take_actions's gradient: zeros but the taken action's row, which is 0 + the incoming
+// gradient, as GatherBackward0's scatter_add_ into zeros adds it.
+struct TakeActionsBackward : public torch::autograd::Node {
+  Tensor actions;
+  int64_t A = 0;
+  std::string name() const override { return "TakeActionsBackward"; }
+  void release_variables() override { actions.reset(); }
+  torch::autograd::variable_list apply(torch::autograd::variable_list&& grads) override {
+    const Tensor g = grads[0].contiguous();
+    const int64_t B = g.size(0), N = g.size(1);
+    Tensor out = torch::zeros({B, A, N}, g.options());
+    const float* gp = g.data_ptr<float>();
+    const int64_t* ap = actions.data_ptr<int64_t>();
+    float* op = out.data_ptr<float>();
+    for (int64_t b = 0; b < B; ++b) {
+      float* row = op + (b * A + ap[b]) * N;
+      for (int64_t n = 0; n < N; ++n) row[n] = row[n] + gp[b * N + n];
+    }
+    return {out};
+  }
+};
+
 // The [agent] keys' declared ranges (config::check_agent_config), as invalid_argument.
 const DqnConfig& check_config(const DqnConfig& c) {
   try {
@@ -26,6 +51,34 @@ const DqnConfig& check_config(const DqnConfig& c) {
   return c;
 }
 }  // namespace
+
+// One copy and one autograd node (issue 19) where the gather would take three operations
+// forward and four nodes' work backward; anything but contiguous float32 CPU values takes
+// the gather itself.
+Tensor take_actions(const Tensor& values, const Tensor& actions) {
+  const int64_t B = values.size(0), A = values.size(1), N = values.size(2);
+  if (values.scalar_type() != torch::kFloat32 || !values.is_contiguous() || !values.device().is_cpu() ||
+      actions.scalar_type() != torch::kLong || !actions.is_contiguous() || actions.dim() != 1) {
+    return values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
+  }
+  const int64_t* ap = actions.data_ptr<int64_t>();
+  for (int64_t b = 0; b < B; ++b) {
+    TORCH_CHECK(ap[b] >= 0 && ap[b] < A, "DqnAgent: action ", ap[b], " out of range [0, ", A, ")");
+  }
+  Tensor out = torch::empty({B, N}, values.options().requires_grad(false));
+  const float* vp = values.data_ptr<float>();
+  float* op = out.data_ptr<float>();
+  for (int64_t b = 0; b < B; ++b) std::copy_n(vp + (b * A + ap[b]) * N, N, op + b * N);
+  if (torch::autograd::compute_requires_grad(values)) {
+    auto node = std::shared_ptr<TakeActionsBackward>(new TakeActionsBackward(), torch::autograd::deleteNode);
+    node->set_next_edges(torch::autograd::collect_next_edges(values));
+    node->actions = actions;
+    node->A = A;
+    torch::autograd::set_history(out, node);
+  }
+  return out;
+}
+
 
 DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
                    int64_t num_actions, uint64_t seed, const config::ExplorationSection& exploration)
@@ -214,14 +267,12 @@ UpdateStats DqnAgent::update() { return update(replay_.sample(config_.batch_size
 
 UpdateStats DqnAgent::update(const replay::Batch& b) {
   Tensor actions = b.actions.squeeze(1).to(torch::kLong);
-  const int64_t B = actions.size(0);
 
   // Online distribution of the taken actions at the head's training fractions.
   QNetwork& net = online();
   Tensor features = net->features(b.obs);
   heads::ReturnSamples train = net->head->forward(features, heads::Pass::Train);
-  const int64_t N = train.values.size(-1);
-  Tensor pred = train.values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
+  Tensor pred = take_actions(train.values, actions);
   const Tensor target = td_target(b);
 
   Tensor loss = losses::batch_mean(net->head->loss(pred, train.taus, target));
@@ -299,8 +350,7 @@ std::vector<UpdateStats> DqnAgent::update_population(const std::vector<DqnAgent*
   heads::HeadImpl& head = *lead.online()->head;
   // The Train pass, the target (as td_target makes it, mean risk) and the loss, on all rows.
   heads::ReturnSamples train = head.from_outputs(nets::grouped_forward(o, online, true), heads::Pass::Train, S);
-  const int64_t N = train.values.size(-1);
-  const Tensor pred = train.values.gather(1, a.view({S * B, 1, 1}).expand({S * B, 1, N})).squeeze(1);
+  const Tensor pred = take_actions(train.values, a);
   Tensor target;
   {
     torch::NoGradGuard ng;

@@ -92,16 +92,24 @@ class SplHead : public HeadImpl {
             {"beta_mean", Reduce::Mean, "mean shift beta: q(0) (Eq. 13), or the mean with head.shift = mean"}};
   }
   // alpha_mean, alpha_max, beta_mean over the rows of packed parameters v [B, A, 3K + 1].
+  // In double; a contiguous float32 v is read as it is (each element widened exactly), without
+  // the copy a conversion to double would make (issue 19).
   static std::vector<double> scale_and_shift(const torch::Tensor& v) {
-    const torch::Tensor c = v.detach().to(torch::kDouble).contiguous().view({-1, v.size(-1)});
-    const int64_t rows = c.size(0), P = c.size(1);
-    const double* p = c.data_ptr<double>();
+    const torch::Tensor d = v.detach();
+    if (d.scalar_type() == torch::kFloat32 && d.device().is_cpu() && d.is_contiguous()) {
+      return scale_and_shift_of(d.data_ptr<float>(), d.numel() / d.size(-1), d.size(-1));
+    }
+    const torch::Tensor c = d.to(torch::kDouble).contiguous();
+    return scale_and_shift_of(c.data_ptr<double>(), c.numel() / c.size(-1), c.size(-1));
+  }
+  template <typename T>
+  static std::vector<double> scale_and_shift_of(const T* p, int64_t rows, int64_t P) {
     double a_sum = 0.0, a_max = -INFINITY, b_sum = 0.0;
     for (int64_t i = 0; i < rows; ++i) {
-      const double a = p[i * P + P - 2];
+      const double a = static_cast<double>(p[i * P + P - 2]);
       a_sum += a;
       a_max = std::max(a_max, a);
-      b_sum += p[i * P + P - 1];
+      b_sum += static_cast<double>(p[i * P + P - 1]);
     }
     return {a_sum / rows, a_max, b_sum / rows};
   }

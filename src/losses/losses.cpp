@@ -82,7 +82,12 @@ bool loop_sums(const Tensor& t) {
 struct BatchMeanBackward : public torch::autograd::Node {
   int64_t n = 0;
   std::string name() const override { return "BatchMeanBackward"; }
-  variable_list apply(variable_list&& grads) override { return {grads[0].expand({n}) / n}; }
+  variable_list apply(variable_list&& grads) override {
+    const Tensor& g = grads[0];
+    if (g.scalar_type() != torch::kFloat32 || !g.device().is_cpu() || g.numel() != 1) return {g.expand({n}) / n};
+    // Every element of the expanded gradient is g, so each quotient is g / n, rounded once.
+    return {torch::full({n}, g.data_ptr<float>()[0] / static_cast<float>(n), g.options())};
+  }
 };
 
 }  // namespace

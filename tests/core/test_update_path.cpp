@@ -108,6 +108,32 @@ TEST(UpdatePath, FusedBellmanTargetGivesTheReferencesBits) {
   }
 }
 
+// take_actions against the gather it replaces, value and gradient bit for bit: random
+// actions, an incoming gradient with zeros of both signs, float64 (the gather's path), and an
+// action out of range refused.
+TEST(UpdatePath, TakeActionsGivesTheGathersBits) {
+  torch::manual_seed(41);
+  for (const auto dtype : {torch::kFloat32, torch::kFloat64}) {
+    for (const int64_t A : {1, 2, 5}) {
+      const int64_t B = 33, N = 7;
+      const Tensor base = torch::randn({B, A, N}, torch::TensorOptions().dtype(dtype));
+      const Tensor actions = torch::randint(A, {B}, torch::kLong);
+      Tensor up = torch::randn({B, N}, torch::TensorOptions().dtype(dtype));
+      up[3][2] = -0.0;
+      up[4][1] = 0.0;
+      Tensor v1 = base.clone().requires_grad_(), v2 = base.clone().requires_grad_();
+      const Tensor ours = sa::take_actions(v1 * 2, actions);
+      const Tensor ref = (v2 * 2).gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
+      ASSERT_TRUE(torch::equal(ours, ref)) << "A " << A;
+      ours.backward(up);
+      ref.backward(up);
+      ASSERT_TRUE(torch::equal(v1.grad(), v2.grad())) << "A " << A;
+      ASSERT_EQ(torch::signbit(v1.grad()).sum().item<int64_t>(), torch::signbit(v2.grad()).sum().item<int64_t>());
+    }
+  }
+  EXPECT_THROW(sa::take_actions(torch::randn({2, 2, 3}), torch::tensor({0, 2}, torch::kLong)), c10::Error);
+}
+
 // The agent's target on a hand-built batch equals r + gamma (1 - terminated) Z'(s', a*)
 // computed here from the target network itself: a* from the target head's mean, or from
 // the online head's with double_q; the terminated row does not bootstrap, the truncated

@@ -126,6 +126,8 @@ torch::Tensor bellman_target(const torch::Tensor& rewards, const torch::Tensor& 
 // input that needs a gradient takes).
 torch::Tensor bellman_target_reference(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
                                        const torch::Tensor& next_values, const torch::Tensor& chooser);
-
+// values [B, A, N] at the taken actions [B] (int64) -> [B, N], with the value and gradient
+// bits of values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1).
+torch::Tensor take_actions(const torch::Tensor& values, const torch::Tensor& actions);
 
 }  // namespace splinerl::agents

@@ -71,6 +71,17 @@ bool sum_loop_matches_aten() {
 
 namespace {
 
+// Where two NaNs meet in a sum, which one's sign and payload the result keeps depends on the
+// operands' order in the machine code, which the loops do not promise to share with ATen's,
+// and the sign shows in episodes.csv ("nan" or "-nan"). So a loop whose result holds a NaN
+// is done again by ATen.
+bool has_nan(const Tensor& t) {
+  const float* p = t.data_ptr<float>();
+  bool nan = false;
+  for (int64_t i = 0; i < t.numel(); ++i) nan |= std::isnan(p[i]);
+  return nan;
+}
+
 // Whether the last dimension of t (float32, contiguous, on the CPU) can be summed by the loop.
 bool loop_sums(const Tensor& t) {
   return t.scalar_type() == torch::kFloat32 && t.device().is_cpu() && t.is_contiguous() && t.dim() >= 1 && t.size(-1) > 0 &&
@@ -99,8 +110,12 @@ Tensor mean_last_dim(const Tensor& t) {
   Tensor out = torch::empty(shape, t.options());
   const float* in = t.data_ptr<float>();
   float* o = out.data_ptr<float>();
-  for (int64_t r = 0; r < rows; ++r) o[r] = kernels::aten_order_sum(in + r * n, n) / static_cast<float>(n);
-  return out;
+  bool nan = false;
+  for (int64_t r = 0; r < rows; ++r) {
+    o[r] = kernels::aten_order_sum(in + r * n, n) / static_cast<float>(n);
+    nan |= std::isnan(o[r]);
+  }
+  return nan ? t.mean(-1) : out;  // NaN: ATen's, for its sign (see has_nan)
 }
 
 Tensor batch_mean(const Tensor& loss) {
@@ -108,6 +123,7 @@ Tensor batch_mean(const Tensor& loss) {
   if (!loop_sums(loss) || loss.size(0) == 0) return loss.mean();
   const int64_t n = loss.size(0);
   const float value = kernels::aten_order_sum(loss.data_ptr<float>(), n) / static_cast<float>(n);
+  if (std::isnan(value)) return loss.mean();  // ATen's NaN (see has_nan)
   Tensor out = torch::full({}, value, loss.options().requires_grad(false));
   if (torch::autograd::compute_requires_grad(loss)) {
     auto node = std::shared_ptr<BatchMeanBackward>(new BatchMeanBackward(), torch::autograd::deleteNode);
@@ -158,6 +174,7 @@ struct QuantileHuberBackward : public torch::autograd::Node {
     const float* m = minus_grad_delta.data_ptr<float>();
     float* out = grad_pred.data_ptr<float>();
     for (int64_t r = 0; r < B * N; ++r) out[r] = kernels::aten_order_sum(m + r * M, M);
+    if (has_nan(grad_pred)) return {minus_grad_delta.sum(2)};
     return {grad_pred};
   }
 };
@@ -196,6 +213,7 @@ Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& targ
       for (int64_t i = 0; i < N; ++i) row[i] = kernels::aten_order_sum(w + (b * N + i) * M, M) / static_cast<float>(M);
       out[b] = kernels::aten_order_sum(row.data(), N);
     }
+    if (has_nan(loss)) loss = weighted.mean(2).sum(1);
   } else {
     loss = weighted.mean(2).sum(1);
   }

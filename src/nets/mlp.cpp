@@ -8,6 +8,7 @@
 #include <torch/csrc/autograd/function.h>
 #include <torch/csrc/autograd/functions/utils.h>
 
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
@@ -258,6 +259,10 @@ double grad_norm(const std::vector<torch::Tensor>& params) {
       return grad_norm_aten(params);
     }
     norms.push_back(kernels::aten_avx2_norm(g.data_ptr<float>(), g.numel()));
+    // Where two NaNs meet, which one's sign and payload an addition keeps depends on its
+    // operands' order in the machine code, which the loop does not promise to share with
+    // ATen's; the sign shows in episodes.csv ("nan", "-nan"). So a NaN gradient goes to ATen.
+    if (std::isnan(norms.back())) return grad_norm_aten(params);
   }
   // The norm of the stack of norms, a float, as item<double>() widens it.
   return norms.empty() ? 0.0 : static_cast<double>(kernels::aten_avx2_norm(norms.data(), norms.size()));

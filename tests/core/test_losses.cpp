@@ -277,3 +277,47 @@ TEST(SumLoop, BatchMeanGivesTheMeanAndItsGradient) {
   EXPECT_FALSE(sl::batch_mean(plain).requires_grad());
   EXPECT_THROW(sl::batch_mean(torch::randn({4, 8})), c10::Error);
 }
+
+// NaNs of both signs in what the loops sum: the results are ATen's NaNs, sign included
+// (episodes.csv prints "nan" or "-nan").
+TEST(SumLoop, NansOfBothSignsGiveAtensNans) {
+  torch::manual_seed(8);
+  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u};
+  for (int trial = 0; trial < 60; ++trial) {
+    Tensor t = torch::randn({5, 8}), loss = torch::randn({32});
+    for (int k = 0; k < 3; ++k) {
+      float nan;
+      std::memcpy(&nan, &payloads[(trial + k) % 3], sizeof nan);
+      t.view(-1)[(trial * 5 + k * 3) % 40] = nan;
+      loss[(trial + 11 * k) % 32] = nan;
+    }
+    const Tensor ours = sl::mean_last_dim(t), aten = t.mean(-1);
+    ASSERT_EQ(std::memcmp(ours.data_ptr<float>(), aten.data_ptr<float>(), sizeof(float) * 5), 0) << "trial " << trial;
+    const float a = sl::batch_mean(loss).item<float>(), b = loss.mean().item<float>();
+    ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << "trial " << trial;
+  }
+}
+
+// NaNs of both signs among the predictions: the fused loss's value has the reference's NaNs,
+// sign and payload included (its mean(2).sum(1) by the loop falls back to ATen's for them).
+// Its gradient does not follow the reference's where a prediction is NaN: the reference's
+// graph multiplies a zero gradient by the NaN delta (where's backward into 0.5 d^2), the
+// fused kernel selects the branch and gives 0; so only the value is compared here.
+TEST(QuantileHuber, NansOfBothSignsGiveTheReferencesNanValues) {
+  torch::manual_seed(9);
+  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u};
+  int nan_rows = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    Tensor base = torch::randn({32, 8}), target = torch::randn({32, 8});
+    for (int k = 0; k < 3; ++k) {
+      float nan;
+      std::memcpy(&nan, &payloads[(trial + k) % 3], sizeof nan);
+      base.view(-1)[(trial * 13 + k * 5) % 256] = nan;
+    }
+    const Tensor taus = (torch::arange(8, torch::kFloat32) + 0.5) / 8.0;
+    const Tensor l1 = sl::quantile_huber(base, taus, target), l2 = sl::quantile_huber_reference(base, taus, target);
+    ASSERT_EQ(std::memcmp(l1.data_ptr<float>(), l2.data_ptr<float>(), sizeof(float) * 32), 0) << "trial " << trial;
+    nan_rows += l1.isnan().sum().item<int>();
+  }
+  EXPECT_GT(nan_rows, 0);
+}

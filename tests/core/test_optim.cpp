@@ -454,3 +454,32 @@ TEST(GradNorm, EqualsTheNormOfTheStackOfAtNorms) {
   }
   EXPECT_EQ(splinerl::nets::grad_norm({unused->weight}), 0.0);
 }
+
+// Gradients with NaNs of both signs (and other payloads): the norm's NaN has at::norm's
+// bits (sign included, which episodes.csv shows as "nan" or "-nan").
+TEST(GradNorm, NansOfBothSignsGiveAtNormsNan) {
+  torch::manual_seed(4);
+  Net net;
+  loss_of(net, torch::randn({17, 5}), torch::randn({17, 3}));
+  std::vector<Tensor> params = net.parameters();
+  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u, 0xffc00007u};
+  int differing_signs = 0;
+  for (int trial = 0; trial < 64; ++trial) {
+    torch::NoGradGuard ng;
+    for (auto& p : params) p.grad().copy_(torch::randn(p.sizes()));
+    for (int k = 0; k < 2; ++k) {
+      Tensor g = params[(trial + 3 * k) % params.size()].grad().view(-1);
+      float nan;
+      std::memcpy(&nan, &payloads[(trial + k) % 4], sizeof nan);
+      g[(trial * 7 + k) % g.numel()] = nan;
+    }
+    std::vector<Tensor> norms;
+    for (const auto& p : params) norms.push_back(p.grad().norm());
+    const double expected = torch::stack(norms).norm().item<double>();
+    const double got = splinerl::nets::grad_norm(params);
+    ASSERT_EQ(std::memcmp(&expected, &got, sizeof got), 0) << "trial " << trial;
+    differing_signs += std::signbit(expected) ? 1 : 0;
+  }
+  EXPECT_GT(differing_signs, 0);  // both signs occurred
+  EXPECT_LT(differing_signs, 64);
+}

@@ -1,6 +1,7 @@
 #include "splinerl/losses/losses.h"
 
 #include "loss_kernels.h"
+#include "../common/probe_numbers.h"
 
 #include <torch/csrc/autograd/function.h>
 #include <torch/csrc/autograd/functions/utils.h>
@@ -38,21 +39,12 @@ Tensor checked_taus(const Tensor& pred, const Tensor& taus, const Tensor& target
 bool sum_loop_matches_aten() {
   static const bool matches = [] {
     torch::NoGradGuard ng;
-    uint32_t h = 3266489917u;
-    auto next = [&h] {
-      h ^= h << 13;
-      h ^= h >> 17;
-      h ^= h << 5;
-      const uint32_t bits = (h & 0x80000000u) | ((107u + (h >> 8) % 41u) << 23) | (h & 0x7fffffu);
-      float f;
-      std::memcpy(&f, &bits, sizeof f);
-      return f;
-    };
+    ProbeNumbers numbers(3266489917u);
     auto same = [](float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; };
     for (int64_t n = 0; n <= 32; ++n) {
       if (!kernels::aten_order_known(n)) continue;
       Tensor t = torch::empty({3, n});
-      for (int64_t i = 0; i < 3 * n; ++i) t.data_ptr<float>()[i] = next();
+      for (int64_t i = 0; i < 3 * n; ++i) t.data_ptr<float>()[i] = numbers.spread();
       const Tensor sum = t.sum(-1), mean = t.mean(-1), whole = t[1].mean();
       for (int64_t r = 0; r < 3; ++r) {
         const float s = kernels::aten_order_sum(t.data_ptr<float>() + r * n, n);

@@ -4,6 +4,7 @@
 #include "splinerl/nets/optim.h"
 
 #include "optim_kernels.h"
+#include "../common/probe_numbers.h"
 
 #include <torch/csrc/autograd/function.h>
 #include <torch/csrc/autograd/functions/utils.h>
@@ -222,22 +223,13 @@ bool norm_loop_matches_aten() {
   static const bool matches = [] {
     if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return false;
     torch::NoGradGuard ng;
-    uint32_t h = 2891336453u;
-    auto next = [&h] {
-      h ^= h << 13;
-      h ^= h >> 17;
-      h ^= h << 5;
-      const uint32_t bits = (h & 0x80000000u) | ((107u + (h >> 8) % 41u) << 23) | (h & 0x7fffffu);
-      float f;
-      std::memcpy(&f, &bits, sizeof f);
-      return f;
-    };
+    ProbeNumbers numbers(2891336453u);
     std::vector<int64_t> lengths;
     for (int64_t n = 0; n < 68; ++n) lengths.push_back(n);
     for (int64_t n : {257, 4099, 16389}) lengths.push_back(n);
     for (int64_t n : lengths) {
       Tensor t = torch::empty({n});
-      for (int64_t i = 0; i < n; ++i) t.data_ptr<float>()[i] = next();
+      for (int64_t i = 0; i < n; ++i) t.data_ptr<float>()[i] = numbers.spread();
       const float aten = t.norm().item<float>(), ours = kernels::aten_avx2_norm(t.data_ptr<float>(), n);
       if (std::memcmp(&aten, &ours, sizeof aten) != 0) return false;
     }

@@ -2,6 +2,7 @@
 #include "splinerl/nets/optim.h"
 
 #include "optim_kernels.h"
+#include "../common/probe_numbers.h"
 
 #include <algorithm>
 #include <cmath>
@@ -122,16 +123,8 @@ bool aten_fuses_multiply_add() {
     constexpr int n = 256;
     const float alpha = 0.1f;
     Tensor a = torch::empty({n}), b = torch::empty({n}), c = torch::empty({n});
-    uint32_t h = 2463534242u;
-    auto next = [&h](uint32_t exponent_bits) {
-      h ^= h << 13;
-      h ^= h >> 17;
-      h ^= h << 5;
-      const uint32_t bits = exponent_bits | (h & 0x7fffffu);
-      float f;
-      std::memcpy(&f, &bits, sizeof f);
-      return f;
-    };
+    ProbeNumbers numbers(2463534242u);
+    auto next = [&numbers](uint32_t exponent_bits) { return numbers.with_exponent(exponent_bits); };
     for (int i = 0; i < n; ++i) {
       a.data_ptr<float>()[i] = next(0x3f800000u);  // [1, 2)
       b.data_ptr<float>()[i] = next(0x3f000000u);  // [0.5, 1)

@@ -45,6 +45,22 @@ using torch::autograd::variable_list;
 // grad.t().mm(input) (AddmmBackward's and TBackward's), the bias's as grad.sum(0) (the
 // broadcast's sum_to), the input's as grad.mm(weight). What it saves is the graph: three
 // nodes, transposes and views per layer, forward and backward.
+// g.sum(0) for the biases' gradients: by the loop in ATen's order where it is known
+// (float32, contiguous, a multiple of 32 columns; probed), else by ATen. A NaN in the result
+// goes to ATen too, for its sign (grad_norm says why).
+Tensor column_sums(const Tensor& g) {
+  if (g.dim() != 2 || g.scalar_type() != torch::kFloat32 || !g.is_contiguous() || !g.device().is_cpu() ||
+      g.size(1) % 32 != 0 || g.size(0) > 65536 || !column_sum_loop_matches_aten()) {
+    return g.sum(0);
+  }
+  Tensor out = torch::empty({g.size(1)}, g.options());
+  kernels::aten_column_sums(g.data_ptr<float>(), g.size(0), g.size(1), out.data_ptr<float>());
+  const float* o = out.data_ptr<float>();
+  bool nan = false;
+  for (int64_t j = 0; j < g.size(1); ++j) nan |= std::isnan(o[j]);
+  return nan ? g.sum(0) : out;
+}
+
 struct ReluMlpBackward : public torch::autograd::Node {
   std::vector<Tensor> inputs;   // inputs[l]: the input of layer l (inputs[0] the MLP's)
   std::vector<Tensor> outputs;  // outputs[l]: layer l's output after the ReLU
@@ -91,7 +107,7 @@ struct ReluMlpBackward : public torch::autograd::Node {
         }
       }
       if (task_should_compute_output(1 + 2 * k)) out[1 + 2 * k] = gm.t().mm(inputs[k]);
-      if (task_should_compute_output(2 + 2 * k)) out[2 + 2 * k] = gm.sum(0);
+      if (task_should_compute_output(2 + 2 * k)) out[2 + 2 * k] = column_sums(gm);
       if (k > 0 || (want_input && task_should_compute_output(0))) g = gm.mm(weights[k]);
     }
     if (want_input && task_should_compute_output(0)) out[0] = g;
@@ -232,6 +248,30 @@ bool norm_loop_matches_aten() {
       for (int64_t i = 0; i < n; ++i) t.data_ptr<float>()[i] = numbers.spread();
       const float aten = t.norm().item<float>(), ours = kernels::aten_avx2_norm(t.data_ptr<float>(), n);
       if (std::memcmp(&aten, &ours, sizeof aten) != 0) return false;
+    }
+    return true;
+  }();
+  return matches;
+}
+
+bool column_sum_loop_matches_aten() {
+  // kernels::aten_column_sums held once to sum(0) on fixed matrices of 32 and 64 columns
+  // and row counts on both sides of the cascade's blocks of 16 (see norm_loop_matches_aten).
+  // Every probe tensor stays under ATen's grain size (32,768 elements): a larger one would
+  // start the intra-op thread pool, after which, with two threads, LibTorch's matrix products
+  // here can round differently (seen in FusedMlp.GivesTheBitsOfLinearAndReluModules).
+  static const bool matches = [] {
+    torch::NoGradGuard ng;
+    ProbeNumbers numbers(1597334677u);
+    for (int64_t rows : {1, 2, 3, 5, 15, 16, 17, 31, 32, 33, 64, 255, 256, 257, 300}) {
+      for (int64_t cols : {32, 64}) {
+        Tensor t = torch::empty({rows, cols});
+        for (int64_t i = 0; i < rows * cols; ++i) t.data_ptr<float>()[i] = numbers.spread();
+        const Tensor aten = t.sum(0);
+        std::vector<float> ours(static_cast<size_t>(cols));
+        kernels::aten_column_sums(t.data_ptr<float>(), rows, cols, ours.data());
+        if (std::memcmp(aten.data_ptr<float>(), ours.data(), sizeof(float) * cols) != 0) return false;
+      }
     }
     return true;
   }();

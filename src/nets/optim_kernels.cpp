@@ -4,6 +4,7 @@
 #include "optim_kernels.h"
 
 #include <cmath>
+#include <vector>
 
 #include <immintrin.h>
 
@@ -130,6 +131,35 @@ __attribute__((target("avx2,fma"))) float aten_avx2_norm(const float* x, int64_t
   }
   for (; d < n; ++d) sum = __builtin_fmaf(x[d], x[d], sum);
   return __builtin_sqrtf(sum);
+}
+
+// ATen 1.13's float sum over the rows of a [rows, cols] matrix, per column, for cols a
+// multiple of 32 (four vectors of eight columns at a time) and rows <= 2^16: a cascade of four
+// accumulators in blocks of 16 rows. Block after block is added into level 0, level 0 into
+// level 1 (and so on up while the row count is a multiple of 16^l), each level cleared as it
+// is carried; the last rows into level 0; then levels 1, 2, 3 added to level 0 in turn.
+void aten_column_sums(const float* x, int64_t rows, int64_t cols, float* out) {
+  std::vector<float> level(static_cast<size_t>(4 * cols), 0.0f);
+  float* acc[4] = {level.data(), level.data() + cols, level.data() + 2 * cols, level.data() + 3 * cols};
+  int64_t i = 0;
+  while (i + 16 <= rows) {
+    for (int64_t r = 0; r < 16; ++r, ++i) {
+      const float* row = x + i * cols;
+      for (int64_t j = 0; j < cols; ++j) acc[0][j] = acc[0][j] + row[j];
+    }
+    for (int l = 1; l < 4; ++l) {
+      for (int64_t j = 0; j < cols; ++j) {
+        acc[l][j] = acc[l][j] + acc[l - 1][j];
+        acc[l - 1][j] = 0.0f;
+      }
+      if ((i & (int64_t{15} << (4 * l))) != 0) break;
+    }
+  }
+  for (; i < rows; ++i) {
+    const float* row = x + i * cols;
+    for (int64_t j = 0; j < cols; ++j) acc[0][j] = acc[0][j] + row[j];
+  }
+  for (int64_t j = 0; j < cols; ++j) out[j] = ((acc[0][j] + acc[1][j]) + acc[2][j]) + acc[3][j];
 }
 
 void soft_update(float* to, const float* from, int64_t n, float keep, float sigma, bool fused) {

@@ -30,6 +30,11 @@ void soft_update(float* to, const float* from, int64_t n, float keep, float sigm
 // kernel is for the caller to check (nets::grad_norm probes it).
 float aten_avx2_norm(const float* x, int64_t n);
 
+// The sum over the rows of x [rows, cols] (row-major) into out [cols], as LibTorch 1.13's
+// float sum(0) adds them, for cols % 32 == 0 and rows <= 65536 (the caller checks both, and
+// probes that ATen runs that kernel: nets::column_sum_loop_matches_aten).
+void aten_column_sums(const float* x, int64_t rows, int64_t cols, float* out);
+
 // a + alpha b and a + (alpha b) c, each rounded once (fused) or twice: what the probe of
 // ATen's kernels compares with.
 float multiply_add(float a, float alpha, float b, bool fused);

@@ -483,3 +483,23 @@ TEST(GradNorm, NansOfBothSignsGiveAtNormsNan) {
   EXPECT_GT(differing_signs, 0);  // both signs occurred
   EXPECT_LT(differing_signs, 64);
 }
+
+// The biases' gradient sums (ReluMlpBackward's sum(0)) against ATen's sum(0), bit for bit:
+// row counts on both sides of the cascade's blocks of 16 and 256, the column counts the loop
+// takes (multiples of 32), values over 30 binades.
+TEST(ColumnSums, GiveTheBitsOfSumOverRows) {
+  const bool avx2 = at::show_config().find("CPU capability usage: AVX2") != std::string::npos;
+  if (avx2) EXPECT_TRUE(splinerl::nets::column_sum_loop_matches_aten());
+  if (!splinerl::nets::column_sum_loop_matches_aten()) GTEST_SKIP() << "the probe found another ATen kernel";
+  torch::manual_seed(12);
+  for (int64_t rows : {1, 2, 4, 5, 15, 16, 17, 32, 33, 48, 64, 100, 255, 256, 257, 513, 4097}) {
+    for (int64_t cols : {32, 64, 128, 256}) {
+      const Tensor t = torch::randn({rows, cols}) * torch::exp(torch::randn({rows, cols}) * 5);
+      const Tensor aten = t.sum(0);
+      std::vector<float> ours(static_cast<size_t>(cols));
+      splinerl::nets::kernels::aten_column_sums(t.data_ptr<float>(), rows, cols, ours.data());
+      ASSERT_EQ(std::memcmp(aten.data_ptr<float>(), ours.data(), sizeof(float) * cols), 0)
+          << "rows " << rows << " cols " << cols;
+    }
+  }
+}

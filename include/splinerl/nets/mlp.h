@@ -45,5 +45,8 @@ double grad_norm(const std::vector<torch::Tensor>& params);
 // CPU has AVX2 and FMA and at::norm runs the ATen kernel that loop models. Else grad_norm
 // calls at::norm.
 bool norm_loop_matches_aten();
+// Whether the fused ReLU MLP's backward sums the biases' gradients in its own loop (sum(0)'s
+// bits, issue 19): at::sum runs the kernel that loop follows. Else it calls sum(0).
+bool column_sum_loop_matches_aten();
 
 }  // namespace splinerl::nets

@@ -79,7 +79,6 @@ Tensor take_actions(const Tensor& values, const Tensor& actions) {
   return out;
 }
 
-
 DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
                    int64_t num_actions, uint64_t seed, const config::ExplorationSection& exploration)
     : config_(check_config(config)),

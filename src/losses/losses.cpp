@@ -97,17 +97,13 @@ struct BatchMeanBackward : public torch::autograd::Node {
 
 Tensor mean_last_dim(const Tensor& t) {
   if ((torch::GradMode::is_enabled() && t.requires_grad()) || !loop_sums(t)) return t.mean(-1);
-  const int64_t n = t.size(-1), rows = n == 0 ? 0 : t.numel() / n;
+  const int64_t n = t.size(-1), rows = t.numel() / n;  // n > 0 (loop_sums)
   std::vector<int64_t> shape(t.sizes().begin(), t.sizes().end() - 1);
   Tensor out = torch::empty(shape, t.options());
   const float* in = t.data_ptr<float>();
   float* o = out.data_ptr<float>();
-  bool nan = false;
-  for (int64_t r = 0; r < rows; ++r) {
-    o[r] = kernels::aten_order_sum(in + r * n, n) / static_cast<float>(n);
-    nan |= std::isnan(o[r]);
-  }
-  return nan ? t.mean(-1) : out;  // NaN: ATen's, for its sign (see has_nan)
+  for (int64_t r = 0; r < rows; ++r) o[r] = kernels::aten_order_sum(in + r * n, n) / static_cast<float>(n);
+  return has_nan(out) ? t.mean(-1) : out;
 }
 
 Tensor batch_mean(const Tensor& loss) {

@@ -38,13 +38,6 @@ namespace {
 
 using torch::autograd::variable_list;
 
-// The backward pass of a ReLU MLP as one autograd node (issue 19). It makes the calls
-// that the graph of Linear + relu would make, on the same operands with the same layouts,
-// so every gradient has their bits: per layer from the top, threshold_backward as a loop
-// (grad where the layer's output is > 0, else 0), the weight's gradient as
-// grad.t().mm(input) (AddmmBackward's and TBackward's), the bias's as grad.sum(0) (the
-// broadcast's sum_to), the input's as grad.mm(weight). What it saves is the graph: three
-// nodes, transposes and views per layer, forward and backward.
 // g.sum(0) for the biases' gradients: by the loop in ATen's order where it is known
 // (float32, contiguous, a multiple of 32 columns; probed), else by ATen. A NaN in the result
 // goes to ATen too, for its sign (grad_norm says why).
@@ -61,6 +54,13 @@ Tensor column_sums(const Tensor& g) {
   return nan ? g.sum(0) : out;
 }
 
+// The backward pass of a ReLU MLP as one autograd node (issue 19). It makes the calls
+// that the graph of Linear + relu would make, on the same operands with the same layouts,
+// so every gradient has their bits: per layer from the top, threshold_backward as a loop
+// (grad where the layer's output is > 0, else 0), the weight's gradient as
+// grad.t().mm(input) (AddmmBackward's and TBackward's), the bias's as grad.sum(0) (the
+// broadcast's sum_to; column_sums), the input's as grad.mm(weight). What it saves is the
+// graph: three nodes, transposes and views per layer, forward and backward.
 struct ReluMlpBackward : public torch::autograd::Node {
   std::vector<Tensor> inputs;   // inputs[l]: the input of layer l (inputs[0] the MLP's)
   std::vector<Tensor> outputs;  // outputs[l]: layer l's output after the ReLU

@@ -954,6 +954,102 @@ void forward_lanes(const Job& j, const double* in, const double* tau, double* bl
   vst(chk_out, chk);
 }
 
+// The backward kernel's row work (backward_kernel's row_body) for the four rows of a group
+// that forward_lanes wrote, given only the quantiles' and the mean's gradients (the only
+// outputs forward_lanes gives). `blk` is the group's block of the saved tensor; u [N][4]
+// the quantiles' incoming gradients (nullptr: none), um [4] the mean's (nullptr: none), as
+// doubles. Writes the rows' logit gradients to o [3K+1][4] and, with gt, the fractions'
+// gradients of the queries with u != 0 to gt [N][4]; the caller writes zeros for rows
+// without any nonzero incoming gradient, as row_body does. The queries' partials go into
+// each lane's knot gradients lane by lane (each lane's bin is its own), in row_body's
+// order; the mean's bins and the chains back through the softmaxes (knots_to_logits) run
+// on 4-vectors, each lane the scalar code's operations in its order, and where row_body
+// skips a row's term (u = 0), a select keeps that lane's sums as they were. work holds
+// 3 [K+1][4] + [K][4] doubles.
+SPLINERL_VECTOR_CLONES [[gnu::flatten]]
+void backward_lanes(const Job& j, const double* blk, const double* u, const double* um, double* o, double* gt,
+                    double* work) {
+  const int64_t K = j.p.K, N = j.N;
+  const RowLanes r(RowAt<4>(const_cast<double*>(blk), K));
+  double *gx = work, *gy = gx + 4 * (K + 1), *gd = gy + 4 * (K + 1), *tmp = gd + 4 * (K + 1);
+  std::fill(work, work + 12 * (K + 1), 0.0);
+  const v4d sc = vld(r.scale);
+  alignas(32) double a4[4] = {0.0, 0.0, 0.0, 0.0}, b4[4] = {0.0, 0.0, 0.0, 0.0};  // g_alpha, g_beta
+  if (u) {
+    const double* slots = blk + 4 * Row::size(K, j.want_mean);
+    for (int64_t n = 0; n < N; ++n) {
+      const double* slot = slots + 4 * (kQuerySlot * n);
+      const v4d un = vld(u + 4 * n);
+      const v4d c = un * sc;  // add_partials(gr, k, slot + 2, u * sc)
+      v4d cp[7];
+      for (int i = 0; i < 7; ++i) cp[i] = c * vld(slot + 4 * (2 + i));
+      const v4d ca = c * vld(slot + 4);  // u * sc * slot[1]
+      for (int l = 0; l < 4; ++l) {
+        if (un[l] == 0.0) continue;
+        const int64_t k = static_cast<int64_t>(slot[l]);
+        gx[4 * k + l] += cp[0][l];
+        gx[4 * k + 4 + l] += cp[1][l];
+        gy[4 * k + l] += cp[2][l];
+        gy[4 * k + 4 + l] += cp[3][l];
+        gd[4 * k + l] += cp[4][l];
+        gd[4 * k + 4 + l] += cp[5][l];
+        if (gt) gt[4 * n + l] = cp[6][l];
+        a4[l] += ca[l];
+        b4[l] += un[l];
+      }
+    }
+  }
+  v4d ga = vld(a4), gb = vld(b4);
+  if (um) {  // full_bin_grad over every bin, where the lane's u != 0
+    const v4d uv = vld(um), coef = uv * sc;
+    const v4l on = uv != 0.0;
+    v4d total = splat<v4d>(0.0);
+    for (int64_t k = 0; k < K; ++k) {
+      const double* ph = r.phi + 4 * (4 * k);
+      const v4d pv = vld(ph), pdg = vld(ph + 4), pd0 = vld(ph + 8), pd1 = vld(ph + 12);
+      const v4d x0 = vld(r.x + 4 * k), x1 = vld(r.x + 4 * k + 4), y0 = vld(r.y + 4 * k), y1 = vld(r.y + 4 * k + 4);
+      const v4d W = x1 - x0, H = y1 - y0, g = H / W;
+      const v4d dI_dW = y0 + H * pv - H * g * pdg;
+      const v4d dI_dH = W * pv + H * pdg;
+      double *ax = gx + 4 * k, *ay = gy + 4 * k, *ad = gd + 4 * k;
+      vst(ax, on ? vld(ax) - coef * dI_dW : vld(ax));
+      vst(ax + 4, on ? vld(ax + 4) + coef * dI_dW : vld(ax + 4));
+      vst(ay, on ? vld(ay) + coef * (W - dI_dH) : vld(ay));
+      vst(ay + 4, on ? vld(ay + 4) + coef * dI_dH : vld(ay + 4));
+      vst(ad, on ? vld(ad) + coef * W * H * pd0 : vld(ad));
+      vst(ad + 4, on ? vld(ad + 4) + coef * W * H * pd1 : vld(ad + 4));
+      total += W * (y0 + H * pv);
+    }
+    ga = on ? ga + coef * total : ga;
+    gb = on ? gb + uv : gb;
+  }
+  // knots_to_logits, four rows.
+  auto chain = [&](const double* gknot, const double* s, double c, double* out) {
+    v4d acc = splat<v4d>(0.0);
+    for (int64_t i = K - 1; i >= 0; --i) {
+      vst(tmp + 4 * i, acc * c);
+      if (i >= 1) acc += vld(gknot + 4 * i);
+    }
+    v4d dot = splat<v4d>(0.0);
+    for (int64_t i = 0; i < K; ++i) dot += vld(s + 4 * i) * vld(tmp + 4 * i);
+    for (int64_t i = 0; i < K; ++i) vst(out + 4 * i, vld(s + 4 * i) * (vld(tmp + 4 * i) - dot));
+  };
+  chain(gx, r.sw, 1.0 - j.p.min_w * K, o);
+  chain(gy, r.sh, 1.0 - j.p.min_h * K, o + 4 * K);
+  const v4d dscale = j.p.absolute_d ? 1.0 / sc : splat<v4d>(1.0);
+  for (int64_t k = 1; k < K; ++k) vst(o + 4 * (2 * K + k - 1), vld(gd + 4 * k) * vld(r.sig + 4 * (k - 1)) * dscale);
+  if (j.p.absolute_d) {
+    for (int64_t k = 0; k <= K; ++k) ga -= vld(gd + 4 * k) * vld(r.d + 4 * k);
+  }
+  if (j.p.softplus_scale) {
+    for (int l = 0; l < 4; ++l) {  // scalar libm, as row_body
+      if (sc[l] > 0) ga[l] *= -std::expm1(-sc[l]) / sc[l];
+    }
+  }
+  vst(o + 4 * (3 * K - 1), ga);
+  vst(o + 4 * (3 * K), gb);
+}
+
 // Whether the four-row kernel serves a job (set_spline_lanes switches it off for tests).
 std::atomic<bool> g_lanes{true};
 
@@ -1085,7 +1181,49 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
   const int64_t K = j.p.K, N = j.N, L = 3 * K + 1;
   const int64_t S = saved_row_size(j), R = Row::size(K, j.want_mean);
   const Quadrature* quad = j.cvar_alpha > 0 ? &quadrature(j.order) : nullptr;
-  at::parallel_for(0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
+  const int64_t grouped = j.lanes ? j.M / 4 * 4 : 0;  // rows the four-row kernel wrote
+  // Those rows' backward in groups too, when only the quantiles and the mean have gradients.
+  const bool lanes = grouped > 0 && !g.cvar && !g.x && !g.y && !g.d;
+  if (lanes) {
+    at::parallel_for(0, grouped / 4, std::max<int64_t>(1, grain(N, K, j.order) / 4), [&](int64_t begin, int64_t end) {
+      // u [N][4], um [4], o [L][4], gt [N][4], backward_lanes' work 3 [K+1][4] + [K][4].
+      std::vector<double> buf(8 * N + 4 + 4 * L + 16 * K + 12);
+      double *u = buf.data(), *um = u + 4 * N, *o = um + 4, *gt = o + 4 * L, *work = gt + 4 * N;
+      for (int64_t grp = begin; grp < end; ++grp) {
+        const int64_t m0 = 4 * grp;
+        bool any[4] = {false, false, false, false};
+        for (int l = 0; l < 4; ++l) {
+          const int64_t m = m0 + l;
+          if (g.q) {
+            for (int64_t n = 0; n < N; ++n) {
+              u[4 * n + l] = static_cast<double>(g.q[m * N + n]);
+              any[l] |= u[4 * n + l] != 0.0;
+            }
+          }
+          if (g.mean) {
+            um[l] = static_cast<double>(g.mean[m]);
+            any[l] |= um[l] != 0.0;
+          }
+        }
+        backward_lanes(j, saved + m0 * S, g.q ? u : nullptr, g.mean ? um : nullptr, o, gtau ? gt : nullptr, work);
+        for (int l = 0; l < 4; ++l) {
+          const int64_t m = m0 + l;
+          T* out = gp + m * L;
+          if (!any[l]) {
+            std::fill(out, out + L, T(0));
+            continue;
+          }
+          for (int64_t e = 0; e < L; ++e) out[e] = static_cast<T>(o[4 * e + l]);
+          if (gtau && g.q) {
+            for (int64_t n = 0; n < N; ++n) {
+              if (u[4 * n + l] != 0.0) gtau[m * N + n] = static_cast<T>(gt[4 * n + l]);
+            }
+          }
+        }
+      }
+    });
+  }
+  at::parallel_for(lanes ? grouped : 0, j.M, grain(N, K, j.order), [&](int64_t begin, int64_t end) {
     c10::SmallVector<double, 128> scratch(Grad::size(K) + K);
     const Grad gr(scratch.data(), K);
     double* tmp = scratch.data() + Grad::size(K);
@@ -1164,7 +1302,6 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
       o[3 * K - 1] = static_cast<T>(g_alpha);
       o[3 * K] = static_cast<T>(g_beta);
     };
-    const int64_t grouped = j.lanes ? j.M / 4 * 4 : 0;  // rows the four-row kernel wrote
     for (int64_t m = begin; m < end; ++m) {
       double* b = const_cast<double*>(saved);
       if (m < grouped) {

@@ -675,14 +675,21 @@ TEST(Spline, FourRowGroupsGiveTheBitsOfOneRowAtATime) {
     torch::manual_seed(3);
     Tensor w = torch::randn(r.quantiles.sizes(), r.quantiles.options()) * (torch::rand(r.quantiles.sizes()) > 0.3);
     Tensor loss = (r.quantiles * w).sum();
-    if (mean) loss = loss + (r.mean * torch::randn(r.mean.sizes(), r.mean.options())).sum();
+    if (mean) {
+      Tensor wm = torch::randn(r.mean.sizes(), r.mean.options()) * (torch::rand(r.mean.sizes()) > 0.3);
+      loss = loss + (r.mean * wm).sum();
+    }
     loss.backward();
     sd::detail::set_spline_lanes(true);
     return Out{r.quantiles.detach(), mean ? r.mean.detach() : Tensor(), p.grad(), t.grad()};
   };
-  auto same = [](const Out& a, const Out& b) {
-    return torch::equal(a.q, b.q) && (!a.mean.defined() || torch::equal(a.mean, b.mean)) &&
-           torch::equal(a.gp, b.gp) && torch::equal(a.gt, b.gt);
+  // Bit for bit: torch::equal would take -0 for +0.
+  auto bits = [](const Tensor& t) {
+    return t.contiguous().view(t.scalar_type() == torch::kFloat64 ? torch::kInt64 : torch::kInt32);
+  };
+  auto same = [&](const Out& a, const Out& b) {
+    return torch::equal(bits(a.q), bits(b.q)) && (!a.mean.defined() || torch::equal(bits(a.mean), bits(b.mean))) &&
+           torch::equal(bits(a.gp), bits(b.gp)) && torch::equal(bits(a.gt), bits(b.gt));
   };
   std::vector<sd::SplineOptions> options(3);
   options[1].scale_map = sd::ScaleMap::Softplus;

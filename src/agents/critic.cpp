@@ -48,7 +48,7 @@ double Critic::apply_gradients(bool want_norm) {
   if (options_.max_grad_norm > 0) {
     norm = torch::nn::utils::clip_grad_norm_(params, options_.max_grad_norm);  // the norm before clipping
   } else if (want_norm) {
-    norm = nets::grad_norm(params);
+    return optimizer_->step_with_grad_norm();
   }
   optimizer_->step();
   return norm;

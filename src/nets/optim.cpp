@@ -1,5 +1,6 @@
 // Flat-buffer optimizers (optim.h); their loops are in optim_kernels.cpp.
 #include "splinerl/nets/optim.h"
+#include "splinerl/nets/mlp.h"
 
 #include "optim_kernels.h"
 #include "../common/probe_numbers.h"
@@ -194,6 +195,40 @@ void FusedAdam::zero_grad() { flat_.zero_grad(); }
 void FusedAdam::step() {
   flat_.bind();
   if (flat_.numel() == 0) return;
+  const kernels::AdamScalars s = next_scalars();
+  kernels::adam(flat_.value_data(), flat_.grad_data(), exp_avg_.data_ptr<float>(), exp_avg_sq_.data_ptr<float>(),
+                flat_.numel(), s, options_.weight_decay != 0, aten_fuses_multiply_add());
+}
+
+double FusedAdam::step_with_grad_norm() {
+  flat_.bind();
+  const std::vector<Tensor>& params = flat_.params();
+  // The loops' norm is aten_avx2_norm's, as nets::grad_norm's: only where ATen runs that
+  // kernel, and where ATen's Adam fuses its multiply-adds (the loop's Adam always does).
+  if (flat_.numel() == 0 || !aten_fuses_multiply_add() || !norm_loop_matches_aten()) {
+    const double norm = grad_norm(params);
+    step();
+    return norm;
+  }
+  const kernels::AdamScalars s = next_scalars();
+  const bool decay = options_.weight_decay != 0;
+  float* p = flat_.value_data();
+  const float* g = flat_.grad_data();
+  float* m = exp_avg_.data_ptr<float>();
+  float* v = exp_avg_sq_.data_ptr<float>();
+  c10::SmallVector<float, 16> norms;
+  bool nan = false;
+  for (size_t i = 0; i < params.size(); ++i) {  // bind() gave every parameter its slot
+    const int64_t o = flat_.offset(i), n = params[i].numel();
+    norms.push_back(kernels::adam_with_norm(p + o, g + o, m + o, v + o, n, s, decay));
+    nan |= std::isnan(norms.back());
+  }
+  // A NaN's sign is ATen's to give (nets::grad_norm); the step left the gradients as they were.
+  if (nan) return grad_norm(params);
+  return norms.empty() ? 0.0 : static_cast<double>(kernels::aten_avx2_norm(norms.data(), norms.size()));
+}
+
+kernels::AdamScalars FusedAdam::next_scalars() {
   ++step_;
   // The scalars as torch::optim::Adam computes them (double), then as ATen's float
   // kernels receive them.
@@ -208,12 +243,7 @@ void FusedAdam::step() {
   s.eps = static_cast<float>(options_.eps);
   s.neg_step_size = static_cast<float>(-(options_.lr / bias_correction1));
   s.weight_decay = static_cast<float>(options_.weight_decay);
-  const bool decay = options_.weight_decay != 0;
-  float* p = flat_.value_data();
-  const float* g = flat_.grad_data();
-  float* m = exp_avg_.data_ptr<float>();
-  float* v = exp_avg_sq_.data_ptr<float>();
-  kernels::adam(p, g, m, v, flat_.numel(), s, decay, aten_fuses_multiply_add());
+  return s;
 }
 
 torch::optim::AdamOptions FusedAdam::torch_options() const {

@@ -112,6 +112,22 @@ void soft_update_plain(float* to, const float* from, int64_t n, float keep, floa
 // elements at a time where four are left, the squares rounded and then added in order, and
 // contracted the last 0-3 into multiply-adds. Found by comparing with at::norm bit for bit
 // (tests/core/test_optim.cpp, GradNorm.*), not assumed.
+namespace {
+// aten_avx2_norm's remainder: the last r < 8 elements x[0..r) onto the lanes' sum, then
+// the square root.
+__attribute__((target("avx2,fma"))) float aten_avx2_norm_tail(const float* x, int64_t r, float sum) {
+  int64_t d = 0;
+  if (r >= 4) {
+    float sq[4];
+    for (int k = 0; k < 4; ++k) sq[k] = x[k] * x[k];
+    for (int k = 0; k < 4; ++k) sum = sum + sq[k];
+    d = 4;
+  }
+  for (; d < r; ++d) sum = __builtin_fmaf(x[d], x[d], sum);
+  return __builtin_sqrtf(sum);
+}
+}  // namespace
+
 __attribute__((target("avx2,fma"))) float aten_avx2_norm(const float* x, int64_t n) {
   __m256 acc = _mm256_setzero_ps();
   int64_t d = 0;
@@ -123,14 +139,52 @@ __attribute__((target("avx2,fma"))) float aten_avx2_norm(const float* x, int64_t
   _mm256_store_ps(lane, acc);
   float sum = lane[0];
   for (int j = 1; j < 8; ++j) sum = sum + lane[j];
-  if (n - d >= 4) {
-    float sq[4];
-    for (int k = 0; k < 4; ++k) sq[k] = x[d + k] * x[d + k];
-    for (int k = 0; k < 4; ++k) sum = sum + sq[k];
-    d += 4;
+  return aten_avx2_norm_tail(x + d, n - d, sum);
+}
+
+// adam_loop<true, ...> on eight elements at a time, each element the same operations in
+// the same order (so the same bits as GCC's vectorization of it, or as the scalar loop),
+// with aten_avx2_norm's multiply-adds of the gradients in the same registers' pass; the
+// remainder of fewer than eight through adam_loop and aten_avx2_norm's tail.
+template <bool kDecay, bool kUnitCorrection>
+__attribute__((target("avx2,fma"))) float adam_norm_loop(float* p, const float* g, float* m, float* v, int64_t n,
+                                                         const AdamScalars& s) {
+  const __m256 beta1 = _mm256_set1_ps(s.beta1), omb1 = _mm256_set1_ps(s.one_minus_beta1);
+  const __m256 beta2 = _mm256_set1_ps(s.beta2), omb2 = _mm256_set1_ps(s.one_minus_beta2);
+  const __m256 sbc2 = _mm256_set1_ps(s.sqrt_bias_correction2), eps = _mm256_set1_ps(s.eps);
+  const __m256 nss = _mm256_set1_ps(s.neg_step_size), wd = _mm256_set1_ps(s.weight_decay);
+  __m256 acc = _mm256_setzero_ps();
+  int64_t d = 0;
+  for (; d + 8 <= n; d += 8) {
+    const __m256 raw = _mm256_loadu_ps(g + d), pv = _mm256_loadu_ps(p + d);
+    acc = _mm256_fmadd_ps(raw, raw, acc);
+    __m256 grad = raw;
+    if constexpr (kDecay) grad = _mm256_fmadd_ps(pv, wd, grad);
+    __m256 mi = _mm256_mul_ps(_mm256_loadu_ps(m + d), beta1);
+    mi = _mm256_fmadd_ps(grad, omb1, mi);
+    __m256 vi = _mm256_mul_ps(_mm256_loadu_ps(v + d), beta2);
+    vi = _mm256_fmadd_ps(_mm256_mul_ps(omb2, grad), grad, vi);
+    const __m256 root = _mm256_sqrt_ps(vi);
+    const __m256 denom = _mm256_add_ps(kUnitCorrection ? root : _mm256_div_ps(root, sbc2), eps);
+    _mm256_storeu_ps(p + d, _mm256_add_ps(pv, _mm256_div_ps(_mm256_mul_ps(nss, mi), denom)));
+    _mm256_storeu_ps(m + d, mi);
+    _mm256_storeu_ps(v + d, vi);
   }
-  for (; d < n; ++d) sum = __builtin_fmaf(x[d], x[d], sum);
-  return __builtin_sqrtf(sum);
+  alignas(32) float lane[8];
+  _mm256_store_ps(lane, acc);
+  float sum = lane[0];
+  for (int j = 1; j < 8; ++j) sum = sum + lane[j];
+  const float tail = aten_avx2_norm_tail(g + d, n - d, sum);
+  adam_loop<true, kDecay, kUnitCorrection>(p + d, g + d, m + d, v + d, n - d, s);
+  return tail;
+}
+
+float adam_with_norm(float* p, const float* g, float* m, float* v, int64_t n, const AdamScalars& s, bool decay) {
+  const bool unit = s.sqrt_bias_correction2 == 1.0f;
+  if (decay) {
+    return unit ? adam_norm_loop<true, true>(p, g, m, v, n, s) : adam_norm_loop<true, false>(p, g, m, v, n, s);
+  }
+  return unit ? adam_norm_loop<false, true>(p, g, m, v, n, s) : adam_norm_loop<false, false>(p, g, m, v, n, s);
 }
 
 // ATen 1.13's float sum over the rows of a [rows, cols] matrix, per column, for cols a

@@ -30,6 +30,11 @@ void soft_update(float* to, const float* from, int64_t n, float keep, float sigm
 // kernel is for the caller to check (nets::grad_norm probes it).
 float aten_avx2_norm(const float* x, int64_t n);
 
+// adam(..., fused = true) and aten_avx2_norm(g, n) in one pass over the gradients: the
+// same step, and returns the same norm, bit for bit (AVX2 and FMA; the caller checks that
+// ATen fuses and that its norm is that kernel's, as for each of them alone).
+float adam_with_norm(float* p, const float* g, float* m, float* v, int64_t n, const AdamScalars& s, bool decay);
+
 // The sum over the rows of x [rows, cols] (row-major) into out [cols], as LibTorch 1.13's
 // float sum(0) adds them, for cols % 32 == 0 and rows <= 65536 (the caller checks both, and
 // probes that ATen runs that kernel: nets::column_sum_loop_matches_aten).

@@ -104,6 +104,42 @@ TEST_P(FusedAdamMatchesTorch, StepForStepToTheLastBit) {
   EXPECT_FALSE(same_bits(ours.parameters(), fresh.parameters()));
 }
 
+// step_with_grad_norm: one pass over the gradients for the step and the logged norm. It
+// must take step()'s step and return grad_norm's norm (taken before the step), bit for bit,
+// the net's odd sizes giving every remainder of the eight-lane loop but 2 and 6; and a NaN
+// gradient must give grad_norm's NaN (ATen's sign) after the same step.
+TEST_P(FusedAdamMatchesTorch, StepWithGradNormGivesTheStepAndTheNormOfGradNorm) {
+  const AdamCase c = GetParam();
+  torch::manual_seed(8);
+  Net a, b;
+  copy_params(b, a);
+  FusedAdamOptions o;
+  o.lr = c.lr;
+  o.eps = c.eps;
+  o.weight_decay = c.weight_decay;
+  o.beta1 = c.beta1;
+  o.beta2 = c.beta2;
+  FusedAdam separate(a.parameters(), o), together(b.parameters(), o);
+  for (int step = 0; step < 200; ++step) {
+    const Tensor x = torch::randn({17, 5}), y = torch::randn({17, 3});
+    separate.zero_grad();
+    together.zero_grad();
+    loss_of(a, x, y);
+    loss_of(b, x, y);
+    if (step == 199) {  // a NaN in one gradient
+      torch::NoGradGuard ng;
+      a.b->weight.grad()[2][3] = std::nan("");
+      b.b->weight.grad()[2][3] = std::nan("");
+    }
+    separate.flat().bind();
+    const double expected = splinerl::nets::grad_norm(separate.params());
+    separate.step();
+    const double got = together.step_with_grad_norm();
+    ASSERT_EQ(std::memcmp(&expected, &got, sizeof got), 0) << "step " << step << ": " << expected << " " << got;
+    if (step < 199) ASSERT_TRUE(same_bits(b.parameters(), a.parameters())) << "after step " << step;
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Options, FusedAdamMatchesTorch,
                          ::testing::Values(AdamCase{1e-3, 1e-8, 0.0, 0.9, 0.999},     // the presets
                                            AdamCase{1e-2, 0.01 / 32, 0.0, 0.9, 0.999},  // a large eps
@@ -482,6 +518,37 @@ TEST(GradNorm, NansOfBothSignsGiveAtNormsNan) {
   }
   EXPECT_GT(differing_signs, 0);  // both signs occurred
   EXPECT_LT(differing_signs, 64);
+}
+
+// step_with_grad_norm with NaNs of both signs in the gradients (GradNorm.NansOfBothSigns'
+// construction): ATen's NaN, as grad_norm gives it.
+TEST(FusedAdam, StepWithGradNormGivesGradNormsNanOfBothSigns) {
+  torch::manual_seed(4);
+  Net net;
+  FusedAdam adam(net.parameters(), FusedAdamOptions{});
+  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u, 0xffc00007u};
+  int negative = 0;
+  for (int trial = 0; trial < 64; ++trial) {
+    adam.zero_grad();
+    loss_of(net, torch::randn({17, 5}), torch::randn({17, 3}));
+    std::vector<Tensor> params = net.parameters();
+    {
+      torch::NoGradGuard ng;
+      for (auto& p : params) p.grad().copy_(torch::randn(p.sizes()));
+      for (int k = 0; k < 2; ++k) {
+        Tensor g = params[(trial + 3 * k) % params.size()].grad().view(-1);
+        float nan;
+        std::memcpy(&nan, &payloads[(trial + k) % 4], sizeof nan);
+        g[(trial * 7 + k) % g.numel()] = nan;
+      }
+    }
+    const double expected = splinerl::nets::grad_norm(params);
+    const double got = adam.step_with_grad_norm();
+    ASSERT_EQ(std::memcmp(&expected, &got, sizeof got), 0) << "trial " << trial;
+    negative += std::signbit(expected) ? 1 : 0;
+  }
+  EXPECT_GT(negative, 0);  // both signs occurred
+  EXPECT_LT(negative, 64);
 }
 
 // The biases' gradient sums (ReluMlpBackward's sum(0)) against ATen's sum(0), bit for bit:

@@ -25,6 +25,10 @@
 
 namespace splinerl::nets {
 
+namespace kernels {
+struct AdamScalars;
+}
+
 // A list of float32 CPU parameters gathered into one contiguous buffer: each parameter's
 // data becomes a view into values(), and its gradient a view into grads(). Something that
 // replaces a parameter's storage (Module::load does: InputArchive::read calls set_) or its
@@ -101,6 +105,9 @@ class FusedAdam {
   void zero_grad();
   void zero_grad_in_place() { flat_.zero_grad_in_place(); }  // FlatParameters::zero_grad_in_place
   void step();
+  // step(), returning the gradients' norm as nets::grad_norm(params()) gives it before the
+  // step (the same bits), from the same pass over the gradients where the loops serve.
+  double step_with_grad_norm();
 
   // torch::optim::Adam's archive: the param group with its options, and per parameter
   // its step, exp_avg and exp_avg_sq. load() keeps this optimizer's options (the run's
@@ -113,6 +120,7 @@ class FusedAdam {
   FusedAdamOptions options_;
   FlatParameters flat_;
   torch::Tensor exp_avg_, exp_avg_sq_;
+  kernels::AdamScalars next_scalars();  // counts the step; its scalars as torch::optim::Adam's
   int64_t step_ = 0;
 };
 

@@ -34,6 +34,7 @@
 #include "splinerl/agents/agent.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/config/config.h"
+#include "splinerl/nets/actor.h"
 
 namespace {
 
@@ -175,6 +176,26 @@ void BM_Update(benchmark::State& state, std::string agent, std::string head) {
   state.SetItemsProcessed(state.iterations());
 }
 
+// SAC's policy sample alone at the same sizes (26 -> [256, 256] -> 6, batch 64): without a
+// graph (the critics' target), and with the backward of a loss on both outputs (the actor's
+// update, whose critic part is not here).
+void BM_ActorSample(benchmark::State& state, bool grad) {
+  torch::set_num_threads(1);
+  torch::manual_seed(0);
+  splinerl::nets::GaussianActor actor(26, 6, std::vector<int64_t>{256, 256});
+  const torch::Tensor obs = torch::randn({64, 26});
+  for (auto _ : state) {
+    if (grad) {
+      for (auto& p : actor->parameters()) p.mutable_grad().reset();
+      const auto s = actor->sample(obs);
+      (s.log_prob.mean() + s.action.sum()).backward();
+    } else {
+      torch::NoGradGuard ng;
+      benchmark::DoNotOptimize(actor->sample(obs).log_prob.data_ptr());
+    }
+  }
+}
+
 void BM_GemmFloor(benchmark::State& state, std::string agent, std::string head) {
   torch::set_num_threads(1);
   auto a = make_filled_agent(agent, head);
@@ -289,6 +310,8 @@ int main(int argc, char** argv) {
           ->Unit(benchmark::kMicrosecond);
     }
   }
+  benchmark::RegisterBenchmark("actor_sample/sac/no_grad", BM_ActorSample, false)->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("actor_sample/sac/backward", BM_ActorSample, true)->Unit(benchmark::kMicrosecond);
   int n = static_cast<int>(rest.size());
   benchmark::Initialize(&n, rest.data());
   benchmark::RunSpecifiedBenchmarks();

@@ -27,6 +27,7 @@ splinerl_use_torch(splinerl_core)
 # multiply-add fused by the compiler, sqrt without errno (so that it vectorizes); torch-free,
 # so no precompiled header.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/nets/optim_kernels.cpp
+                            ${CMAKE_CURRENT_SOURCE_DIR}/nets/actor_kernels.cpp
                             ${CMAKE_CURRENT_SOURCE_DIR}/losses/loss_kernels.cpp
                             ${CMAKE_CURRENT_SOURCE_DIR}/heads/ndqfn_kernels.cpp
                             ${CMAKE_CURRENT_SOURCE_DIR}/heads/ncqr_kernels.cpp

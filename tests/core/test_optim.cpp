@@ -136,7 +136,9 @@ TEST_P(FusedAdamMatchesTorch, StepWithGradNormGivesTheStepAndTheNormOfGradNorm) 
     separate.step();
     const double got = together.step_with_grad_norm();
     ASSERT_EQ(std::memcmp(&expected, &got, sizeof got), 0) << "step " << step << ": " << expected << " " << got;
-    if (step < 199) ASSERT_TRUE(same_bits(b.parameters(), a.parameters())) << "after step " << step;
+    if (step < 199) {
+      ASSERT_TRUE(same_bits(b.parameters(), a.parameters())) << "after step " << step;
+    }
   }
 }
 
@@ -556,7 +558,9 @@ TEST(FusedAdam, StepWithGradNormGivesGradNormsNanOfBothSigns) {
 // takes (multiples of 32), values over 30 binades.
 TEST(ColumnSums, GiveTheBitsOfSumOverRows) {
   const bool avx2 = at::show_config().find("CPU capability usage: AVX2") != std::string::npos;
-  if (avx2) EXPECT_TRUE(splinerl::nets::column_sum_loop_matches_aten());
+  if (avx2) {
+    EXPECT_TRUE(splinerl::nets::column_sum_loop_matches_aten());
+  }
   if (!splinerl::nets::column_sum_loop_matches_aten()) GTEST_SKIP() << "the probe found another ATen kernel";
   torch::manual_seed(12);
   for (int64_t rows : {1, 2, 4, 5, 15, 16, 17, 32, 33, 48, 64, 100, 255, 256, 257, 513, 4097}) {

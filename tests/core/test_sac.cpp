@@ -12,6 +12,7 @@
 
 #include "splinerl/agents/sac.h"
 #include "splinerl/config/config.h"
+#include "splinerl/nets/actor.h"
 #include "splinerl/train/trainer.h"
 
 namespace fs = std::filesystem;
@@ -162,5 +163,94 @@ TEST(Sac, PolicyObjectiveUsesTheRiskMeasure) {
     ASSERT_EQ(actor_loss.size(), 2u);
     EXPECT_DOUBLE_EQ(loss[0], loss[1]) << variant;
     EXPECT_GT(actor_loss[1], actor_loss[0] + 1e-6) << variant;
+  }
+}
+
+namespace {
+
+// Bit patterns, so that -0 and +0 (and NaNs' signs) differ.
+bool same_bits(const torch::Tensor& a, const torch::Tensor& b) {
+  if (!a.defined() || !b.defined()) return a.defined() == b.defined();
+  return a.sizes() == b.sizes() && torch::equal(a.contiguous().view(torch::kInt32), b.contiguous().view(torch::kInt32));
+}
+
+}  // namespace
+
+// GaussianActor's fused sample (loops and one node) against sample_reference (ATen's
+// operations): the same actions, log-probabilities, noise drawn and every parameter's
+// gradient, bit for bit, for losses on both outputs (SAC's actor loss, through a critic),
+// on the log-probability alone and on the action alone; log sigma driven past both ends
+// of its clamp; batch and action sizes off the vector width.
+TEST(GaussianActor, FusedSampleGivesTheReferencesBits) {
+  int cases = 0;
+  for (int64_t A : {1, 3, 6}) {
+    for (int64_t B : {1, 7, 64}) {
+      for (int loss_kind = 0; loss_kind < 3; ++loss_kind) {
+        torch::manual_seed(100 + A * 10 + B);
+        splinerl::nets::GaussianActor actor(5, A, std::vector<int64_t>{16, 16});
+        {
+          torch::NoGradGuard ng;  // a wide log sigma, so that some rows clamp at -20 and 2
+          for (auto& p : actor->named_parameters()) {
+            if (p.key().find("log_std") != std::string::npos) p.value().mul_(60.0);
+          }
+        }
+        torch::nn::Linear critic(5 + A, 1);
+        const Tensor obs = torch::randn({B, 5}) * 3;
+        struct Run {
+          Tensor action, log_prob, after;
+          std::vector<Tensor> grads;
+        };
+        auto run = [&](bool fused) {
+          actor->fused = fused;
+          for (auto& p : actor->parameters()) p.mutable_grad().reset();
+          torch::manual_seed(7);
+          const auto smp = actor->sample(obs);
+          Run r;
+          r.after = torch::randn({3});  // the generator moved as far
+          Tensor loss;
+          const Tensor q = critic->forward(torch::cat({obs, smp.action}, 1)).squeeze(1);
+          if (loss_kind == 0) loss = (0.2 * smp.log_prob - q).mean();
+          if (loss_kind == 1) loss = smp.log_prob.pow(2).sum();
+          if (loss_kind == 2) loss = (smp.action * smp.action).sum() - q.sum();
+          torch::autograd::backward({loss}, {}, c10::nullopt, false, actor->parameters());
+          r.action = smp.action.detach();
+          r.log_prob = smp.log_prob.detach();
+          for (auto& p : actor->parameters()) r.grads.push_back(p.grad());
+          return r;
+        };
+        const Run ref = run(false), fused = run(true);
+        const std::string where = "A " + std::to_string(A) + " B " + std::to_string(B) + " loss " + std::to_string(loss_kind);
+        EXPECT_TRUE(same_bits(ref.action, fused.action)) << where;
+        EXPECT_TRUE(same_bits(ref.log_prob, fused.log_prob)) << where;
+        EXPECT_TRUE(same_bits(ref.after, fused.after)) << where;
+        ASSERT_EQ(ref.grads.size(), fused.grads.size());
+        for (size_t i = 0; i < ref.grads.size(); ++i) EXPECT_TRUE(same_bits(ref.grads[i], fused.grads[i])) << where << " parameter " << i;
+        ++cases;
+      }
+    }
+  }
+  EXPECT_EQ(cases, 27);
+}
+
+// Without a gradient the fused sample makes no graph; with one, a second backward through
+// it is refused with a message.
+TEST(GaussianActor, FusedSampleGraphRules) {
+  torch::manual_seed(3);
+  splinerl::nets::GaussianActor actor(4, 2, std::vector<int64_t>{8});
+  const Tensor obs = torch::randn({5, 4});
+  {
+    torch::NoGradGuard ng;
+    const auto s = actor->sample(obs);
+    EXPECT_FALSE(s.action.requires_grad());
+    EXPECT_FALSE(s.log_prob.requires_grad());
+  }
+  const auto s = actor->sample(obs);
+  Tensor loss = s.log_prob.sum() + s.action.sum();
+  loss.backward();
+  try {
+    loss.backward();
+    FAIL() << "a second backward went through";
+  } catch (const c10::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("second time"), std::string::npos) << e.what();
   }
 }

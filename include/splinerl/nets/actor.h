@@ -35,12 +35,18 @@ class GaussianActorImpl : public torch::nn::Module {
     torch::Tensor action;    // [B, action_dim] in (-1, 1), reparameterized (differentiable)
     torch::Tensor log_prob;  // [B]
   };
-  // A reparameterized sample (noise from the global torch generator).
+  // A reparameterized sample (noise from the global torch generator). For float32 CPU
+  // tensors (with `fused`, the default) the squashed Gaussian after the two linear layers
+  // is loops and one autograd node, with the bits of sample_reference (issue 19).
   Sample sample(const torch::Tensor& obs);
+  // The same in ATen operations, one autograd node each.
+  Sample sample_reference(const torch::Tensor& obs);
+  bool fused = true;
   // The mean action tanh(mu(s)), the evaluation policy.
   torch::Tensor mean_action(const torch::Tensor& obs);
 
  private:
+  Sample sample_reference_from(const torch::Tensor& mu, const torch::Tensor& raw_log_std);
   Mlp body_{nullptr};
   torch::nn::Linear mu_{nullptr}, log_std_{nullptr};
 };

@@ -49,6 +49,7 @@ bool has_nan(const Tensor& t) {
 // order.
 struct SquashedGaussianBackward : public torch::autograd::Node {
   Tensor raw, std, eps, w, action;  // log sigma before the clamp, sigma, the noise, -2 u, tanh(u)
+  int64_t action_version = 0;
   std::string name() const override { return "SquashedGaussianBackward"; }
   void release_variables() override {
     raw.reset();
@@ -59,6 +60,8 @@ struct SquashedGaussianBackward : public torch::autograd::Node {
   }
   torch::autograd::variable_list apply(torch::autograd::variable_list&& grads) override {
     TORCH_CHECK(std.defined(), "GaussianActor: backward through the graph a second time; use retain_graph=true");
+    TORCH_CHECK(static_cast<int64_t>(action._version()) == action_version,
+                "GaussianActor: the sampled action was modified in place after the sample; its gradient needs it");
     const Tensor& ga = grads[0];
     const Tensor& glp = grads[1];
     if (!ga.defined() && !glp.defined()) return {Tensor(), Tensor()};
@@ -127,11 +130,12 @@ GaussianActorImpl::Sample GaussianActorImpl::sample(const torch::Tensor& obs) {
   if (need_grad) {
     auto node = std::shared_ptr<SquashedGaussianBackward>(new SquashedGaussianBackward(), torch::autograd::deleteNode);
     node->set_next_edges(torch::autograd::collect_next_edges(mu, raw));
-    node->raw = r_c;
+    node->raw = r_c.detach();
     node->std = sigma;
     node->eps = eps;
     node->w = w;
     node->action = action.detach();  // an alias without this node as history (no cycle)
+    node->action_version = static_cast<int64_t>(action._version());
     torch::autograd::set_history(action, node);
     torch::autograd::set_history(log_prob, node);
   }

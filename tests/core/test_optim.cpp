@@ -493,6 +493,21 @@ TEST(GradNorm, EqualsTheNormOfTheStackOfAtNorms) {
   EXPECT_EQ(splinerl::nets::grad_norm({unused->weight}), 0.0);
 }
 
+namespace {
+// Random gradients with two NaNs in them, of the sign and payload that `trial` picks, in
+// two of the tensors (the NaN tests' construction).
+void random_gradients_with_two_nans(std::vector<Tensor>& params, int trial) {
+  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u, 0xffc00007u};
+  for (auto& p : params) p.grad().copy_(torch::randn(p.sizes()));
+  for (int k = 0; k < 2; ++k) {
+    Tensor g = params[(trial + 3 * k) % params.size()].grad().view(-1);
+    float nan;
+    std::memcpy(&nan, &payloads[(trial + k) % 4], sizeof nan);
+    g[(trial * 7 + k) % g.numel()] = nan;
+  }
+}
+}  // namespace
+
 // Gradients with NaNs of both signs (and other payloads): the norm's NaN has at::norm's
 // bits (sign included, which episodes.csv shows as "nan" or "-nan").
 TEST(GradNorm, NansOfBothSignsGiveAtNormsNan) {
@@ -500,17 +515,10 @@ TEST(GradNorm, NansOfBothSignsGiveAtNormsNan) {
   Net net;
   loss_of(net, torch::randn({17, 5}), torch::randn({17, 3}));
   std::vector<Tensor> params = net.parameters();
-  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u, 0xffc00007u};
   int differing_signs = 0;
   for (int trial = 0; trial < 64; ++trial) {
     torch::NoGradGuard ng;
-    for (auto& p : params) p.grad().copy_(torch::randn(p.sizes()));
-    for (int k = 0; k < 2; ++k) {
-      Tensor g = params[(trial + 3 * k) % params.size()].grad().view(-1);
-      float nan;
-      std::memcpy(&nan, &payloads[(trial + k) % 4], sizeof nan);
-      g[(trial * 7 + k) % g.numel()] = nan;
-    }
+    random_gradients_with_two_nans(params, trial);
     std::vector<Tensor> norms;
     for (const auto& p : params) norms.push_back(p.grad().norm());
     const double expected = torch::stack(norms).norm().item<double>();
@@ -528,7 +536,6 @@ TEST(FusedAdam, StepWithGradNormGivesGradNormsNanOfBothSigns) {
   torch::manual_seed(4);
   Net net;
   FusedAdam adam(net.parameters(), FusedAdamOptions{});
-  const uint32_t payloads[] = {0xffc00000u, 0x7fc00001u, 0x7fc00000u, 0xffc00007u};
   int negative = 0;
   for (int trial = 0; trial < 64; ++trial) {
     adam.zero_grad();
@@ -536,13 +543,7 @@ TEST(FusedAdam, StepWithGradNormGivesGradNormsNanOfBothSigns) {
     std::vector<Tensor> params = net.parameters();
     {
       torch::NoGradGuard ng;
-      for (auto& p : params) p.grad().copy_(torch::randn(p.sizes()));
-      for (int k = 0; k < 2; ++k) {
-        Tensor g = params[(trial + 3 * k) % params.size()].grad().view(-1);
-        float nan;
-        std::memcpy(&nan, &payloads[(trial + k) % 4], sizeof nan);
-        g[(trial * 7 + k) % g.numel()] = nan;
-      }
+      random_gradients_with_two_nans(params, trial);
     }
     const double expected = splinerl::nets::grad_norm(params);
     const double got = adam.step_with_grad_norm();

@@ -232,8 +232,8 @@ TEST(GaussianActor, FusedSampleGivesTheReferencesBits) {
   EXPECT_EQ(cases, 27);
 }
 
-// Without a gradient the fused sample makes no graph; with one, a second backward through
-// it is refused with a message.
+// Without a gradient the fused sample makes no graph; with one, a backward through an
+// action changed in place, or a second backward, is refused with a message.
 TEST(GaussianActor, FusedSampleGraphRules) {
   torch::manual_seed(3);
   splinerl::nets::GaussianActor actor(4, 2, std::vector<int64_t>{8});
@@ -243,6 +243,20 @@ TEST(GaussianActor, FusedSampleGraphRules) {
     const auto s = actor->sample(obs);
     EXPECT_FALSE(s.action.requires_grad());
     EXPECT_FALSE(s.log_prob.requires_grad());
+  }
+  {
+    const auto s = actor->sample(obs);
+    Tensor loss = s.action.sum();
+    {
+      torch::NoGradGuard ng;
+      s.action.mul_(0.5);  // as the reference's TanhBackward0, which saved the action, refuses
+    }
+    try {
+      loss.backward();
+      FAIL() << "a backward through a modified action went through";
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("modified in place"), std::string::npos) << e.what();
+    }
   }
   const auto s = actor->sample(obs);
   Tensor loss = s.log_prob.sum() + s.action.sum();

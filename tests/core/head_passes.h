@@ -55,13 +55,23 @@ inline PassResult run_pass(heads::HeadImpl& head, const torch::Tensor& x0, heads
   return out;
 }
 
+// A float tensor's bit patterns, as integers: equal exactly where the bits are (torch::equal
+// takes -0 for +0, and no NaN for itself).
+inline torch::Tensor bit_patterns(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  if (c.scalar_type() == torch::kFloat64) return c.view(torch::kInt64);
+  if (c.scalar_type() == torch::kFloat32) return c.view(torch::kInt32);
+  return c;
+}
+
 // a and b the same to the last bit (and both undefined or both defined).
 inline void expect_same(const torch::Tensor& a, const torch::Tensor& b, const std::string& what) {
   ASSERT_EQ(a.defined(), b.defined()) << what;
   if (!a.defined()) return;
   ASSERT_EQ(a.sizes(), b.sizes()) << what;
   ASSERT_EQ(a.scalar_type(), b.scalar_type()) << what;
-  EXPECT_TRUE(torch::equal(a, b)) << what << ": largest difference " << (a - b).abs().max().item<double>();
+  EXPECT_TRUE(torch::equal(bit_patterns(a), bit_patterns(b)))
+      << what << ": largest difference " << (a - b).abs().max().item<double>();
 }
 
 // The two results of the same pass, output by output.

@@ -12,6 +12,12 @@ namespace sl = splinerl::losses;
 using torch::Tensor;
 
 namespace {
+
+// A float tensor's bit patterns (torch::equal takes -0 for +0).
+torch::Tensor bits(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  return c.scalar_type() == torch::kFloat64 ? c.view(torch::kInt64) : c.view(torch::kInt32);
+}
 Tensor t2(std::vector<double> v, int64_t rows = 1) {
   return torch::tensor(v, torch::kFloat64).view({rows, -1});
 }
@@ -146,7 +152,7 @@ TEST(QuantileHuber, FusedGivesTheReferencesBitsValueAndGradient) {
         Tensor l1 = sl::quantile_huber(p1, taus, target, c.kappa);
         Tensor l2 = sl::quantile_huber_reference(p2, taus, target, c.kappa);
         ASSERT_EQ(l1.scalar_type(), dtype);
-        ASSERT_TRUE(torch::equal(l1, l2)) << "value, B " << c.B << " N " << c.N << " M " << c.M << " kappa "
+        ASSERT_TRUE(torch::equal(bits(l1), bits(l2))) << "value, B " << c.B << " N " << c.N << " M " << c.M << " kappa "
                                           << c.kappa << ": largest difference " << (l1 - l2).abs().max().item<double>();
         if (upstream == 0) {
           l1.mean().backward();
@@ -155,7 +161,7 @@ TEST(QuantileHuber, FusedGivesTheReferencesBitsValueAndGradient) {
           (l1 * weights).sum().backward();
           (l2 * weights).sum().backward();
         }
-        ASSERT_TRUE(torch::equal(p1.grad(), p2.grad()))
+        ASSERT_TRUE(torch::equal(bits(p1.grad()), bits(p2.grad())))
             << "gradient, B " << c.B << " N " << c.N << " M " << c.M << " kappa " << c.kappa << " upstream "
             << upstream << ": largest difference " << (p1.grad() - p2.grad()).abs().max().item<double>();
         ASSERT_GT(p1.grad().abs().max().item<double>(), 0.0);
@@ -186,11 +192,11 @@ TEST(Huber, FusedGivesTheReferencesBitsValueAndGradient) {
         target.view(-1).narrow(0, 0, 1).copy_(base.view(-1).narrow(0, 0, 1) + kappa);  // exactly at kappa
         Tensor p1 = base.clone().requires_grad_(true), p2 = base.clone().requires_grad_(true);
         Tensor l1 = sl::huber(p1, target, kappa), l2 = sl::huber_reference(p2, target, kappa);
-        ASSERT_TRUE(torch::equal(l1, l2)) << "value, kappa " << kappa;
+        ASSERT_TRUE(torch::equal(bits(l1), bits(l2))) << "value, kappa " << kappa;
         Tensor w = torch::rand({shape[0]}, opts);
         (l1 * w).sum().backward();
         (l2 * w).sum().backward();
-        ASSERT_TRUE(torch::equal(p1.grad(), p2.grad()))
+        ASSERT_TRUE(torch::equal(bits(p1.grad()), bits(p2.grad())))
             << "gradient, kappa " << kappa << ": largest difference " << (p1.grad() - p2.grad()).abs().max().item<double>();
         ASSERT_GT(p1.grad().abs().max().item<double>(), 0.0);
         ++compared;
@@ -210,11 +216,11 @@ TEST(Mmd, FusedGivesTheReferencesBitsValueAndGradient) {
       target.narrow(1, 0, 1).copy_(base.narrow(1, 0, 1));  // ties: sgn 0
       Tensor p1 = base.clone().requires_grad_(true), p2 = base.clone().requires_grad_(true);
       Tensor l1 = sl::mmd_unrectified(p1, target), l2 = sl::mmd_unrectified_reference(p2, target);
-      ASSERT_TRUE(torch::equal(l1, l2)) << "value, N " << N << ": " << (l1 - l2).abs().max().item<double>();
+      ASSERT_TRUE(torch::equal(bits(l1), bits(l2))) << "value, N " << N << ": " << (l1 - l2).abs().max().item<double>();
       Tensor w = torch::rand({B}, opts);
       (l1 * w).sum().backward();
       (l2 * w).sum().backward();
-      ASSERT_TRUE(torch::equal(p1.grad(), p2.grad()))
+      ASSERT_TRUE(torch::equal(bits(p1.grad()), bits(p2.grad())))
           << "gradient, N " << N << ": largest difference " << (p1.grad() - p2.grad()).abs().max().item<double>();
       ++compared;
     }

@@ -20,6 +20,12 @@
 
 namespace {
 
+// A float tensor's bit patterns (torch::equal takes -0 for +0).
+torch::Tensor bits(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  return c.scalar_type() == torch::kFloat64 ? c.view(torch::kInt64) : c.view(torch::kInt32);
+}
+
 using torch::Tensor;
 namespace sa = splinerl::agents;
 namespace sh = splinerl::heads;
@@ -103,7 +109,7 @@ TEST(UpdatePath, FusedBellmanTargetGivesTheReferencesBits) {
       Tensor r = torch::randn({B}, o), term = (torch::rand({B}, o) < 0.2).to(dtype);
       Tensor a = sa::bellman_target(r, term, gamma, next, chooser);
       Tensor b = sa::bellman_target_reference(r, term, gamma, next, chooser);
-      ASSERT_TRUE(torch::equal(a, b)) << "gamma " << gamma << ": largest difference " << (a - b).abs().max().item<double>();
+      ASSERT_TRUE(torch::equal(bits(a), bits(b))) << "gamma " << gamma << ": largest difference " << (a - b).abs().max().item<double>();
     }
   }
 }
@@ -124,10 +130,10 @@ TEST(UpdatePath, TakeActionsGivesTheGathersBits) {
       Tensor v1 = base.clone().requires_grad_(), v2 = base.clone().requires_grad_();
       const Tensor ours = sa::take_actions(v1 * 2, actions);
       const Tensor ref = (v2 * 2).gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
-      ASSERT_TRUE(torch::equal(ours, ref)) << "A " << A;
+      ASSERT_TRUE(torch::equal(bits(ours), bits(ref))) << "A " << A;
       ours.backward(up);
       ref.backward(up);
-      ASSERT_TRUE(torch::equal(v1.grad(), v2.grad())) << "A " << A;
+      ASSERT_TRUE(torch::equal(bits(v1.grad()), bits(v2.grad()))) << "A " << A;
       ASSERT_EQ(torch::signbit(v1.grad()).sum().item<int64_t>(), torch::signbit(v2.grad()).sum().item<int64_t>());
     }
   }

@@ -104,15 +104,6 @@ void soft_update_plain(float* to, const float* from, int64_t n, float keep, floa
   soft_update_loop<false>(to, from, n, keep, sigma);
 }
 
-}  // namespace
-
-// The vector loop: one accumulator of 8 lanes, a multiply-add per element (as the AVX2 build
-// of ATen contracts acc_vec += data_vec * data_vec), then the lanes added left to right. The
-// remainder (fewer than 8): GCC vectorized ATen's scalar loop `buffer[0] += x * x` four
-// elements at a time where four are left, the squares rounded and then added in order, and
-// contracted the last 0-3 into multiply-adds. Found by comparing with at::norm bit for bit
-// (tests/core/test_optim.cpp, GradNorm.*), not assumed.
-namespace {
 // aten_avx2_norm's remainder: the last r < 8 elements x[0..r) onto the lanes' sum, then
 // the square root.
 __attribute__((target("avx2,fma"))) float aten_avx2_norm_tail(const float* x, int64_t r, float sum) {
@@ -128,6 +119,12 @@ __attribute__((target("avx2,fma"))) float aten_avx2_norm_tail(const float* x, in
 }
 }  // namespace
 
+// The vector loop: one accumulator of 8 lanes, a multiply-add per element (as the AVX2 build
+// of ATen contracts acc_vec += data_vec * data_vec), then the lanes added left to right. The
+// remainder (fewer than 8): GCC vectorized ATen's scalar loop `buffer[0] += x * x` four
+// elements at a time where four are left, the squares rounded and then added in order, and
+// contracted the last 0-3 into multiply-adds. Found by comparing with at::norm bit for bit
+// (tests/core/test_optim.cpp, GradNorm.*), not assumed.
 __attribute__((target("avx2,fma"))) float aten_avx2_norm(const float* x, int64_t n) {
   __m256 acc = _mm256_setzero_ps();
   int64_t d = 0;

@@ -13,6 +13,12 @@ using torch::Tensor;
 
 namespace {
 
+// A float tensor's bit patterns (torch::equal takes -0 for +0).
+torch::Tensor bit_patterns(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  return c.scalar_type() == torch::kFloat64 ? c.view(torch::kInt64) : c.view(torch::kInt32);
+}
+
 struct Inputs {
   Tensor wl, hl, dl, a, b;
 };
@@ -377,22 +383,22 @@ TEST(Spline, BatchedEqualsPerElementAndBroadcastsTau) {
     for (int64_t j = 0; j < 2; ++j) {
       auto e = sd::spline_quantiles(in.wl[i][j], in.hl[i][j], in.dl[i][j], in.a[i][j], in.b[i][j],
                                     tau[i][j], {}, {true, 0.4});
-      EXPECT_TRUE(torch::equal(e.quantiles, r.quantiles[i][j]));
-      EXPECT_TRUE(torch::equal(e.mean, r.mean[i][j]));
-      EXPECT_TRUE(torch::equal(e.cvar, r.cvar[i][j]));
-      EXPECT_TRUE(torch::equal(e.y, r.y[i][j]));
+      EXPECT_TRUE(torch::equal(bit_patterns(e.quantiles), bit_patterns(r.quantiles[i][j])));
+      EXPECT_TRUE(torch::equal(bit_patterns(e.mean), bit_patterns(r.mean[i][j])));
+      EXPECT_TRUE(torch::equal(bit_patterns(e.cvar), bit_patterns(r.cvar[i][j])));
+      EXPECT_TRUE(torch::equal(bit_patterns(e.y), bit_patterns(r.y[i][j])));
     }
   }
   // A shared [N] tau equals the same tau expanded over the batch; so does [2, N].
   Tensor shared = torch::rand({9}, torch::kFloat64);
   auto a = eval(in, shared), b = eval(in, shared.expand({3, 2, 9}).contiguous()),
        c = eval(in, shared.expand({2, 9}).contiguous());
-  EXPECT_TRUE(torch::equal(a.quantiles, b.quantiles));
-  EXPECT_TRUE(torch::equal(a.quantiles, c.quantiles));
+  EXPECT_TRUE(torch::equal(bit_patterns(a.quantiles), bit_patterns(b.quantiles)));
+  EXPECT_TRUE(torch::equal(bit_patterns(a.quantiles), bit_patterns(c.quantiles)));
   // Empty tau: the mean alone.
   auto m = eval(in, torch::empty({0}, torch::kFloat64));
   EXPECT_EQ(m.quantiles.size(-1), 0);
-  EXPECT_TRUE(torch::equal(m.mean, a.mean));
+  EXPECT_TRUE(torch::equal(bit_patterns(m.mean), bit_patterns(a.mean)));
 }
 
 TEST(Spline, Float32AgreesWithFloat64) {
@@ -512,7 +518,7 @@ TEST(Spline, PackedEqualsSixTensorApiWithGradients) {
                       {six.x, one.x},
                       {six.y, one.y},
                       {six.d, one.d}}) {
-    EXPECT_TRUE(torch::equal(a, b));
+    EXPECT_TRUE(torch::equal(bit_patterns(a), bit_patterns(b)));
   }
   Tensor wq = torch::randn({3, 2, 7}, torch::kFloat64),
          wk = torch::randn({3, 2, K + 1}, torch::kFloat64);
@@ -539,7 +545,7 @@ TEST(Spline, PackedEqualsSixTensorApiWithGradients) {
   bare.slopes = false;
   bare.knots = false;
   auto q = sd::spline_quantiles_packed(packed, tau2, {}, bare);
-  EXPECT_TRUE(torch::equal(q.quantiles, one.quantiles));
+  EXPECT_TRUE(torch::equal(bit_patterns(q.quantiles), bit_patterns(one.quantiles)));
   EXPECT_FALSE(q.slopes.defined());
   EXPECT_FALSE(q.mean.defined());
   EXPECT_FALSE(q.cvar.defined());
@@ -563,13 +569,13 @@ TEST(Spline, NoGradPathGivesTheSameValues) {
   auto without = sd::spline_quantiles_packed(p, tau, {}, {true, 0.2});
   EXPECT_FALSE(without.quantiles.requires_grad());
   EXPECT_TRUE(with.quantiles.requires_grad());
-  EXPECT_TRUE(torch::equal(with.quantiles, without.quantiles));
-  EXPECT_TRUE(torch::equal(with.mean, without.mean));
-  EXPECT_TRUE(torch::equal(with.cvar, without.cvar));
+  EXPECT_TRUE(torch::equal(bit_patterns(with.quantiles), bit_patterns(without.quantiles)));
+  EXPECT_TRUE(torch::equal(bit_patterns(with.mean), bit_patterns(without.mean)));
+  EXPECT_TRUE(torch::equal(bit_patterns(with.cvar), bit_patterns(without.cvar)));
   // Unsorted shared fractions (no merge walk) give the same values, permuted.
   Tensor perm = torch::tensor({5, 0, 7, 2, 3, 6, 1, 4}, torch::kLong);
   auto shuffled = sd::spline_quantiles_packed(p, tau.index_select(0, perm), {}, {false, {}});
-  EXPECT_TRUE(torch::equal(shuffled.quantiles, without.quantiles.index_select(-1, perm)));
+  EXPECT_TRUE(torch::equal(bit_patterns(shuffled.quantiles), bit_patterns(without.quantiles.index_select(-1, perm))));
 }
 
 // The mean's closed form switches to a series for |c / g| < 1e-2 (c = d_k + d_{k+1} - 2 g).
@@ -683,10 +689,7 @@ TEST(Spline, FourRowGroupsGiveTheBitsOfOneRowAtATime) {
     sd::detail::set_spline_lanes(true);
     return Out{r.quantiles.detach(), mean ? r.mean.detach() : Tensor(), p.grad(), t.grad()};
   };
-  // Bit for bit: torch::equal would take -0 for +0.
-  auto bits = [](const Tensor& t) {
-    return t.contiguous().view(t.scalar_type() == torch::kFloat64 ? torch::kInt64 : torch::kInt32);
-  };
+  auto bits = bit_patterns;  // bit for bit
   auto same = [&](const Out& a, const Out& b) {
     return torch::equal(bits(a.q), bits(b.q)) && (!a.mean.defined() || torch::equal(bits(a.mean), bits(b.mean))) &&
            torch::equal(bits(a.gp), bits(b.gp)) && torch::equal(bits(a.gt), bits(b.gt));

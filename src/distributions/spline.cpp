@@ -13,8 +13,8 @@
 // inputs are params and tau, so a head's linear output receives its gradient as one tensor.
 // Non-finite logits are detected inside the forward kernel (a NaN-propagating sum per row)
 // and reported afterwards by a scan that names the argument. The forward kernel takes rows
-// four at a time where it can (forward_lanes, "Four rows at once"), with the bits of the
-// one-row code it transliterates.
+// four at a time where it can (forward_lanes, "Four rows at once"), and the backward the
+// same groups (backward_lanes), with the bits of the one-row code they transliterate.
 #include "splinerl/distributions/spline.h"
 
 #include "../common/vector_clones.h"

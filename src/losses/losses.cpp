@@ -1,6 +1,7 @@
 #include "splinerl/losses/losses.h"
 
 #include "loss_kernels.h"
+#include "../common/nan_scan.h"
 #include "../common/probe_numbers.h"
 
 #include <torch/csrc/autograd/function.h>
@@ -67,12 +68,7 @@ namespace {
 // operands' order in the machine code, which the loops do not promise to share with ATen's,
 // and the sign shows in episodes.csv ("nan" or "-nan"). So a loop whose result holds a NaN
 // is done again by ATen.
-bool has_nan(const Tensor& t) {
-  const float* p = t.data_ptr<float>();
-  bool nan = false;
-  for (int64_t i = 0; i < t.numel(); ++i) nan |= std::isnan(p[i]);
-  return nan;
-}
+bool has_nan(const Tensor& t) { return splinerl::has_nan(t.data_ptr<float>(), t.numel()); }
 
 // Whether the last dimension of t (float32, contiguous, on the CPU) can be summed by the loop.
 bool loop_sums(const Tensor& t) {

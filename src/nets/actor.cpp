@@ -4,6 +4,7 @@
 #include <torch/csrc/autograd/functions/utils.h>
 
 #include "actor_kernels.h"
+#include "../common/nan_scan.h"
 
 namespace splinerl::nets {
 
@@ -33,10 +34,7 @@ using torch::Tensor;
 
 bool has_nan(const Tensor& t) {
   const Tensor c = t.contiguous();
-  const float* p = c.data_ptr<float>();
-  bool nan = false;
-  for (int64_t i = 0; i < c.numel(); ++i) nan |= p[i] != p[i];
-  return nan;
+  return splinerl::has_nan(c.data_ptr<float>(), c.numel());
 }
 
 // The backward of sample_reference's graph after the two linear layers (about fifteen
@@ -66,9 +64,9 @@ struct SquashedGaussianBackward : public torch::autograd::Node {
     const Tensor& glp = grads[1];
     if (!ga.defined() && !glp.defined()) return {Tensor(), Tensor()};
     const int64_t B = raw.size(0), A = raw.size(1), n = B * A;
-    Tensor gu = torch::empty({B, A}, raw.options());
-    Tensor lpg;
+    Tensor gu, lpg;
     if (glp.defined()) {
+      gu = torch::empty({B, A}, raw.options());
       lpg = glp.contiguous();
       Tensor gsp = torch::empty({B, A}, raw.options());
       kernels::squashed_gaussian_log_prob_grads(lpg.data_ptr<float>(), B, A, gsp.data_ptr<float>(),
@@ -78,10 +76,10 @@ struct SquashedGaussianBackward : public torch::autograd::Node {
     }
     if (ga.defined()) {
       const Tensor gt = at::tanh_backward(ga, action).contiguous();
-      if (glp.defined()) {
+      if (gu.defined()) {
         kernels::add_in_place(gu.data_ptr<float>(), gt.data_ptr<float>(), n);
       } else {
-        gu.copy_(gt);
+        gu = gt;
       }
     }
     Tensor graw = torch::empty({B, A}, raw.options());

@@ -4,6 +4,7 @@
 #include "splinerl/nets/optim.h"
 
 #include "optim_kernels.h"
+#include "../common/nan_scan.h"
 #include "../common/probe_numbers.h"
 
 #include <torch/csrc/autograd/function.h>
@@ -48,10 +49,7 @@ Tensor column_sums(const Tensor& g) {
   }
   Tensor out = torch::empty({g.size(1)}, g.options());
   kernels::aten_column_sums(g.data_ptr<float>(), g.size(0), g.size(1), out.data_ptr<float>());
-  const float* o = out.data_ptr<float>();
-  bool nan = false;
-  for (int64_t j = 0; j < g.size(1); ++j) nan |= std::isnan(o[j]);
-  return nan ? g.sum(0) : out;
+  return has_nan(out.data_ptr<float>(), g.size(1)) ? g.sum(0) : out;
 }
 
 // The backward pass of a ReLU MLP as one autograd node (issue 19). It makes the calls

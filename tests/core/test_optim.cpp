@@ -70,6 +70,16 @@ struct AdamCase {
   double lr, eps, weight_decay, beta1, beta2;
 };
 
+FusedAdamOptions options_of(const AdamCase& c) {
+  FusedAdamOptions o;
+  o.lr = c.lr;
+  o.eps = c.eps;
+  o.weight_decay = c.weight_decay;
+  o.beta1 = c.beta1;
+  o.beta2 = c.beta2;
+  return o;
+}
+
 class FusedAdamMatchesTorch : public ::testing::TestWithParam<AdamCase> {};
 
 TEST_P(FusedAdamMatchesTorch, StepForStepToTheLastBit) {
@@ -81,12 +91,7 @@ TEST_P(FusedAdamMatchesTorch, StepForStepToTheLastBit) {
                                                       .betas(std::make_tuple(c.beta1, c.beta2))
                                                       .eps(c.eps)
                                                       .weight_decay(c.weight_decay));
-  FusedAdamOptions o;
-  o.lr = c.lr;
-  o.eps = c.eps;
-  o.weight_decay = c.weight_decay;
-  o.beta1 = c.beta1;
-  o.beta2 = c.beta2;
+  const FusedAdamOptions o = options_of(c);
   FusedAdam fused(ours.parameters(), o);
   ASSERT_TRUE(same_bits(ours.parameters(), ref.parameters()));  // flattening keeps the values
   for (int step = 0; step < 200; ++step) {
@@ -113,12 +118,7 @@ TEST_P(FusedAdamMatchesTorch, StepWithGradNormGivesTheStepAndTheNormOfGradNorm) 
   torch::manual_seed(8);
   Net a, b;
   copy_params(b, a);
-  FusedAdamOptions o;
-  o.lr = c.lr;
-  o.eps = c.eps;
-  o.weight_decay = c.weight_decay;
-  o.beta1 = c.beta1;
-  o.beta2 = c.beta2;
+  const FusedAdamOptions o = options_of(c);
   FusedAdam separate(a.parameters(), o), together(b.parameters(), o);
   for (int step = 0; step < 200; ++step) {
     const Tensor x = torch::randn({17, 5}), y = torch::randn({17, 3});

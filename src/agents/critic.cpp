@@ -8,14 +8,14 @@ namespace splinerl::agents {
 using torch::Tensor;
 
 QNetworkImpl::QNetworkImpl(int64_t input_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
-                           const heads::HeadConfig& head_config, const std::string& activation) {
-  body = register_module("body", nets::Mlp(input_dim, hidden, activation));
+                           const heads::HeadConfig& head_config, const std::string& activation, bool layer_norm) {
+  body = register_module("body", nets::Mlp(input_dim, hidden, activation, layer_norm));
   head = register_module("head", heads::make_head(head_config, body->output_dim(), num_actions));
 }
 
 Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_(o) {
-  online_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation);
-  target_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation);
+  online_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation, o.layer_norm);
+  target_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation, o.layer_norm);
   nets::hard_update(*target_, *online_);
   for (auto& p : target_->parameters()) p.set_requires_grad(false);
   // The body and the head's main parameters go to Adam; an auxiliary network (FQF's

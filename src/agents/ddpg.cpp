@@ -49,6 +49,7 @@ DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, in
   co.adam_eps = config.adam_eps;
   co.weight_decay = config.critic_weight_decay;
   co.max_grad_norm = config.max_grad_norm;
+  co.layer_norm = config.layer_norm;
   critic_ = std::make_unique<Critic>(co, head);
   stat_specs_ = {{"loss", Reduce::Mean, "the critic's loss, mean over the batch"},
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of the critic's gradient before any clip"}};

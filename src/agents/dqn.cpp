@@ -100,6 +100,7 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
   co.lr = config.lr;
   co.adam_eps = config.adam_eps;
   co.max_grad_norm = config.max_grad_norm;
+  co.layer_norm = config.layer_norm;
   critic_ = std::make_unique<Critic>(co, head);
   stat_specs_ = {{"loss", Reduce::Mean, "the head's loss, mean over the batch"},
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of the main gradient before any clip"}};
@@ -304,7 +305,8 @@ UpdateStats DqnAgent::finish_update(double loss, double grad_norm, double aux_lo
 
 bool DqnAgent::batchable() const {
   auto& self = const_cast<DqnAgent&>(*this);
-  return nets::grouped_activation(self.online()->body->activation()) && !self.online()->head->output_layers().empty() &&
+  return nets::grouped_activation(self.online()->body->activation()) && !self.online()->body->layer_norm() &&
+         !self.online()->head->output_layers().empty() &&
          !critic_->has_auxiliary() && risk_.is_mean();
 }
 

@@ -1,5 +1,6 @@
 // run.agent -> the agent that implements it (the trainer and the CLI build agents here
 // and never by name).
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
 
@@ -40,7 +41,7 @@ void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::m
 
 bool population_batches(const config::RunConfig& c) {
   if (c.run.agent != "dqn" || (c.agent.activation != "relu" && c.agent.activation != "leaky_relu") ||
-      c.agent.risk != "mean") {
+      c.agent.risk != "mean" || c.agent.layer_norm) {
     return false;
   }
   const std::string& k = c.head.kind;
@@ -51,6 +52,40 @@ bool population_batches(const config::RunConfig& c) {
   } catch (const std::exception&) {
     return false;
   }
+}
+
+config::RunConfig resolve_for_task(const config::RunConfig& config, const envs::Env& env) {
+  config::RunConfig c = config;
+  auto& spline = c.head.spline;
+  if (c.head.kind == "spl" && spline.scale_map == distributions::ScaleMap::Bounded && spline.max_range == 0) {
+    const auto range = env.reward_range();
+    const double gamma = config::discount(c);
+    std::ostringstream where;
+    if (!range) {
+      where << env.name() << "'s rewards have no fixed range";
+    } else {
+      const auto b = envs::value_bounds(*range, gamma);
+      spline.max_range = b.second - b.first;
+      if (!std::isfinite(spline.max_range)) where << "gamma = " << gamma << " leaves " << env.name() << "'s values unbounded";
+    }
+    if (!where.str().empty()) {
+      throw std::invalid_argument("head.scale_map = \"bounded\" needs head.max_range on " + env.name() + ": " +
+                                  where.str() + ", so no bound can be taken from the task; set head.max_range "
+                                  "to the largest spread of returns the task allows");
+    }
+    if (!(spline.max_range > 1)) {
+      std::ostringstream m;
+      m << "head.scale_map = \"bounded\": " << env.name() << "'s value bounds allow a range of " << spline.max_range
+        << ", and the bounded map needs more than 1; set head.max_range";
+      throw std::invalid_argument(m.str());
+    }
+  }
+  return c;
+}
+
+std::unique_ptr<Agent> make_agent(const config::RunConfig& c, const envs::Env& env) {
+  const config::RunConfig resolved = resolve_for_task(c, env);
+  return make_agent(resolved, env.observation_size(), env.action_space());
 }
 
 std::unique_ptr<Agent> make_agent(const config::RunConfig& c, int64_t obs_dim, const envs::ActionSpace& space) {

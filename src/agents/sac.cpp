@@ -50,6 +50,7 @@ SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64
   co.lr = config.critic_lr;
   co.adam_eps = config.adam_eps;
   co.max_grad_norm = config.max_grad_norm;
+  co.layer_norm = config.layer_norm;
   for (auto& c : critics_) c = std::make_unique<Critic>(co, head);
   if (paper_) {
     value_ = ValueNetwork(obs_dim, config.critic_hidden, config.activation);
@@ -129,6 +130,13 @@ Tensor SacAgent::critic_target(const replay::Batch& b) {
   return b.rewards.unsqueeze(1) + config_.gamma * notdone * (samples - alpha * next.log_prob.unsqueeze(1));
 }
 
+Tensor SacAgent::value_target(const Tensor& obs) {
+  torch::NoGradGuard ng;
+  const double alpha = log_alpha_.exp().item<double>();
+  const auto s = actor_->sample(obs);
+  return min_value(obs, s.action, heads::RiskMeasure{}) - alpha * s.log_prob;
+}
+
 UpdateStats SacAgent::update() { return update(replay_.sample(config_.batch_size)); }
 
 UpdateStats SacAgent::update(const replay::Batch& b) {
@@ -137,12 +145,7 @@ UpdateStats SacAgent::update(const replay::Batch& b) {
   double value_loss = 0.0;
   // Algorithm 4 line 10: the value network, towards min_i E[Z_i(s, a)] - alpha log pi(a|s).
   if (paper_) {
-    Tensor v_target;
-    {
-      torch::NoGradGuard ng;
-      const auto s = actor_->sample(b.obs);
-      v_target = min_value(b.obs, s.action, heads::RiskMeasure{}) - alpha * s.log_prob;
-    }
+    const Tensor v_target = value_target(b.obs);
     const Tensor loss = 0.5 * (value_->forward(b.obs) - v_target).pow(2).mean();
     value_optimizer_->zero_grad();
     loss.backward();

@@ -21,7 +21,9 @@ namespace {
 [[noreturn]] void fail(const std::string& msg) { throw ConfigError(msg); }
 
 const char* scale_map_name(distributions::ScaleMap m) {
-  return m == distributions::ScaleMap::Softplus ? "softplus" : "exp";
+  if (m == distributions::ScaleMap::Softplus) return "softplus";
+  if (m == distributions::ScaleMap::Bounded) return "bounded";
+  return "exp";
 }
 
 std::string type_name(const toml::node& n) {
@@ -261,6 +263,8 @@ const std::vector<Key<DqnConfig>>& dqn_keys() {
        &C::risk_after, 0, kIntMax},
       {"activation", "feature extractor activation", &C::activation, 0, 0, false, false, nets::activation_names()},
       {"hidden", "feature extractor layer sizes (Table 2)", &C::hidden, 1, 1 << 16},
+      {"layer_norm", "LayerNorm after each layer of the feature extractor, before its activation (not in the paper)",
+       &C::layer_norm},
   };
   return keys;
 }
@@ -286,6 +290,8 @@ const std::vector<Key<DdpgConfig>>& ddpg_keys() {
       {"ou_sigma", "Ornstein-Uhlenbeck scale, in the actor's [-1, 1] units (A.3)", &C::ou_sigma, 0, 10},
       {"risk", kRiskDoc, &C::risk, 0, 0, false, false, {}, &validate_risk},
       {"max_grad_norm", "critic gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
+      {"layer_norm", "LayerNorm after each layer of the critic's feature extractor, before its activation (not in the paper)",
+       &C::layer_norm},
   };
   return keys;
 }
@@ -313,6 +319,8 @@ const std::vector<Key<SacConfig>>& sac_keys() {
        &C::variant, 0, 0, false, false, {"paper", "twin"}},
       {"risk", kRiskDoc, &C::risk, 0, 0, false, false, {}, &validate_risk},
       {"max_grad_norm", "critics' gradient-norm clip; 0 = off", &C::max_grad_norm, 0, 1e12},
+      {"layer_norm", "LayerNorm after each layer of the critics' feature extractors, before the activation (not in the paper)",
+       &C::layer_norm},
   };
   return keys;
 }
@@ -439,8 +447,12 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.number("boundary_derivative", h.spline.boundary_derivative, 0, 1e6, true);
     s.integer("quadrature_order", h.spline.quadrature_order, 1, 64);
     std::string scale_map = scale_map_name(h.spline.scale_map);
-    s.str("scale_map", scale_map, {"exp", "softplus"});
-    h.spline.scale_map = scale_map == "softplus" ? distributions::ScaleMap::Softplus : distributions::ScaleMap::Exp;
+    s.str("scale_map", scale_map, {"exp", "softplus", "bounded"});
+    h.spline.scale_map = scale_map == "softplus"  ? distributions::ScaleMap::Softplus
+                         : scale_map == "bounded" ? distributions::ScaleMap::Bounded
+                                                  : distributions::ScaleMap::Exp;
+    s.number("max_range", h.spline.max_range, 0, 1e12);
+    s.number("alpha_lr_scale", h.alpha_lr_scale, 0, 1, true);
     std::string dscale = h.spline.derivative_scale == distributions::DerivativeScale::Absolute ? "absolute" : "range";
     s.str("derivative_scale", dscale, {"range", "absolute"});
     h.spline.derivative_scale =
@@ -455,6 +467,21 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     if (h.float64 && h.kind != "spl") fail("head.float64 is available for spl only (head.kind = \"" + h.kind + "\")");
     if (h.spline.scale_map != distributions::ScaleMap::Exp && h.kind != "spl") {
       fail("head.scale_map is available for spl only (head.kind = \"" + h.kind + "\")");
+    }
+    if (h.spline.max_range != 0 && h.spline.scale_map != distributions::ScaleMap::Bounded) {
+      fail("head.max_range is used only with head.scale_map = \"bounded\" (head.scale_map = \"" +
+           std::string(scale_map_name(h.spline.scale_map)) + "\")");
+    }
+    if (h.spline.scale_map == distributions::ScaleMap::Bounded && h.spline.max_range != 0 && !(h.spline.max_range > 1)) {
+      fail("head.max_range must be > 1 (the largest range q(1) - q(0), in units of the return), or 0 to take it "
+           "from the task's value bounds; got " + [&] {
+             std::ostringstream m;
+             m << h.spline.max_range;
+             return m.str();
+           }());
+    }
+    if (h.alpha_lr_scale != 1.0 && h.kind != "spl") {
+      fail("head.alpha_lr_scale is available for spl only (head.kind = \"" + h.kind + "\")");
     }
     if (h.kind == "spl") {
       if (h.spline.min_bin_width * h.num_bins >= 1) fail("head.min_bin_width * head.num_bins must be < 1");
@@ -558,6 +585,7 @@ std::string to_toml(const RunConfig& c) {
                                    {"boundary_derivative", h.spline.boundary_derivative},
                                    {"quadrature_order", h.spline.quadrature_order},
                                    {"scale_map", scale_map_name(h.spline.scale_map)},
+                                   {"max_range", h.spline.max_range}, {"alpha_lr_scale", h.alpha_lr_scale},
                                    {"derivative_scale", h.spline.derivative_scale == distributions::DerivativeScale::Absolute
                                                             ? "absolute"
                                                             : "range"},

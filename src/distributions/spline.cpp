@@ -56,8 +56,10 @@ void SplineOptions::validate(int64_t K) const {
               "spline: boundary_derivative must be finite and > 0, got ", boundary_derivative);
   TORCH_CHECK(quadrature_order >= 1 && quadrature_order <= 64,
               "spline: quadrature_order must be in [1, 64], got ", quadrature_order);
-  TORCH_CHECK(scale_map == ScaleMap::Exp || scale_map == ScaleMap::Softplus,
-              "spline: scale_map must be Exp or Softplus, got ", static_cast<int>(scale_map));
+  TORCH_CHECK(scale_map == ScaleMap::Exp || scale_map == ScaleMap::Softplus || scale_map == ScaleMap::Bounded,
+              "spline: scale_map must be Exp, Softplus or Bounded, got ", static_cast<int>(scale_map));
+  TORCH_CHECK(scale_map != ScaleMap::Bounded || (std::isfinite(max_range) && max_range > 1),
+              "spline: max_range must be finite and > 1 with the bounded scale map, got ", max_range);
   TORCH_CHECK(derivative_scale == DerivativeScale::Range || derivative_scale == DerivativeScale::Absolute,
               "spline: derivative_scale must be Range or Absolute, got ", static_cast<int>(derivative_scale));
 }
@@ -180,6 +182,7 @@ struct Params {
   int64_t K;
   double min_w, min_h, min_d, bound_d;
   bool softplus_scale = false;  // SplineOptions::scale_map == ScaleMap::Softplus
+  double max_range = 0.0;       // SplineOptions::max_range with ScaleMap::Bounded, else 0
   bool absolute_d = false;      // SplineOptions::derivative_scale == DerivativeScale::Absolute
 };
 
@@ -188,7 +191,7 @@ struct Params {
 //   sw [K] sh [K]     softmax of the width / height logits
 //   x, y, d [K+1]     normalized knots (y in [0, 1], d before the exp(alpha) scale)
 //   sig [K-1]         sigmoid of the derivative logits (softplus')
-//   scale [1]         exp(alpha) (Eq. 13), or softplus(alpha)
+//   scale [1]         exp(alpha) (Eq. 13), softplus(alpha) or R / (1 + (R - 1) exp(-alpha))
 //   phi [4K]          only with the mean and a gradient: per bin Phi, dPhi/dg, dPhi/dd_k,
 //                     dPhi/dd_{k+1} (see bin_phi)
 // Rows that the four-row forward kernel wrote are interleaved in the saved tensor: element
@@ -255,6 +258,15 @@ inline double softmax_knots(const T* l, int64_t K, double min_v, double* s, doub
   return chk;
 }
 
+// The range q(1) - q(0) from alpha: Eq. 13's exp(alpha); softplus(alpha) = max(alpha, 0) +
+// log1p(exp(-|alpha|)) with ScaleMap::Softplus; R / (1 + (R - 1) exp(-alpha)) with
+// ScaleMap::Bounded (max_range R > 1).
+inline double scale_of(const Params& p, double alpha) {
+  if (p.softplus_scale) return std::max(alpha, 0.0) + std::log1p(std::exp(-std::abs(alpha)));
+  if (p.max_range > 0) return p.max_range / (1.0 + (p.max_range - 1.0) * std::exp(-alpha));
+  return std::exp(alpha);
+}
+
 // Builds a row's knots from its packed logits `in` [3K+1]. Returns NaN when an input is
 // not finite (0 otherwise).
 template <typename T>
@@ -286,8 +298,7 @@ inline double build_row(const Params& p, const T* in, const Row& r) {
   }
   const double alpha = static_cast<double>(in[3 * K - 1]), beta = static_cast<double>(in[3 * K]);
   chk += (alpha - alpha) + (beta - beta);
-  // Eq. 13; softplus(alpha) = max(alpha, 0) + log1p(exp(-|alpha|)) with ScaleMap::Softplus.
-  *r.scale = p.softplus_scale ? std::max(alpha, 0.0) + std::log1p(std::exp(-std::abs(alpha))) : std::exp(alpha);
+  *r.scale = scale_of(p, alpha);
   // DerivativeScale::Absolute: the derivatives above are dq/dtau itself (the paper's
   // softplus(v^D)), so the unit square's are those divided by the range.
   if (p.absolute_d) {
@@ -795,7 +806,7 @@ struct RowLanes {
   chk += (alpha - alpha) + (beta - beta);
   for (int l = 0; l < 4; ++l) {  // scalar libm, as build_row
     const double a = alpha[l];
-    r.scale[l] = p.softplus_scale ? std::max(a, 0.0) + std::log1p(std::exp(-std::abs(a))) : std::exp(a);
+    r.scale[l] = scale_of(p, a);
   }
   if (p.absolute_d) {
     const v4d inv = 1.0 / vld(r.scale);
@@ -1045,6 +1056,9 @@ void backward_lanes(const Job& j, const double* blk, const double* u, const doub
     for (int l = 0; l < 4; ++l) {  // scalar libm, as row_body
       if (sc[l] > 0) ga[l] *= -std::expm1(-sc[l]) / sc[l];
     }
+  }
+  if (j.p.max_range > 0) {
+    for (int l = 0; l < 4; ++l) ga[l] *= 1.0 - sc[l] / j.p.max_range;  // as row_body
   }
   vst(o + 4 * (3 * K - 1), ga);
   vst(o + 4 * (3 * K), gb);
@@ -1299,6 +1313,8 @@ void backward_kernel(const Job& j, const double* saved, const UpGrads<T>& g, T* 
       // scale = softplus(alpha), d(scale)/d(alpha) = sigmoid(alpha) = 1 - exp(-scale), so
       // the factor is (1 - exp(-scale)) / scale (-> 1 as scale -> 0, where softplus ~ exp).
       if (j.p.softplus_scale && sc > 0) g_alpha *= -std::expm1(-sc) / sc;
+      // For scale = R / (1 + (R - 1) exp(-alpha)), d(scale)/d(alpha) = scale (1 - scale / R).
+      if (j.p.max_range > 0) g_alpha *= 1.0 - sc / j.p.max_range;
       o[3 * K - 1] = static_cast<T>(g_alpha);
       o[3 * K] = static_cast<T>(g_beta);
     };
@@ -1436,6 +1452,7 @@ SplineQuantiles run(const Tensor& params, c10::IntArrayRef batch, int64_t K, con
   Job j;
   j.p = Params{K, options.min_bin_width, options.min_bin_height, options.min_derivative,
                options.boundary_derivative, options.scale_map == ScaleMap::Softplus,
+               options.scale_map == ScaleMap::Bounded ? options.max_range : 0.0,
                options.derivative_scale == DerivativeScale::Absolute};
   j.M = c10::multiply_integers(batch);
   j.N = tau.size(-1);

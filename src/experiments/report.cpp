@@ -20,6 +20,9 @@
 #include "splinerl/common/process.h"
 #include "splinerl/common/strings.h"
 #include "splinerl/config/config.h"
+#include "splinerl/envs/env.h"
+#include "splinerl/envs/windy_gridworld.h"
+#include "splinerl/experiments/gridworld_study.h"
 #include "splinerl/experiments/sweep.h"
 
 
@@ -28,6 +31,8 @@ namespace {
 
 namespace fs = std::filesystem;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// A run's values are within their bound when the largest is at most this many times it.
+constexpr double kWithinRatio = 1.5;
 
 struct RunData {
   SweepRun run;
@@ -36,7 +41,15 @@ struct RunData {
   bool present = false;                // it has an episodes.csv
   std::vector<int64_t> episode, total_steps;
   std::vector<double> running_score;
+  std::vector<double> q_absmax;        // episodes.csv's value watch, where it has one
   double final_rs = kNaN, best_rs = kNaN, best_eval = kNaN, wall = kNaN, ups = kNaN;
+  double peak = kNaN;                  // the largest q_absmax of any episode
+  double bound = kNaN;                 // the value bound the peak is held against (values_bound)
+  std::string bound_source;            // where the bound comes from
+  double w1 = kNaN;                    // WindyGridworld: mean W1 to the Monte-Carlo truth
+  std::string w1_error;                // why W1 could not be computed
+  double gamma = kNaN;
+  config::RunConfig config;
 };
 
 std::string fmt(double v, int digits = 1) {
@@ -71,6 +84,8 @@ void read_episodes(RunData& d, const fs::path& csv) {
     return static_cast<size_t>(it - cols.begin());
   };
   const size_t ce = col("episode"), cr = col("running_score"), ct = col("total_steps");
+  const auto qa = std::find(cols.begin(), cols.end(), "q_absmax");
+  const size_t cq = qa == cols.end() ? std::string::npos : static_cast<size_t>(qa - cols.begin());
   for (size_t line_no = 2; std::getline(in, line); ++line_no) {
     if (line.empty()) continue;
     const auto cells = split(line);
@@ -80,6 +95,11 @@ void read_episodes(RunData& d, const fs::path& csv) {
     d.episode.push_back(static_cast<int64_t>(csv_number(cells[ce], csv, line_no, "episode")));
     d.running_score.push_back(csv_number(cells[cr], csv, line_no, "running_score"));
     d.total_steps.push_back(static_cast<int64_t>(csv_number(cells[ct], csv, line_no, "total_steps")));
+    if (cq != std::string::npos && cq < cells.size()) {
+      const double v = csv_number(cells[cq], csv, line_no, "q_absmax");
+      d.q_absmax.push_back(v);
+      if (!std::isnan(v) && !(v <= d.peak)) d.peak = v;  // NaN peak: the first value
+    }
   }
   d.present = true;
   if (!d.running_score.empty()) {
@@ -123,6 +143,71 @@ std::string paper_method(const std::string& head) {
                                                        {"spl", "SPL"}};
   const auto it = m.find(head);
   return it == m.end() ? "" : it->second;
+}
+
+// The bound each run's largest |value| is held against (the values table): the task's own
+// where its rewards have a fixed range, max(|lo|, |hi|) of envs::value_bounds at the run's
+// gamma (CartPole at 0.99: 100); at gamma = 1 on WindyGridworld, whose returns lie in
+// [-max_steps, 0], max_steps; otherwise twice the largest |value| that the controls (the
+// same agent with the expected or the qr head, on the same task and seed) reached.
+void set_value_bounds(std::vector<RunData>& runs) {
+  std::map<std::string, std::optional<std::pair<double, double>>> ranges;  // by task and [env]
+  for (auto& d : runs) {
+    if (d.agent.empty()) continue;
+    std::string key = d.run.task;
+    for (const auto& [k, v] : d.config.env) key += "," + k + "=" + num(v);
+    if (!ranges.count(key)) {
+      try {
+        ranges[key] = envs::make_env(d.config.run.env, d.config.env)->reward_range();
+      } catch (const std::exception&) {
+        ranges[key] = std::nullopt;
+      }
+    }
+    const auto& r = ranges[key];
+    if (!r) continue;
+    const auto b = envs::value_bounds(*r, d.gamma);
+    const double side = std::max(std::abs(b.first), std::abs(b.second));
+    if (std::isfinite(side)) {
+      d.bound = side;
+      d.bound_source = "task";
+    } else if (d.config.run.env == "WindyGridworld") {
+      d.bound = envs::windy_gridworld_options(d.config.env).max_steps;
+      d.bound_source = "time limit";
+    }
+  }
+  for (auto& d : runs) {
+    if (std::isfinite(d.bound) || d.agent.empty()) continue;
+    double control = kNaN;
+    for (const auto& c : runs) {
+      if (c.run.task == d.run.task && c.run.seed == d.run.seed && c.agent == d.agent &&
+          (c.head == "expected" || c.head == "qr") && std::isfinite(c.peak) && !(c.peak <= control)) {
+        control = c.peak;
+      }
+    }
+    if (std::isfinite(control)) {
+      d.bound = 2.0 * control;
+      d.bound_source = "controls";
+    }
+  }
+}
+
+// Every WindyGridworld run with a checkpoint: its mean W1 to the Monte-Carlo truth
+// (gridworld_mean_w1), the truth computed once per set of gridworld options.
+void set_gridworld_w1(std::vector<RunData>& runs, const fs::path& dir) {
+  std::map<std::pair<double, int>, GridworldTruth> truths;
+  for (auto& d : runs) {
+    if (d.config.run.env != "WindyGridworld" || d.agent != "dqn") continue;
+    const fs::path rd = dir / "runs" / d.run.name;
+    if (!fs::exists(rd / "checkpoints" / "latest.pt")) continue;
+    const auto o = envs::windy_gridworld_options(d.config.env);
+    const auto key = std::make_pair(o.random_prob, o.max_steps);
+    if (!truths.count(key)) truths[key] = gridworld_truth(o.random_prob, o.max_steps);
+    try {
+      d.w1 = gridworld_mean_w1(rd.string(), truths[key]);
+    } catch (const std::exception& e) {
+      d.w1_error = first_line(e.what());
+    }
+  }
 }
 
 // Running score of a run at env step x: that of the last episode ended by then.
@@ -197,9 +282,10 @@ void write_sweep_report(const ReportOptions& opt) {
     const std::string prefix = r.group.rfind(r.task + "/", 0) == 0 ? r.task + "/" : "";
     d.method = r.group.substr(prefix.size());
     if (fs::exists(rd / "config.toml")) {
-      const auto c = config::load_config((rd / "config.toml").string());
-      d.agent = c.run.agent;
-      d.head = c.head.kind;
+      d.config = config::load_config((rd / "config.toml").string());
+      d.agent = d.config.run.agent;
+      d.head = d.config.head.kind;
+      d.gamma = config::discount(d.config);
     }
     if (fs::exists(rd / "episodes.csv")) read_episodes(d, rd / "episodes.csv");
     if (fs::exists(rd / "eval.csv")) d.best_eval = best_eval(rd / "eval.csv");
@@ -214,6 +300,9 @@ void write_sweep_report(const ReportOptions& opt) {
     }
     runs.push_back(std::move(d));
   }
+
+  set_value_bounds(runs);
+  set_gridworld_w1(runs, dir);
 
   // Tasks and their methods, in the order the sweep lists them.
   std::vector<std::string> tasks;
@@ -235,7 +324,7 @@ void write_sweep_report(const ReportOptions& opt) {
   curves << "task,group,unit,x,mean,se,n\n";
   figures << "task,name,title,file,methods\n";
   table << "run,task,method,seed,state,episodes,total_steps,final_running_score,best_running_score,best_eval,"
-           "wall_seconds,updates_per_second\n";
+           "wall_seconds,updates_per_second,peak_abs_value,value_bound,value_bound_source,w1\n";
   std::map<std::string, int> count;
   for (const auto& d : runs) ++count[run_state_name(d.status.state)];
   md << "# Sweep report" << (sweep.description.empty() ? "" : ": " + sweep.description) << "\n\n";
@@ -418,18 +507,78 @@ void write_sweep_report(const ReportOptions& opt) {
        << t6.str() << "\n";
   }
 
+  // Values beside their bounds: a critic whose values run away shows here, not only in its
+  // score.
+  bool any_values = false;
+  for (const auto& d : runs) any_values |= std::isfinite(d.peak);
+  if (any_values) {
+    md << "## Values beside their bounds\n\n"
+       << "Each run's largest |value|: the largest `q_absmax` of any episode (`episodes.csv`: the largest "
+       << "absolute value the critic predicted on an update's batch, at its training fractions, the episode's "
+       << "largest), beside the bound it is held against: the task's own where its rewards have a fixed range "
+       << "(max(|r_min|, |r_max|) / (1 - gamma); CartPole at gamma 0.99: 100), the time limit on WindyGridworld at "
+       << "gamma 1 (returns in [-max_steps, 0]), and otherwise twice the largest |value| of the controls (the same "
+       << "agent with the expected or the qr critic, on the same task and seed). Ratio: largest |value| / bound; a "
+       << "run is *within* when the ratio is at most " << fmt(kWithinRatio, 1) << ". On WindyGridworld, W1 is the "
+       << "mean over the optimal path's states of the 1-Wasserstein distance between the greedy action's learned "
+       << "quantile function and 1,000 Monte-Carlo returns (as `splinerl study gridworld`); lower is closer.\n\n"
+       << "| task | method | runs with values | within " << fmt(kWithinRatio, 1)
+       << " x bound | largest |value| (median; largest) | bound (source) | largest ratio | W1 (mean ± se) |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& task : tasks) {
+      for (const auto& method : methods[task]) {
+        std::vector<double> peaks, ratios, w1s, bounds;
+        int within = 0;
+        std::string source;
+        for (const RunData* d : runs_of(task, method)) {
+          if (!std::isfinite(d->peak)) continue;
+          peaks.push_back(d->peak);
+          if (std::isfinite(d->w1)) w1s.push_back(d->w1);
+          if (std::isfinite(d->bound)) {
+            bounds.push_back(d->bound);
+            ratios.push_back(d->peak / d->bound);
+            within += d->peak / d->bound <= kWithinRatio;
+            source = d->bound_source;
+          }
+        }
+        if (peaks.empty()) continue;
+        std::sort(peaks.begin(), peaks.end());
+        const size_t k = peaks.size();
+        const double median = k % 2 ? peaks[k / 2] : 0.5 * (peaks[k / 2 - 1] + peaks[k / 2]);
+        const MeanSe w = mean_se(w1s);
+        std::string bound_cell = "-";
+        if (!bounds.empty()) {
+          const auto [lo, hi] = std::minmax_element(bounds.begin(), bounds.end());
+          bound_cell = (*lo == *hi ? fmt(*lo, 1) : fmt(*lo, 1) + " to " + fmt(*hi, 1)) + " (" + source + ")";
+        }
+        md << "| " << task << " | " << method << " | " << k << " | "
+           << (ratios.empty() ? std::string("-") : std::to_string(within) + " of " + std::to_string(ratios.size()))
+           << " | " << fmt(median, 1) << "; " << fmt(peaks.back(), 1) << " | " << bound_cell << " | "
+           << (ratios.empty() ? std::string("-") : fmt(*std::max_element(ratios.begin(), ratios.end()), 2)) << " | "
+           << (w.n ? fmt(w.mean, 3) + " ± " + fmt(w.se, 3) + " (" + std::to_string(w.n) + ")" : std::string("-"))
+           << " |\n";
+      }
+    }
+    md << "\n";
+  }
+
   md << "## Every run\n\n"
      << "| run | state | episodes | env steps | final running score | best running score | best evaluation | "
-        "wall seconds | updates/s |\n|---|---|---|---|---|---|---|---|---|\n";
+        "wall seconds | updates/s | largest abs value | bound | ratio | W1 |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& d : runs) {
     const int64_t eps = d.episode.empty() ? 0 : d.episode.back();
     const int64_t steps = d.total_steps.empty() ? 0 : d.total_steps.back();
     md << "| " << d.run.name << " | " << run_state_name(d.status.state) << " | " << eps << " | " << steps << " | "
        << fmt(d.final_rs) << " | " << fmt(d.best_rs) << " | " << fmt(d.best_eval) << " | " << fmt(d.wall, 0) << " | "
-       << fmt(d.ups, 0) << " |\n";
+       << fmt(d.ups, 0) << " | " << fmt(d.peak, 1) << " | " << fmt(d.bound, 1) << " | "
+       << (std::isfinite(d.peak) && std::isfinite(d.bound) ? fmt(d.peak / d.bound, 2) : std::string("-")) << " | "
+       << (std::isfinite(d.w1) ? fmt(d.w1, 3) : d.w1_error.empty() ? std::string("-") : "(" + d.w1_error + ")")
+       << " |\n";
     table << d.run.name << ',' << d.run.task << ',' << d.method << ',' << d.run.seed << ','
           << run_state_name(d.status.state) << ',' << eps << ',' << steps << ',' << num(d.final_rs) << ','
-          << num(d.best_rs) << ',' << num(d.best_eval) << ',' << num(d.wall) << ',' << num(d.ups) << '\n';
+          << num(d.best_rs) << ',' << num(d.best_eval) << ',' << num(d.wall) << ',' << num(d.ups) << ','
+          << num(d.peak) << ',' << num(d.bound) << ',' << d.bound_source << ',' << num(d.w1) << '\n';
   }
   write_file_atomic(dir / "curves.csv", curves.str());
   write_file_atomic(dir / "runs_table.csv", table.str());

@@ -49,6 +49,14 @@ class SplHead : public HeadImpl {
     w.narrow(1, 3 * K - 1, 2).copy_(scale->weight.view({a, 2, f}));
     b.narrow(1, 0, 3 * K - 1).copy_(knots->bias.view({a, 3 * K - 1}));
     b.narrow(1, 3 * K - 1, 2).copy_(scale->bias.view({a, 2}));
+    if (c.alpha_lr_scale != 1.0) {
+      // head.alpha_lr_scale = g: the raw output a = alpha / g starts at the paper's alpha / g.
+      const double g = c.alpha_lr_scale;
+      w.narrow(1, 3 * K - 1, 1).div_(g);
+      b.narrow(1, 3 * K - 1, 1).div_(g);
+      alpha_gain_ = torch::ones({P});
+      alpha_gain_[P - 2] = g;
+    }
     query_.mean = false;
     query_.slopes = false;
     query_.knots = false;
@@ -64,6 +72,7 @@ class SplHead : public HeadImpl {
                                        std::vector<double>* diagnostics, std::optional<double> cvar, int64_t groups) {
     const int64_t B = out.size(0), A = num_actions_, K = config_.num_bins;
     torch::Tensor v = out.view({B, A, 3 * K + 1});
+    if (alpha_gain_.defined()) v = v * alpha_gain_.to(v.scalar_type());  // alpha = g a
     if (diagnostics) *diagnostics = grouped_diagnostics(v, groups, scale_and_shift);
     sd::SplineQuery q = query_;
     q.mean = mean;
@@ -192,6 +201,7 @@ class SplHead : public HeadImpl {
  private:
   Fractions regime_;
   torch::nn::Linear out_{nullptr};
+  torch::Tensor alpha_gain_;  // head.alpha_lr_scale != 1: [3K + 1] ones with g at alpha's place
   sd::SplineQuery query_;
   torch::Tensor uniform_, uniform_query_;
 };

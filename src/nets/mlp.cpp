@@ -18,7 +18,8 @@ namespace splinerl::nets {
 
 using torch::Tensor;
 
-MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation)
+MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation,
+                 bool layer_norm)
     : output_dim_(input_dim) {
   if (hidden.empty()) throw std::invalid_argument("network.hidden must list at least one layer size");
   const auto parsed = parse_activation(activation);
@@ -31,6 +32,14 @@ MlpImpl::MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const st
     if (hidden[i] < 1) throw std::invalid_argument("network.hidden sizes must be >= 1");
     layers_.push_back(register_module("fc" + std::to_string(i), torch::nn::Linear(in, hidden[i])));
     in = hidden[i];
+  }
+  // Registered after every linear layer, so that the linear layers draw their initial
+  // weights as without LayerNorm (whose own start, weight 1 and bias 0, draws nothing).
+  if (layer_norm) {
+    for (size_t i = 0; i < hidden.size(); ++i) {
+      norms_.push_back(register_module("ln" + std::to_string(i),
+                                       torch::nn::LayerNorm(torch::nn::LayerNormOptions({hidden[i]}))));
+    }
   }
   output_dim_ = in;
 }
@@ -116,7 +125,7 @@ struct ReluMlpBackward : public torch::autograd::Node {
 }  // namespace
 
 torch::Tensor MlpImpl::forward(torch::Tensor x) {
-  if (activation_ == Activation::Relu && x.dim() == 2 && x.scalar_type() == torch::kFloat32 && x.device().is_cpu() &&
+  if (norms_.empty() && activation_ == Activation::Relu && x.dim() == 2 && x.scalar_type() == torch::kFloat32 && x.device().is_cpu() &&
       x.is_contiguous() && !(x.size(0) == 1 && x.size(1) == 1)) {
     return forward_relu_fused(x);
   }
@@ -124,8 +133,9 @@ torch::Tensor MlpImpl::forward(torch::Tensor x) {
 }
 
 torch::Tensor MlpImpl::forward_unfused(torch::Tensor x) {
-  for (auto& l : layers_) {
-    x = l->forward(x);
+  for (size_t i = 0; i < layers_.size(); ++i) {
+    x = layers_[i]->forward(x);
+    if (!norms_.empty()) x = norms_[i]->forward(x);
     switch (activation_) {
       case Activation::Relu: x = torch::relu(x); break;
       case Activation::LeakyRelu: x = torch::leaky_relu(x, kLeakySlope); break;

@@ -372,7 +372,7 @@ PopulationSummary train_population(const config::RunConfig& config, const Popula
           inner = options.make_agent(rc, env);
         } else {
           try {
-            inner = agents::make_agent(rc, env.observation_size(), env.action_space());
+            inner = agents::make_agent(rc, env);
           } catch (const std::invalid_argument& e) {
             throw std::runtime_error(e.what());
           }

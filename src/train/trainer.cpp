@@ -82,7 +82,7 @@ std::unique_ptr<envs::Env> make_run_env(const config::RunConfig& c, uint64_t str
 std::unique_ptr<agents::Agent> build_agent(const config::RunConfig& c, const TrainOptions& opt, const envs::Env& env) {
   if (opt.make_agent) return opt.make_agent(c, env);
   try {
-    return agents::make_agent(c, env.observation_size(), env.action_space());
+    return agents::make_agent(c, env);
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(e.what());
   }

@@ -183,6 +183,62 @@ TEST_F(Sweep, JobsOneJobsTwoAndTwoMpiRanksGiveTheSameBytes) {
   fs::remove_all(mpi);
 }
 
+// Growing a sweep's budget (docs/results/table6/): the same sweep file with run.steps
+// raised continues every finished run from its checkpoint, and a DDPG run continued from
+// 400 to 800 steps (cut in the middle of an episode) writes the same episodes.csv and
+// eval.csv as one trained for 800 steps at once.
+TEST_F(Sweep, RaisingTheBudgetContinuesEveryRunFromItsCheckpoint) {
+  const fs::path d = temp_dir("grow");
+  const auto sweep_file = [&](int steps) {
+    return write(d / ("grow" + std::to_string(steps) + ".toml"), R"(presets = ["ddpg/spl"]
+tasks = ["PointReach"]
+seeds = 1
+[set]
+"run.steps" = )" + std::to_string(steps) + R"(
+"run.checkpoint_interval" = 150
+"run.eval_interval" = 200
+"run.eval_episodes" = 2
+"agent.learning_starts" = 100
+"agent.random_steps" = 60
+"agent.actor_hidden" = [16]
+"agent.critic_hidden" = [16]
+"head.num_bins" = 4
+"head.num_quantiles" = 4
+)");
+  };
+  const fs::path grown = d / "grown", whole = d / "whole";
+  const Result first = run("sweep " + sweep_file(400).string() + " --out " + grown.string() + " --jobs 1");
+  ASSERT_EQ(first.code, 0) << first.output;
+  const fs::path run_dir = grown / "runs" / "PointReach" / "ddpg" / "spl" / "seed0";
+  const std::string at400 = slurp(run_dir / "episodes.csv");
+  const Result again = run("sweep " + sweep_file(400).string() + " --out " + grown.string() + " --jobs 1");
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("1 of 1 runs already complete; 0 to train"), std::string::npos) << again.output;
+  // The raised budget continues from the checkpoint: with the checkpoint damaged the run
+  // fails (a run started again would not read it), with it restored the run goes on.
+  const fs::path ckpt = run_dir / "checkpoints" / "latest.pt";
+  fs::copy_file(ckpt, d / "latest.pt.good");
+  fs::resize_file(ckpt, fs::file_size(ckpt) / 2);
+  const Result damaged = run("sweep " + sweep_file(800).string() + " --out " + grown.string() + " --jobs 1");
+  EXPECT_EQ(damaged.code, 1) << damaged.output;
+  fs::remove(ckpt);
+  fs::copy_file(d / "latest.pt.good", ckpt);
+  const Result more = run("sweep " + sweep_file(800).string() + " --out " + grown.string() + " --jobs 1");
+  ASSERT_EQ(more.code, 0) << more.output;
+  EXPECT_NE(more.output.find("0 of 1 runs already complete; 1 to train"), std::string::npos) << more.output;
+  const Result once = run("sweep " + sweep_file(800).string() + " --out " + whole.string() + " --jobs 1");
+  ASSERT_EQ(once.code, 0) << once.output;
+  const fs::path whole_dir = whole / "runs" / "PointReach" / "ddpg" / "spl" / "seed0";
+  const std::string grown_csv = slurp(run_dir / "episodes.csv");
+  EXPECT_GT(grown_csv.size(), at400.size());
+  EXPECT_EQ(grown_csv.rfind(at400.substr(0, at400.rfind('\n', at400.size() - 2) + 1), 0), 0u)
+      << "the episodes before the first budget's last one are kept";
+  EXPECT_EQ(grown_csv, slurp(whole_dir / "episodes.csv"));
+  EXPECT_EQ(slurp(run_dir / "eval.csv"), slurp(whole_dir / "eval.csv"));
+  EXPECT_NE(slurp(run_dir / "summary.json").find("\"total_steps\": 800"), std::string::npos);
+  fs::remove_all(d);
+}
+
 // Catches a population that trains a member with another's seed, budget or overrides, or
 // a sweep that counts a population's members wrong: --population (each preset's two seeds
 // as one process) gives the reference's bytes, and a second invocation trains nothing.
@@ -418,7 +474,7 @@ TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
   EXPECT_EQ(curves.find("HalfCheetahBullet,ddpg/spl,steps,100,"), std::string::npos)
       << "no SPL episode had ended by step 100: no point\n" << curves;
   EXPECT_NE(curves.find("HalfCheetahBullet,ddpg/spl,steps,200,0.05,0,2\n"), std::string::npos) << curves;
-  EXPECT_NE(slurp(d / "runs_table.csv").find("cartpole/qr/seed1,CartPole,cartpole/qr,1,finished,3,60,5,5,nan,10,100\n"),
+  EXPECT_NE(slurp(d / "runs_table.csv").find("cartpole/qr/seed1,CartPole,cartpole/qr,1,finished,3,60,5,5,nan,10,100,nan,100,task,nan\n"),
             std::string::npos);
   // The [[figure]] subset, on each task where it has methods.
   EXPECT_EQ(slurp(d / "figures.csv"),

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "splinerl/common/files.h"
@@ -531,5 +532,53 @@ TEST(Train, ContinuousAgentsAreDeterministicAndResumeExactly) {
     EXPECT_NE(header.find(",actor_loss,"), std::string::npos) << header;
     EXPECT_NE(slurp(whole / "config.toml").find("agent = '" + agent + "'"), std::string::npos);
     for (auto& d : {whole, again, split}) fs::remove_all(d);
+  }
+}
+
+// The range and extractor options that keep SPL's values bounded (docs/results/spl-stability):
+// runs with them are deterministic and resume exactly, on CartPole (DQN, the bounded range
+// taken from the task: 1 / (1 - 0.99) = 100) and PointReach (DDPG, rewards in [-2, 0]: 200),
+// and values out of range are refused by name before anything is written.
+TEST(Train, StabilityOptionsRunDeterministicallyAndResumeExactly) {
+  const std::string stable = " --set head.scale_map=bounded --set head.alpha_lr_scale=0.25 --set agent.layer_norm=true";
+  const std::string ddpg = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR +
+                           "/configs/ddpg/spl.toml --set run.env=PointReach --set agent.learning_starts=100"
+                           " --set agent.random_steps=60 --set agent.actor_hidden=[16] --set agent.critic_hidden=[16]"
+                           " --set run.checkpoint_interval=60 --set head.num_bins=4 --set head.num_quantiles=4";
+  for (const auto& [name, args, whole_n, cut_n] : std::vector<std::tuple<std::string, std::string, int, int>>{
+           {"dqn", quick() + stable, 24, 13}, {"ddpg", ddpg + stable, 14, 7}}) {
+    fs::path whole = fresh_dir("stable_whole_" + name), again = fresh_dir("stable_again_" + name),
+             split = fresh_dir("stable_split_" + name);
+    ASSERT_EQ(run(args + " --episodes " + std::to_string(whole_n) + " --out " + whole.string()).code, 0) << name;
+    ASSERT_EQ(run(args + " --episodes " + std::to_string(whole_n) + " --out " + again.string()).code, 0) << name;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(again / "episodes.csv")) << name;
+    ASSERT_EQ(run(args + " --episodes " + std::to_string(cut_n) + " --out " + split.string()).code, 0) << name;
+    Result r = run("train --resume --quiet --episodes " + std::to_string(whole_n) + " --out " + split.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << name;
+    const std::string cfg = slurp(whole / "config.toml");
+    EXPECT_NE(cfg.find("scale_map = 'bounded'"), std::string::npos) << cfg;
+    EXPECT_NE(cfg.find("max_range = 0"), std::string::npos) << "0: taken from the task\n" << cfg;
+    EXPECT_NE(cfg.find("layer_norm = true"), std::string::npos) << cfg;
+    for (auto& d : {whole, again, split}) fs::remove_all(d);
+  }
+  // Refused, naming the key, leaving no run directory.
+  const std::string cartpole = std::string("train --quiet --episodes 2 --config ") + SPLINERL_SOURCE_DIR +
+                               "/configs/cartpole/spl.toml";
+  for (const auto& [set, needle] : std::vector<std::pair<std::string, std::string>>{
+           {" --set head.scale_map=bounded --set head.max_range=0.5", "head.max_range must be > 1"},
+           {" --set head.max_range=50", "head.max_range is used only with head.scale_map = \"bounded\""},
+           {" --set head.alpha_lr_scale=0", "head.alpha_lr_scale"},
+           {" --set head.alpha_lr_scale=1.5", "head.alpha_lr_scale"},
+           {" --set head.kind=qr --set head.alpha_lr_scale=0.5", "head.alpha_lr_scale is available for spl only"},
+           {" --set head.scale_map=bounded --set agent.gamma=1", "head.scale_map = \"bounded\" needs head.max_range on CartPole"},
+           {" --set agent.layer_norm=2", "agent.layer_norm"}}) {
+    fs::path d = fresh_dir("stable_bad");
+    fs::remove_all(d);
+    Result r = run(cartpole + set + " --out " + d.string());
+    EXPECT_NE(r.code, 0) << set;
+    EXPECT_NE(r.output.find(needle), std::string::npos) << set << "\n" << r.output;
+    EXPECT_FALSE(fs::exists(d / "episodes.csv")) << set;
+    fs::remove_all(d);
   }
 }

@@ -3,7 +3,14 @@
 
 #include <filesystem>
 
+#include "splinerl/agents/agent.h"
 #include "splinerl/config/config.h"
+#include "splinerl/envs/env.h"
+
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace sc = splinerl::config;
 
@@ -154,4 +161,45 @@ TEST(Config, BadValuesNameTheirKey) {
     }
   }
   EXPECT_THROW(sc::parse_config("", {"agentlr=3"}), sc::ConfigError);
+}
+
+// head.scale_map = "bounded" with head.max_range = 0 takes R from the task's value bounds
+// when the task has them (CartPole: rewards 1, gamma 0.99, so [0, 100]; PointReach: rewards
+// in [-2, 0], so [-200, 0]), keeps a configured R, and refuses, naming head.max_range, a
+// task whose values have no bound (the gridworld at gamma 1, a locomotion task).
+TEST(Config, BoundedRangeIsTakenFromTheTaskOrRefused) {
+  namespace sa = splinerl::agents;
+  auto bounded = [](const std::string& env, const std::vector<std::string>& more = {}) {
+    std::vector<std::string> sets = {"head.scale_map=bounded", "run.env=" + env};
+    sets.insert(sets.end(), more.begin(), more.end());
+    return sc::parse_config("", sets);
+  };
+  auto cartpole = splinerl::envs::make_env("CartPole");
+  EXPECT_NEAR(sa::resolve_for_task(bounded("CartPole"), *cartpole).head.spline.max_range, 100.0, 1e-9);
+  EXPECT_DOUBLE_EQ(sa::resolve_for_task(bounded("CartPole", {"head.max_range=30"}), *cartpole).head.spline.max_range,
+                   30.0);
+  EXPECT_DOUBLE_EQ(sa::resolve_for_task(sc::parse_config(""), *cartpole).head.spline.max_range, 0.0);
+  auto reach = splinerl::envs::make_env("PointReach");
+  const auto ddpg = bounded("PointReach", {"run.agent=ddpg"});
+  EXPECT_NEAR(sa::resolve_for_task(ddpg, *reach).head.spline.max_range, 200.0, 1e-9);
+  auto grid = splinerl::envs::make_env("WindyGridworld");
+  for (const auto& [cfg, env] : std::vector<std::pair<sc::RunConfig, splinerl::envs::Env*>>{
+           {bounded("WindyGridworld", {"agent.gamma=1"}), grid.get()}, {bounded("CartPole", {"agent.gamma=1"}), cartpole.get()}}) {
+    try {
+      sa::resolve_for_task(cfg, *env);
+      ADD_FAILURE() << env->name() << " at gamma 1 has no value bound";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("needs head.max_range on " + env->name()), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_DOUBLE_EQ(sa::resolve_for_task(bounded("WindyGridworld", {"agent.gamma=1", "head.max_range=200"}), *grid)
+                       .head.spline.max_range,
+                   200.0);
+  // Parsed and written back.
+  const auto c = bounded("CartPole", {"head.max_range=42.5", "head.alpha_lr_scale=0.5", "agent.layer_norm=true"});
+  EXPECT_EQ(c.head.spline.scale_map, splinerl::distributions::ScaleMap::Bounded);
+  const auto again = sc::parse_config(sc::to_toml(c));
+  EXPECT_DOUBLE_EQ(again.head.spline.max_range, 42.5);
+  EXPECT_DOUBLE_EQ(again.head.alpha_lr_scale, 0.5);
+  EXPECT_TRUE(again.agent.layer_norm);
 }

@@ -6,6 +6,7 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -130,6 +131,41 @@ TEST(Ddpg, SoftTargetUpdatesMoveByExactlyTau) {
   auto at = agent.target_actor()->parameters(), ao = agent.actor()->parameters();
   for (size_t i = 0; i < at.size(); ++i) {
     EXPECT_TRUE(torch::allclose(at[i], 0.75 * actor_target_before[i] + 0.25 * ao[i], 1e-6, 1e-7)) << "actor " << i;
+  }
+}
+
+// The critic's Adam carries A.3's L2 weight decay of 1e-2 (the config's default), coupled
+// as torch::optim::Adam couples it: g' = g + wd p, then Adam's first step
+// p - lr m_hat / (sqrt(v_hat) + eps) with m_hat = g', v_hat = g'^2. With the default eps
+// that step is about lr sign(g'), where the decay hardly shows; with eps = 1 it is about
+// lr g' / (1 + |g'|), linear in g', so the decay moves every parameter by about
+// lr wd p (up to ~4e-6 here, more than ten times the tolerance). Checked against the gradient the step
+// left in each parameter, and against the same step without decay, which must not fit.
+TEST(Ddpg, CriticStepIsAdamWithCoupledL2WeightDecay) {
+  sa::DdpgConfig c = small();
+  EXPECT_DOUBLE_EQ(c.critic_weight_decay, 1e-2) << "A.3: the critic's L2 weight decay";
+  c.adam_eps = 1.0;
+  for (const std::string kind : {"spl", "qr"}) {
+    SCOPED_TRACE(kind);
+    sa::DdpgAgent agent(c, head(kind), 3, box(2, -1.0, 1.0), 13);
+    const auto before = snapshot(*agent.critic().online());
+    agent.critic_step(hand_batch());
+    auto params = agent.critic().online()->parameters();
+    ASSERT_EQ(params.size(), before.size());
+    double worst_with = 0.0, worst_without = 0.0;
+    for (size_t i = 0; i < params.size(); ++i) {
+      ASSERT_TRUE(params[i].grad().defined()) << "parameter " << i;
+      const Tensor p0 = before[i].to(torch::kDouble), g = params[i].grad().to(torch::kDouble);
+      auto adam_first_step = [&](double wd) {
+        const Tensor gd = g + wd * p0;
+        return p0 - c.critic_lr * gd / (gd.abs() + c.adam_eps);
+      };
+      const Tensor got = params[i].detach().to(torch::kDouble);
+      worst_with = std::max(worst_with, (got - adam_first_step(c.critic_weight_decay)).abs().max().item<double>());
+      worst_without = std::max(worst_without, (got - adam_first_step(0.0)).abs().max().item<double>());
+    }
+    EXPECT_LT(worst_with, 3e-7) << "the step is not Adam with coupled L2 decay 1e-2";
+    EXPECT_GT(worst_without, 1.5e-6) << "the step is the same without decay: the decay is not applied";
   }
 }
 

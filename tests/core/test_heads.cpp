@@ -2,12 +2,14 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
 #include <map>
 #include <random>
 
 #include "splinerl/agents/dqn.h"
 #include "splinerl/heads/head.h"
 #include "splinerl/nets/mlp.h"
+#include "splinerl/nets/optim.h"
 
 namespace sh = splinerl::heads;
 using torch::Tensor;
@@ -286,4 +288,131 @@ TEST(Heads, SplCentredShiftMakesBetaTheMean) {
     ASSERT_TRUE(p.grad().defined());
     EXPECT_GT(p.grad().abs().sum().item<double>(), 0.0);
   }
+}
+
+// Every quantile head's loss honours head.huber_kappa: at kappa = 0.1 each head's loss on
+// fixed predictions, fractions and targets equals Eq. 6-7 written out here in double,
+//   sum_i (1/M) sum_j |tau_i - 1{d_ij < 0}| L(d_ij),  L(d) = d^2 / 2 if |d| <= kappa,
+//   kappa (|d| - kappa / 2) otherwise,  d_ij = target_j - pred_i,
+// and the expected head's Huber loss likewise. The differences lie between 0.02 and 3, so
+// most pairs are outside the threshold, where kappa 0.1 and kappa 1 give different losses
+// (checked, so that the test would catch a head that ignores its kappa).
+TEST(Heads, EveryHeadsLossUsesItsHuberThreshold) {
+  const double kappa = 0.1;
+  const int64_t B = 3, N = 8, M = 8;
+  torch::manual_seed(5);
+  const Tensor pred = torch::randn({B, N}) * 1.5;
+  const Tensor target = torch::randn({B, M}) * 1.5;
+  const Tensor taus = torch::rand({B, N});
+  auto formula = [&](double k, const Tensor& p, const Tensor& tau, const Tensor& z) {
+    std::vector<double> out(B, 0.0);
+    for (int64_t b = 0; b < B; ++b) {
+      for (int64_t i = 0; i < p.size(1); ++i) {
+        double sum = 0.0;
+        for (int64_t j = 0; j < z.size(1); ++j) {
+          const double d = z[b][j].item<double>() - p[b][i].item<double>();
+          const double huber = std::abs(d) <= k ? 0.5 * d * d : k * (std::abs(d) - 0.5 * k);
+          sum += std::abs(tau[b][i].item<double>() - (d < 0 ? 1.0 : 0.0)) * huber;
+        }
+        out[b] += sum / static_cast<double>(z.size(1));
+      }
+    }
+    return out;
+  };
+  for (const auto& kind : sh::head_kinds()) {
+    if (kind == "mm") continue;  // MMD (Eq. 9): no Huber threshold
+    SCOPED_TRACE(kind);
+    auto c = config_for(kind);
+    c.huber_kappa = kappa;
+    auto head = sh::make_head(c, 16, 2);
+    if (kind == "expected") {
+      const Tensor p = pred.narrow(1, 0, 1), z = target.narrow(1, 0, 1);
+      const Tensor got = head->loss(p, Tensor(), z);
+      for (int64_t b = 0; b < B; ++b) {
+        const double d = z[b][0].item<double>() - p[b][0].item<double>();
+        const double want = std::abs(d) <= kappa ? 0.5 * d * d : kappa * (std::abs(d) - 0.5 * kappa);
+        const double at_one = std::abs(d) <= 1.0 ? 0.5 * d * d : std::abs(d) - 0.5;
+        EXPECT_NEAR(got.reshape({-1})[b].item<double>(), want, 1e-5) << "row " << b;
+        if (std::abs(d) > 0.2) {
+          EXPECT_GT(std::abs(want - at_one), 1e-3) << "row " << b;
+        }
+      }
+      continue;
+    }
+    const Tensor got = head->loss(pred, taus, target);
+    ASSERT_EQ(got.sizes(), (std::vector<int64_t>{B}));
+    const std::vector<double> want = formula(kappa, pred, taus, target), at_one = formula(1.0, pred, taus, target);
+    for (int64_t b = 0; b < B; ++b) {
+      EXPECT_NEAR(got[b].item<double>(), want[b], 1e-5 * (1 + std::abs(want[b]))) << "row " << b;
+      EXPECT_GT(std::abs(want[b] - at_one[b]), 1e-2) << "row " << b << ": kappa must matter here";
+    }
+  }
+}
+
+// agent.layer_norm: the extractor's linear layers draw the same initial weights as without
+// it, and each layer's output is normalized before the activation, so the extractor's output
+// does not change when the first layer's weights and bias are scaled by a positive factor
+// (it does without LayerNorm).
+TEST(Nets, LayerNormMlpNormalizesEachLayer) {
+  torch::manual_seed(4);
+  splinerl::nets::Mlp plain(5, std::vector<int64_t>{16, 8}, "relu", false);
+  torch::manual_seed(4);
+  splinerl::nets::Mlp normed(5, std::vector<int64_t>{16, 8}, "relu", true);
+  EXPECT_FALSE(plain->layer_norm());
+  EXPECT_TRUE(normed->layer_norm());
+  for (size_t i = 0; i < plain->layers().size(); ++i) {
+    EXPECT_TRUE(torch::equal(plain->layers()[i]->weight, normed->layers()[i]->weight)) << "layer " << i;
+    EXPECT_TRUE(torch::equal(plain->layers()[i]->bias, normed->layers()[i]->bias)) << "layer " << i;
+  }
+  EXPECT_EQ(normed->parameters().size(), plain->parameters().size() + 4);  // gain and bias per layer
+  const Tensor x = torch::randn({7, 5});
+  const Tensor before = normed->forward(x), before_plain = plain->forward(x);
+  {
+    torch::NoGradGuard ng;
+    for (auto* m : {&plain, &normed}) {
+      (*m)->layers()[0]->weight.mul_(6.0);
+      (*m)->layers()[0]->bias.mul_(6.0);
+    }
+  }
+  EXPECT_LT((normed->forward(x) - before).abs().max().item<double>(), 1e-4) << (normed->forward(x) - before).abs().max();
+  EXPECT_GT((plain->forward(x) - before_plain).abs().max().item<double>(), 1e-2);
+  // Backward through it reaches every parameter, the norms' too.
+  normed->forward(x).sum().backward();
+  for (const auto& p : normed->parameters()) EXPECT_TRUE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
+}
+
+// head.alpha_lr_scale = g: the head starts as the paper's (the same quantile function from
+// the same seed), and one Adam step moves the batch's alpha by g times what the paper's
+// head moves it by (Adam's first step is lr times the sign of each weight's gradient, and
+// g does not change the signs), while beta moves as before.
+TEST(Heads, SplAlphaLearningRateScale) {
+  const int64_t F = 6, A = 2;
+  const double g = 0.2;
+  torch::manual_seed(8);
+  const Tensor x = torch::randn({16, F});
+  const Tensor target = torch::randn({16, 8}) * 3 + 5;
+  const Tensor taus = torch::linspace(0, 1, 17);
+  Tensor start[2];
+  double d_alpha[2], d_beta[2];
+  for (int k = 0; k < 2; ++k) {
+    auto c = config_for("spl");
+    c.alpha_lr_scale = k == 0 ? 1.0 : g;
+    torch::manual_seed(9);
+    auto head = sh::make_head(c, F, A);
+    start[k] = head->quantile_function(x, taus).detach();
+    splinerl::nets::FusedAdamOptions o;
+    o.lr = 1e-2;
+    splinerl::nets::FusedAdam adam(head->parameters(), o);
+    auto train = head->forward(x, sh::Pass::Train);
+    adam.zero_grad();
+    head->loss(train.values.select(1, 0), train.taus, target).mean().backward();
+    adam.step();
+    const auto after = head->forward(x, sh::Pass::Train).diagnostics;  // alpha_mean, alpha_max, beta_mean
+    d_alpha[k] = after[0] - train.diagnostics[0];
+    d_beta[k] = after[2] - train.diagnostics[2];
+  }
+  EXPECT_TRUE(torch::allclose(start[0], start[1], 1e-5, 1e-5)) << "the initial network must be the paper's";
+  EXPECT_GT(std::abs(d_alpha[0]), 1e-3);
+  EXPECT_NEAR(d_alpha[1] / d_alpha[0], g, 1e-3 * g);
+  EXPECT_NEAR(d_beta[1], d_beta[0], 1e-6 + 1e-4 * std::abs(d_beta[0]));
 }

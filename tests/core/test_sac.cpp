@@ -5,6 +5,8 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -110,6 +112,41 @@ TEST(Sac, TwinVariantTakesTheSmallerTargetCriticMinusTheEntropyTerm) {
     EXPECT_TRUE(torch::allclose(got[r], want, 1e-5, 1e-6)) << "row " << r << got[r] << want;
   }
   EXPECT_FALSE(got.requires_grad());
+}
+
+// Paper variant, Algorithm 4 line 10: the value network regresses on
+// min_i E[Z_i(s, a)] - alpha log pi(a|s), a ~ pi(s), each critic's own mean (SPL's exact
+// integral) at the same policy sample. After a few updates alpha is away from 1 and the
+// entropy term is several times the tolerance on every row, so a target without it, or
+// with its sign flipped, fails.
+TEST(Sac, ValueTargetIsTheSmallerCriticMeanMinusAlphaLogPi) {
+  for (const std::string kind : {"spl", "qr"}) {
+    SCOPED_TRACE(kind);
+    sa::SacAgent agent(small("paper"), head(kind), 3, box(2), 9);
+    const auto b = hand_batch();
+    for (int i = 0; i < 4; ++i) agent.update(b);
+    torch::manual_seed(33);
+    const Tensor got = agent.value_target(b.obs);
+    torch::manual_seed(33);
+    torch::NoGradGuard ng;
+    const auto s = agent.actor()->sample(b.obs);
+    const Tensor in = torch::cat({b.obs, s.action}, 1);
+    const double alpha = agent.alpha();
+    EXPECT_GT(std::abs(alpha - 1.0), 1e-4) << "alpha should have moved";
+    ASSERT_EQ(got.sizes(), (std::vector<int64_t>{4}));
+    for (int64_t r = 0; r < 4; ++r) {
+      double q[2];
+      for (int i = 0; i < 2; ++i) {
+        auto& net = agent.critic(i).online();
+        q[i] = net->head->forward(net->features(in), sh::Pass::Act).mean[r][0].item<double>();
+      }
+      const double entropy_term = alpha * s.log_prob[r].item<double>();
+      ASSERT_GT(std::abs(entropy_term), 1e-3) << "row " << r << ": the entropy term must show";
+      const double want = std::min(q[0], q[1]) - entropy_term;
+      EXPECT_NEAR(got[r].item<double>(), want, 1e-5) << "row " << r;
+    }
+    EXPECT_FALSE(got.requires_grad());
+  }
 }
 
 // SAC learns PointReach in 3,000 steps, in the paper variant with SPL critics and in the

@@ -199,14 +199,18 @@ TEST(Spline, AgreesWithScalarEquation11) {
   }
 }
 
-// For both maps from alpha to the range: exp (Eq. 13) and softplus.
+// For every map from alpha to the range: exp (Eq. 13), softplus and bounded (R = 3, so that
+// the inputs' alphas reach the map's saturating part).
 TEST(Spline, GradientsMatchFiniteDifferencesForEveryInput) {
-  for (auto map : {sd::ScaleMap::Exp, sd::ScaleMap::Softplus})
+  for (auto map : {sd::ScaleMap::Exp, sd::ScaleMap::Softplus, sd::ScaleMap::Bounded})
   for (auto dscale : {sd::DerivativeScale::Range, sd::DerivativeScale::Absolute}) {
-  SCOPED_TRACE(std::string(map == sd::ScaleMap::Exp ? "scale_map exp" : "scale_map softplus") +
+  SCOPED_TRACE(std::string(map == sd::ScaleMap::Exp        ? "scale_map exp"
+                           : map == sd::ScaleMap::Softplus ? "scale_map softplus"
+                                                           : "scale_map bounded") +
                (dscale == sd::DerivativeScale::Range ? ", derivative_scale range" : ", derivative_scale absolute"));
   sd::SplineOptions opts;
   opts.scale_map = map;
+  if (map == sd::ScaleMap::Bounded) opts.max_range = 3.0;
   opts.derivative_scale = dscale;
   torch::manual_seed(7);
   const int64_t K = 5;
@@ -657,6 +661,67 @@ TEST(Spline, PackedInvalidInputsRaiseNamingTheArgument) {
   expect_error([&] { sd::spline_quantiles_packed(inf.requires_grad_(), tau); },
                "params must be finite");
 }
+// The bounded map: the range q(1) - q(0) is R / (1 + (R - 1) exp(-alpha)), so it is 1 at
+// alpha = 0 (as exp's), exp(alpha) R / (R - 1) to within 2 % while exp(alpha) is below R / 100, in (0, R)
+// for every alpha however large (where exp(alpha) overflows), and the spline is the exp-map
+// spline at log of that range.
+TEST(Spline, BoundedScaleStaysWithinItsMaximumForAnyLogits) {
+  torch::manual_seed(13);
+  const int64_t K = 6;
+  const double R = 100.0;
+  sd::SplineOptions bounded;
+  bounded.scale_map = sd::ScaleMap::Bounded;
+  bounded.max_range = R;
+  auto in = random_inputs({7}, K, torch::kFloat64);
+  in.a = torch::tensor({-800.0, -4.0, -0.5, 0.0, 2.0, 30.0, 800.0}, torch::kFloat64);
+  Tensor tau = torch::rand({7, 9}, torch::kFloat64);
+  auto r = eval(in, tau, bounded, 0.3);
+  const Tensor range = r.y.select(-1, K) - r.y.select(-1, 0);
+  const Tensor want = R / (1.0 + (R - 1.0) * torch::exp(-in.a));
+  EXPECT_TRUE(torch::allclose(range, want, 1e-12, 1e-12)) << range << want;
+  EXPECT_NEAR(range[3].item<double>(), 1.0, 1e-12);
+  EXPECT_NEAR(range[1].item<double>() / (std::exp(-4.0) * R / (R - 1)), 1.0, 2e-2);
+  EXPECT_TRUE((range >= 0).all().item<bool>() && (range <= R).all().item<bool>()) << range;
+  EXPECT_TRUE(torch::isfinite(r.quantiles).all().item<bool>() && torch::isfinite(r.mean).all().item<bool>());
+  EXPECT_NEAR(range[6].item<double>(), R, 1e-9);
+  // Away from the saturation, the same function as exp's at log(range).
+  auto rows = [](const Tensor& t) { return t.narrow(0, 1, 5); };
+  const Inputs ex{rows(in.wl), rows(in.hl), rows(in.dl), torch::log(rows(want)), rows(in.b)};
+  const auto e = eval(ex, rows(tau), {}, 0.3);
+  EXPECT_TRUE(torch::allclose(rows(r.quantiles), e.quantiles, 1e-12, 1e-10));
+  EXPECT_TRUE(torch::allclose(rows(r.mean), e.mean, 1e-12, 1e-10));
+  EXPECT_TRUE(torch::allclose(rows(r.cvar), e.cvar, 1e-12, 1e-10));
+  // Random logits of every size: every quantile within [beta, beta + R], in float32 too.
+  for (auto dt : {torch::kFloat64, torch::kFloat32}) {
+    Tensor params = torch::randn({256, 3 * K + 1}, dt) * 30.0;
+    auto q = sd::spline_quantiles_packed(params, torch::rand({256, 5}, dt), bounded);
+    const Tensor beta = params.select(-1, 3 * K).unsqueeze(-1).to(torch::kFloat64);
+    const Tensor spread = q.quantiles.to(torch::kFloat64) - beta;
+    const double slack = dt == torch::kFloat32 ? 1e-4 * R + 1e-3 : 1e-9;
+    EXPECT_GE(spread.min().item<double>(), -slack);
+    EXPECT_LE(spread.max().item<double>(), R + slack);
+  }
+  // The range's gradient with respect to alpha is range (1 - range / R): 0 at saturation,
+  // finite everywhere.
+  Inputs big = in;
+  big.a = in.a.clone().requires_grad_(true);
+  auto b = eval(big, tau, bounded);
+  (b.y.select(-1, K) - b.y.select(-1, 0)).sum().backward();
+  const Tensor g = big.a.grad();
+  EXPECT_TRUE(torch::isfinite(g).all().item<bool>()) << g;
+  EXPECT_TRUE(torch::allclose(g, want * (1.0 - want / R), 1e-9, 1e-12)) << g;
+  // Invalid maxima are refused by name.
+  for (double bad : std::vector<double>{0.0, 1.0, -5.0, std::nan(""), INFINITY}) {
+    sd::SplineOptions o = bounded;
+    o.max_range = bad;
+    try {
+      eval(in, tau, o);
+      ADD_FAILURE() << "max_range " << bad << " accepted";
+    } catch (const c10::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("max_range"), std::string::npos) << e.what();
+    }
+  }
+}
 
 // The forward kernel runs rows in groups of four (sd::detail::set_spline_lanes). Every
 // output and gradient must have the bits of the kernel that runs one row at a time: both
@@ -694,11 +759,13 @@ TEST(Spline, FourRowGroupsGiveTheBitsOfOneRowAtATime) {
     return torch::equal(bits(a.q), bits(b.q)) && (!a.mean.defined() || torch::equal(bits(a.mean), bits(b.mean))) &&
            torch::equal(bits(a.gp), bits(b.gp)) && torch::equal(bits(a.gt), bits(b.gt));
   };
-  std::vector<sd::SplineOptions> options(3);
+  std::vector<sd::SplineOptions> options(4);
   options[1].scale_map = sd::ScaleMap::Softplus;
   options[1].derivative_scale = sd::DerivativeScale::Absolute;
   options[2].min_derivative = 0.0;
   options[2].boundary_derivative = 1.0;
+  options[3].scale_map = sd::ScaleMap::Bounded;
+  options[3].max_range = 7.0;
   int cases = 0;
   torch::manual_seed(21);
   for (int64_t K : {1, 2, 3, 4, 5, 8, 9, 16, 33}) {
@@ -760,5 +827,5 @@ TEST(Spline, FourRowGroupsGiveTheBitsOfOneRowAtATime) {
   const Tensor series_rows = torch::stack(rows);
   const Tensor mid = (torch::arange(7, torch::kFloat64) + 0.5) / 7.0;
   EXPECT_TRUE(same(run(series_rows, mid, so, true, true), run(series_rows, mid, so, true, false)));
-  EXPECT_EQ(cases, 9 * 2 * 4 * 3 * 2);
+  EXPECT_EQ(cases, 9 * 2 * 4 * 4 * 2);
 }

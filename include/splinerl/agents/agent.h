@@ -98,6 +98,15 @@ void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::m
 // std::invalid_argument naming the mismatch (a DQN on continuous actions, say) or the
 // unknown name.
 std::unique_ptr<Agent> make_agent(const config::RunConfig& config, int64_t obs_dim, const envs::ActionSpace& space);
+// The same for `env`, with what the configuration takes from the task filled in first
+// (resolve_for_task).
+std::unique_ptr<Agent> make_agent(const config::RunConfig& config, const envs::Env& env);
+// `config` with the values it leaves to the task resolved: head.max_range = 0 with
+// head.scale_map = "bounded" becomes the width of the task's value bounds,
+// (max(r_hi, 0) - min(r_lo, 0)) / (1 - gamma) (CartPole: 100). Raises
+// std::invalid_argument naming head.max_range when the task gives no such bound (rewards
+// of no fixed range, or gamma = 1).
+config::RunConfig resolve_for_task(const config::RunConfig& config, const envs::Env& env);
 // The agents make_agent knows, in a stable order.
 const std::vector<std::string>& agent_names();
 // Whether agents of this configuration batch in a population (DqnAgent::batchable, decided

@@ -22,7 +22,7 @@ namespace splinerl::agents {
 class QNetworkImpl : public torch::nn::Module {
  public:
   QNetworkImpl(int64_t input_dim, int64_t num_actions, const std::vector<int64_t>& hidden,
-               const heads::HeadConfig& head, const std::string& activation = "relu");
+               const heads::HeadConfig& head, const std::string& activation = "relu", bool layer_norm = false);
   torch::Tensor features(const torch::Tensor& input) { return body->forward(input); }
   nets::Mlp body{nullptr};
   heads::Head head;
@@ -34,6 +34,7 @@ struct CriticOptions {
   int64_t num_actions = 1;               // DQN: the discrete actions; DDPG/SAC: 1
   std::vector<int64_t> hidden = {128, 128};
   std::string activation = "relu";
+  bool layer_norm = false;               // LayerNorm in the extractor (nets::Mlp)
   double lr = 1e-3;                      // Adam
   double adam_eps = 1e-8;
   double weight_decay = 0.0;             // Adam's L2 weight decay (DDPG's critic: 1e-2)

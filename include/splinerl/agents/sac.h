@@ -82,6 +82,10 @@ class SacAgent : public Agent {
 
   // The critics' target samples for a batch (no gradient): [B, 1] (paper) or [B, M] (twin).
   torch::Tensor critic_target(const replay::Batch& batch);
+  // The value network's regression target (paper variant, Algorithm 4 line 10), no
+  // gradient: min_i E[Z_i(s, a)] - alpha log pi(a|s) for one policy sample a ~ pi(s) per
+  // row [B], drawn from the global generator.
+  torch::Tensor value_target(const torch::Tensor& obs);
   nets::GaussianActor& actor() { return actor_; }
   Critic& critic(int i) { return *critics_[i]; }
   ValueNetwork& value() { return value_; }

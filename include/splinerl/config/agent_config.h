@@ -31,6 +31,8 @@ struct DqnConfig {
                                            // choice and a*); evaluation always uses risk
   std::vector<int64_t> hidden = {128, 128};  // feature extractor (Table 2)
   std::string activation = "relu";         // its activation (nets::Mlp; not in the paper)
+  bool layer_norm = false;                 // LayerNorm after each extractor layer, before the
+                                           // activation (not in the paper; off by default)
 };
 
 // DDPG (Lillicrap et al. 2016) with a distributional critic (the paper's Algorithms 1-3,
@@ -56,6 +58,7 @@ struct DdpgConfig {
   double ou_sigma = 0.1;                      // OU scale, in the actor's [-1, 1] units (A.3)
   double max_grad_norm = 0.0;                 // critic gradient-norm clip; 0 = off
   std::string risk = "mean";                  // what the actor maximizes: mean | cvar:A | wang:ETA
+  bool layer_norm = false;                    // LayerNorm in the critic's extractor (not in the paper)
 };
 
 // SAC (Haarnoja et al. 2018) with distributional critics (the paper's Algorithms 4-6,
@@ -85,6 +88,7 @@ struct SacConfig {
   double max_grad_norm = 0.0;                  // critics' gradient-norm clip; 0 = off
   std::string risk = "mean";                   // what the policy maximizes (its objective's
                                                // value term): mean | cvar:A | wang:ETA
+  bool layer_norm = false;                     // LayerNorm in the critics' extractors (not in the paper)
 };
 
 struct ExplorationSection {

@@ -41,6 +41,11 @@ enum class ScaleMap {
   Softplus,  // log(1 + exp(alpha)): linear for large alpha, so a fixed step in alpha moves
              // the range by a fixed amount rather than a fixed factor (splinerl's option;
              // docs/results/gridworld-divergence)
+  Bounded,   // R / (1 + (R - 1) exp(-alpha)) = R sigmoid(alpha - log(R - 1)), R =
+             // SplineOptions::max_range: 1 at alpha = 0 and close to exp(alpha) while the
+             // range is small against R (the same start and the same early growth as Eq.
+             // 13), but never above R, and its gain d range / d alpha = range (1 - range / R)
+             // falls to 0 as the range nears R (splinerl's option; docs/results/spl-stability)
 };
 
 // What the derivative logits (and the fixed end slopes) are derivatives of.
@@ -75,6 +80,9 @@ struct SplineOptions {
   int quadrature_order = 32;
   // The map from alpha to the range; Exp is the paper's.
   ScaleMap scale_map = ScaleMap::Exp;
+  // ScaleMap::Bounded's R, the largest range q(1) - q(0) the spline can take, in units of
+  // the return; must be finite and > 1 with Bounded (unused otherwise).
+  double max_range = 0.0;
   // What min_derivative, softplus(v) and boundary_derivative are derivatives of.
   DerivativeScale derivative_scale = DerivativeScale::Range;
 

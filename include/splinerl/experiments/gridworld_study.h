@@ -60,3 +60,27 @@ struct GridworldStudyOptions {
 void run_gridworld_study(const GridworldStudyOptions& options);
 
 }  // namespace splinerl::experiments
+
+namespace splinerl::experiments {
+
+// The Monte-Carlo truth the study compares with, for reports of gridworld runs outside the
+// study (a sweep's report): the optimal policy (policy iteration on the exact model), the
+// non-goal states of its trajectory without stochasticity, and each state's return samples
+// from `rollouts` rollouts of that policy (state i seeded with seed + i), as step 1 of the
+// study computes them.
+struct GridworldTruth {
+  double random_prob = 0.1;
+  int max_steps = 0;
+  std::vector<int> rows, cols;                 // the trajectory's non-goal states
+  std::vector<std::vector<double>> returns;    // their Monte-Carlo returns
+};
+GridworldTruth gridworld_truth(double random_prob, int max_steps, int rollouts = 1000, uint64_t seed = 2024);
+
+// A trained WindyGridworld run's mean 1-Wasserstein distance to the truth over the
+// trajectory's states, as the study's w1.csv computes it per state: the greedy action's
+// quantile function at the N training midpoints (2i + 1) / 2N, taken as a step function,
+// against the state's Monte-Carlo samples. Raises std::runtime_error when the run cannot
+// be loaded or is not a gridworld run with the truth's options.
+double gridworld_mean_w1(const std::string& run_dir, const GridworldTruth& truth, const std::string& checkpoint = "latest");
+
+}  // namespace splinerl::experiments

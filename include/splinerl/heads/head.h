@@ -55,6 +55,13 @@ struct HeadConfig {
   // network's float32 (the kernel computes in double either way; this keeps the results'
   // precision through the loss and its gradient).
   bool float64 = false;
+  // spl: alpha's learning rate relative to the rest of the network's, in (0, 1]. The head
+  // computes alpha = g a from a raw output a whose initial weights are those of alpha
+  // divided by g, so the initial network is the same; since Adam's step does not scale with
+  // the gradient, a step moves a's weights by about lr, so alpha's by about g lr: Adam with
+  // the learning rate g lr (and epsilon eps / g) on the Bin Scale Network's alpha outputs.
+  // 1 (the default) is the paper's.
+  double alpha_lr_scale = 1.0;
   // spl: what the Bin Scale Network's beta is. "start" (the default, Eq. 13 as published):
   // q(tau) = exp(alpha) f(tau) + beta, so beta = q(0), the bottom of the distribution.
   // "mean": q(tau) = exp(alpha) (f(tau) - integral of f) + beta, so beta is the mean. The

@@ -14,7 +14,12 @@ namespace splinerl::nets {
 
 class MlpImpl : public torch::nn::Module {
  public:
-  MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation = "relu");
+  // With `layer_norm`, each linear layer's output goes through a LayerNorm (Ba et al.
+  // 2016, with its learned gain and bias) before the activation: Linear, LayerNorm,
+  // activation, as in the critics of Ball et al. (2023) and Nauman et al. (2024). Not in
+  // the paper; the plain path only (forward_unfused).
+  MlpImpl(int64_t input_dim, const std::vector<int64_t>& hidden, const std::string& activation = "relu",
+          bool layer_norm = false);
   // With relu on a 2-D float32 CPU input, the layers run outside autograd and one node
   // computes their backward (the same bits, fewer operations: issue 19); otherwise
   // Linear and the activation as modules. forward_unfused always takes the second way
@@ -24,10 +29,12 @@ class MlpImpl : public torch::nn::Module {
   int64_t output_dim() const { return output_dim_; }
   const std::vector<torch::nn::Linear>& layers() const { return layers_; }
   Activation activation() const { return activation_; }
+  bool layer_norm() const { return !norms_.empty(); }
 
  private:
   torch::Tensor forward_relu_fused(const torch::Tensor& x);
   std::vector<torch::nn::Linear> layers_;
+  std::vector<torch::nn::LayerNorm> norms_;  // one per layer with layer_norm, else none
   int64_t output_dim_;
   Activation activation_ = Activation::Relu;
 };

@@ -14,6 +14,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
@@ -54,7 +56,22 @@ std::string toml_text(const toml::node& n) {
   } else if (const auto* i = n.as_integer()) {
     s << i->get();
   } else if (const auto* f = n.as_floating_point()) {
-    s << *f;
+    // The shortest decimal that reads back as the same double (0.1, not toml++'s
+    // 0.10000000000000001), written as a TOML float.
+    const double v = f->get();
+    if (!std::isfinite(v)) {
+      s << *f;
+    } else {
+      std::string text;
+      for (int digits = 1; digits <= 17; ++digits) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+        text = buf;
+        if (std::strtod(buf, nullptr) == v) break;
+      }
+      if (text.find_first_of(".eE") == std::string::npos) text += ".0";
+      s << text;
+    }
   } else if (const auto* b = n.as_boolean()) {
     s << (b->get() ? "true" : "false");
   } else {

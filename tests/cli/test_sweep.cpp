@@ -117,6 +117,20 @@ seeds = [7]
   EXPECT_NE(gr.output.find("5 runs in"), std::string::npos) << gr.output;
   EXPECT_NE(gr.output.find("ReacherBullet/ddpg/spl/seed0  ReacherBullet, 500 steps"), std::string::npos) << gr.output;
   EXPECT_NE(gr.output.find("HumanoidBullet/sac/spl/seed7  HumanoidBullet, 500 steps"), std::string::npos) << gr.output;
+
+  // Floats in names and overrides as their shortest decimal (0.1, not 0.10000000000000001).
+  const fs::path fl = write(d / "f.toml", R"(presets = ["cartpole/spl"]
+seeds = 1
+[vary]
+"head.alpha_lr_scale" = [0.1, 0.25, 1e-3]
+)");
+  const Result fr = run("sweep " + fl.string() + " --list");
+  ASSERT_EQ(fr.code, 0) << fr.output;
+  for (const char* v : {"0.1", "0.25", "0.001"}) {
+    EXPECT_NE(fr.output.find(std::string("cartpole/spl/head.alpha_lr_scale=") + v + "/seed0  CartPole"), std::string::npos)
+        << v << "\n" << fr.output;
+    EXPECT_NE(fr.output.find(std::string("--set head.alpha_lr_scale=") + v + "\n"), std::string::npos) << v << "\n" << fr.output;
+  }
   fs::remove_all(d);
 }
 

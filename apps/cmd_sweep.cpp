@@ -5,6 +5,7 @@
 //   splinerl sweep FILE --out DIR --slurm [--group G] [--sbatch-args "..."] [--dry-run]
 //   splinerl sweep FILE --list                                       the runs, nothing trained
 //   splinerl sweep --status DIR                                      where every run stands
+//   splinerl sweep --test DIR [--jobs N]                             the paper's test of the best models
 #include <sched.h>
 #include <sys/wait.h>
 
@@ -21,6 +22,7 @@
 #include "splinerl/common/files.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/common/strings.h"
+#include "splinerl/experiments/best_model_test.h"
 #include "splinerl/experiments/sweep.h"
 
 namespace {
@@ -29,9 +31,10 @@ namespace fs = std::filesystem;
 namespace ex = splinerl::experiments;
 
 struct SweepArgs {
-  std::string file, out, status_dir, only, sbatch_args;
+  std::string file, out, status_dir, test_dir, only, sbatch_args;
   std::string configs = std::string(SPLINERL_SOURCE_DIR) + "/configs";
   int jobs = 0, run_threads = 1, group = 1;
+  int64_t test_steps = 125000, test_episodes = 2500;
   bool list = false, slurm = false, dry_run = false, quiet = false, population = false;
 };
 
@@ -152,6 +155,16 @@ splinerl::cli::RegisterCommand reg({"sweep", "Train the runs of a sweep file (he
   sub.add_option("--only", a->only, "Train only these runs: indices into the run list (--list), e.g. 0-9,12");
   sub.add_flag("--list", a->list, "Print the runs and train nothing");
   sub.add_option("--status", a->status_dir, "Print where every run of the sweep in DIR stands, and exit");
+  sub.add_option("--test", a->test_dir,
+                 "The paper's test (A.3) of the best model of every finished DDPG and SAC run of the sweep in DIR: "
+                 "125,000 env steps (DDPG) or 2,500 episodes (SAC) without exploration, into RUN/test.json "
+                 "(resumable; --jobs at a time); then exit");
+  sub.add_option("--test-steps", a->test_steps, "With --test: env steps of a DDPG run's test (A.3: 125,000)")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 40))
+      ->capture_default_str();
+  sub.add_option("--test-episodes", a->test_episodes, "With --test: episodes of a SAC run's test (A.3: 2,500)")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 40))
+      ->capture_default_str();
   sub.add_flag("--slurm", a->slurm, "Write a Slurm job array script (DIR/slurm/sweep.sbatch) and submit it");
   sub.add_option("--group", a->group, "With --slurm: runs per array task")->check(CLI::Range(1, 100000))->capture_default_str();
   sub.add_option("--sbatch-args", a->sbatch_args, "With --slurm: extra arguments for sbatch (e.g. \"-p short -t 4:00:00\")");
@@ -159,6 +172,25 @@ splinerl::cli::RegisterCommand reg({"sweep", "Train the runs of a sweep file (he
   sub.add_flag("--quiet", a->quiet, "No progress lines (with --status: only the counts)");
   return [a]() -> int {
     if (!a->status_dir.empty()) return print_status(a->status_dir, a->quiet);
+    if (!a->test_dir.empty()) {
+      ex::BestModelTestOptions t;
+      t.dir = a->test_dir;
+      t.binary = splinerl::cli::self_executable();
+      t.jobs = a->jobs > 0 ? a->jobs : std::max(1, usable_cores());
+      t.quiet = a->quiet;
+      t.ddpg_steps = a->test_steps;
+      t.sac_episodes = a->test_episodes;
+      splinerl::install_stop_handlers();
+      t.stop = &splinerl::stop_flag();
+      const ex::BestModelTestOutcome r = ex::test_best_models(t);
+      if (!a->quiet) {
+        std::cout << "[test] " << r.tested << " tested, " << r.current << " already current, " << r.waiting
+                  << " run(s) not finished yet" << (r.stopped ? "; stopped (the same command continues)" : "") << "\n";
+      }
+      for (const auto& f : r.failed) std::cerr << "[test] FAILED " << f << "\n";
+      if (r.stopped) return 128 + splinerl::stop_flag().load();
+      return r.failed.empty() ? 0 : 1;
+    }
     if (a->file.empty()) throw std::runtime_error("sweep: a sweep FILE is needed (or --status DIR)");
     if ((a->dry_run || !a->sbatch_args.empty()) && !a->slurm) {
       throw std::runtime_error("sweep: --dry-run and --sbatch-args go with --slurm");

@@ -22,7 +22,9 @@
 #include "splinerl/config/config.h"
 #include "splinerl/envs/env.h"
 #include "splinerl/envs/windy_gridworld.h"
+#include "splinerl/experiments/best_model_test.h"
 #include "splinerl/experiments/gridworld_study.h"
+#include "splinerl/experiments/statistics.h"
 #include "splinerl/experiments/sweep.h"
 
 
@@ -46,6 +48,7 @@ struct RunData {
   double peak = kNaN;                  // the largest q_absmax of any episode
   double bound = kNaN;                 // the value bound the peak is held against (values_bound)
   std::string bound_source;            // where the bound comes from
+  double test = kNaN;                  // the paper's test of the best model (test.json), when current
   double w1 = kNaN;                    // WindyGridworld: mean W1 to the Monte-Carlo truth
   std::string w1_error;                // why W1 could not be computed
   double gamma = kNaN;
@@ -217,6 +220,198 @@ double score_at_step(const RunData& d, double x) {
   return d.running_score[static_cast<size_t>(it - d.total_steps.begin()) - 1];
 }
 
+// Table 6 in the paper's layout: a row per task (the paper's order first), a column per
+// critic, each cell the critic's scaled test score (Eq. 20: its mean raw score over seeds
+// over the host's, the same agent with the expected critic on the same task) with its 95 %
+// bootstrap interval over seeds, beside the paper's value; the raw scores and the largest
+// |value| of every cell in the same layout; and the aggregate over tasks (interquartile
+// mean of the runs' scaled scores, probability of improvement over the host).
+std::string table6_section(const std::vector<RunData>& runs, const SweepFile& sweep) {
+  static const std::vector<std::string> kRows = {"InvertedPendulum", "InvertedDoublePendulum", "InvertedPendulumSwingup",
+                                                 "Reacher", "Walker2D", "HalfCheetah", "HalfCheetah1", "HalfCheetah2",
+                                                 "Ant", "Hopper", "Humanoid"};
+  static const std::vector<std::string> kHeads = {"mm", "qr", "fqf", "iqn", "ndqfn", "ncqr", "spl"};
+  const auto key_of = [](const RunData& d) {  // the method without its agent: "spl", "spl/head.x=y", "spl-bounded"
+    const size_t slash = d.method.find('/');
+    return slash == std::string::npos ? d.method : d.method.substr(slash + 1);
+  };
+  const auto done = [](const RunData& d) {
+    return d.status.state == RunState::finished || d.status.state == RunState::diverged;
+  };
+  const auto score_of = [](const RunData& d) { return std::isfinite(d.test) ? d.test : d.best_eval; };
+  // Rows: the tasks with a host, paper order first.
+  std::vector<std::string> tasks;
+  for (const auto& d : runs) {
+    if ((d.agent == "ddpg" || d.agent == "sac") && d.head == "expected" &&
+        std::find(tasks.begin(), tasks.end(), d.run.task) == tasks.end()) {
+      tasks.push_back(d.run.task);
+    }
+  }
+  if (tasks.empty()) return "";
+  std::stable_sort(tasks.begin(), tasks.end(), [&](const std::string& a, const std::string& b) {
+    const auto ia = std::find(kRows.begin(), kRows.end(), paper_task(a)) - kRows.begin();
+    const auto ib = std::find(kRows.begin(), kRows.end(), paper_task(b)) - kRows.begin();
+    return ia < ib;
+  });
+  // Columns: the critics other than the host, the paper's order first.
+  std::vector<std::string> cols;
+  for (const auto& d : runs) {
+    if ((d.agent != "ddpg" && d.agent != "sac") || d.head == "expected") continue;
+    if (std::find(cols.begin(), cols.end(), key_of(d)) == cols.end()) cols.push_back(key_of(d));
+  }
+  std::stable_sort(cols.begin(), cols.end(), [&](const std::string& a, const std::string& b) {
+    const auto ia = std::find(kHeads.begin(), kHeads.end(), a) - kHeads.begin();
+    const auto ib = std::find(kHeads.begin(), kHeads.end(), b) - kHeads.begin();
+    return ia < ib;
+  });
+  const auto label = [&](const std::string& key) {
+    const std::string p = paper_method(key);
+    return p.empty() ? "`" + key + "`" : p;
+  };
+  struct Cell {
+    std::vector<double> scores, peaks;
+    int runs = 0, usable = 0, diverged = 0, best_eval_only = 0;
+    std::string agent, head;
+  };
+  // (task, column or "" for the host) -> its runs' numbers
+  std::map<std::pair<std::string, std::string>, Cell> cells;
+  for (const auto& d : runs) {
+    if (d.agent != "ddpg" && d.agent != "sac") continue;
+    if (std::find(tasks.begin(), tasks.end(), d.run.task) == tasks.end()) continue;
+    Cell& c = cells[{d.run.task, d.head == "expected" ? std::string() : key_of(d)}];
+    c.agent = d.agent;
+    c.head = d.head;
+    ++c.runs;
+    if (!done(d) || !std::isfinite(score_of(d))) continue;
+    ++c.usable;
+    c.diverged += d.status.state == RunState::diverged;
+    c.best_eval_only += !std::isfinite(d.test);
+    c.scores.push_back(score_of(d));
+    if (std::isfinite(d.peak)) c.peaks.push_back(d.peak);
+  }
+  // Every run the sweep has in a cell, reported or not (--finished-only leaves some out).
+  for (auto& [where, c] : cells) c.runs = 0;
+  for (const auto& r : sweep.runs) {
+    const std::string prefix = r.group.rfind(r.task + "/", 0) == 0 ? r.task + "/" : "";
+    const std::string method = r.group.substr(prefix.size());
+    const size_t slash = method.find('/');
+    const std::string key = slash == std::string::npos ? method : method.substr(slash + 1);
+    const auto it = cells.find({r.task, key == "expected" ? std::string() : key});
+    if (it != cells.end()) ++it->second.runs;
+  }
+  const auto flags = [](const Cell& c) {
+    std::vector<std::string> f;
+    if (c.usable < c.runs) f.push_back(std::to_string(c.usable) + " of " + std::to_string(c.runs) + " runs done");
+    if (c.diverged > 0) f.push_back(std::to_string(c.diverged) + " diverged");
+    if (c.best_eval_only > 0) f.push_back("†");
+    return f.empty() ? std::string() : " (" + join(f, ", ") + ")";
+  };
+  std::ostringstream md, raw, val;
+  md << "## Table 6: scaled test scores (Eq. 20)\n\n"
+     << "Each cell: the critic's raw test score (the mean over its seeds) divided by its host's (the same agent with the "
+     << "expected-value critic, plain DDPG or SAC, on the same task), its 95 % bootstrap interval (the seeds of the "
+     << "critic and of the host resampled independently; exactly, over every resample, up to "
+     << kExactResamples << " of them), and Table 6's value (the paper's mean over 4 seeds). A run's raw test score "
+     << "is the paper's test of its best model (A.3: `splinerl sweep --test`, `test.json`: DDPG 125,000 env steps "
+     << "without exploration noise, SAC 2,500 episodes of its mean action); † marks cells where some run has no "
+     << "such test yet and its best evaluation during training (`eval.csv`) stands in. Only finished runs enter "
+     << "(a diverged run, stopped by the divergence watch, enters with its best model and is named); a cell with "
+     << "runs that have not finished says how many are done.\n\n";
+  md << "| task |";
+  for (const auto& c : cols) md << " " << label(c) << " |";
+  md << "\n|---|";
+  for (size_t i = 0; i < cols.size(); ++i) md << "---|";
+  md << "\n";
+  raw << "Raw test scores (mean ± standard error over seeds (n)), the host's first:\n\n| task | host |";
+  val << "Largest |value| the critic predicted in each run (the largest `q_absmax` of any episode; median over the "
+      << "cell's runs, then the largest), the host's first, so that a critic whose values ran away is visible beside "
+      << "its host's:\n\n| task | host |";
+  for (const auto& c : cols) {
+    raw << " " << label(c) << " |";
+    val << " " << label(c) << " |";
+  }
+  raw << "\n|---|---|";
+  val << "\n|---|---|";
+  for (size_t i = 0; i < cols.size(); ++i) {
+    raw << "---|";
+    val << "---|";
+  }
+  raw << "\n";
+  val << "\n";
+  const auto raw_cell = [&](const Cell* c) {
+    if (!c || c->scores.empty()) return std::string("-");
+    const MeanSe m = mean_se(c->scores);
+    return fmt(m.mean, 1) + " ± " + fmt(m.se, 1) + " (" + std::to_string(m.n) + ")" + flags(*c);
+  };
+  const auto val_cell = [&](const Cell* c) {
+    if (!c || c->peaks.empty()) return std::string("-");
+    std::vector<double> p = c->peaks;
+    std::sort(p.begin(), p.end());
+    const size_t k = p.size();
+    const double med = k % 2 ? p[k / 2] : 0.5 * (p[k / 2 - 1] + p[k / 2]);
+    return fmt(med, 1) + "; " + fmt(p.back(), 1);
+  };
+  // The aggregates' inputs, per column: per task, the runs' scaled scores and raw scores.
+  std::map<std::string, std::vector<std::vector<double>>> scaled_runs, raw_x, raw_y;
+  for (const auto& task : tasks) {
+    const auto host_it = cells.find({task, ""});
+    const Cell* host = host_it == cells.end() ? nullptr : &host_it->second;
+    md << "| " << task << " |";
+    raw << "| " << task << " | " << raw_cell(host) << " |";
+    val << "| " << task << " | " << val_cell(host) << " |";
+    for (const auto& col : cols) {
+      const auto it = cells.find({task, col});
+      const Cell* c = it == cells.end() ? nullptr : &it->second;
+      raw << " " << raw_cell(c) << " |";
+      val << " " << val_cell(c) << " |";
+      std::string cell = "-";
+      const auto paper = c && c->head == col ? paper_table6(paper_task(task), paper_method(col)) : std::nullopt;
+      if (c && host && !c->scores.empty() && !host->scores.empty()) {
+        const double ratio = ratio_of_means(c->scores, host->scores);
+        const Interval ci = bootstrap_ratio_interval(c->scores, host->scores);
+        Cell shown = *c;  // the host's missing tests mark the ratio too
+        shown.best_eval_only += host->best_eval_only;
+        cell = fmt(ratio, 2) + " [" + fmt(ci.lo, 2) + ", " + fmt(ci.hi, 2) + "]" + flags(shown);
+        const double host_mean = mean_se(host->scores).mean;
+        std::vector<double> scaled;
+        if (host_mean != 0.0) {
+          for (double v : c->scores) scaled.push_back(v / host_mean);
+        }
+        scaled_runs[col].push_back(scaled);
+        raw_x[col].push_back(c->scores);
+        raw_y[col].push_back(host->scores);
+      } else if (c) {
+        cell = "no finished runs" + std::string(host && !host->scores.empty() ? "" : " (or host)");
+      }
+      md << " " << cell << (paper ? "<br>paper " + fmt(*paper, 3) : std::string()) << " |";
+    }
+    md << "\n";
+    raw << "\n";
+    val << "\n";
+  }
+  md << "\n" << raw.str() << "\n" << val.str() << "\n";
+  md << "Across tasks (Agarwal et al. 2021): the interquartile mean (IQM) of every run's scaled score (its raw "
+     << "score over its host's mean on the task, pooled over tasks; the mean of the middle half) with its 95 % "
+     << "stratified bootstrap interval (each task's runs resampled within the task, 10,000 draws, seed 1), and the "
+     << "probability of improvement over the host: the mean over tasks of P(the critic's raw score > the host's), "
+     << "each from the runs (the Mann-Whitney statistic), with its stratified bootstrap interval. With 3 seeds a "
+     << "task, every interval is wide.\n\n"
+     << "| critic | tasks | runs | IQM of scaled scores [95 % interval] | P(critic > host) [95 % interval] |\n"
+     << "|---|---|---|---|---|\n";
+  for (const auto& col : cols) {
+    if (!scaled_runs.count(col)) continue;
+    size_t n = 0;
+    for (const auto& t : scaled_runs[col]) n += t.size();
+    const Estimate iqm = interquartile_mean_stratified(scaled_runs[col]);
+    const Estimate poi = probability_of_improvement(raw_x[col], raw_y[col]);
+    md << "| " << label(col) << " | " << scaled_runs[col].size() << " | " << n << " | " << fmt(iqm.value, 2) << " ["
+       << fmt(iqm.interval.lo, 2) << ", " << fmt(iqm.interval.hi, 2) << "] | " << fmt(poi.value, 2) << " ["
+       << fmt(poi.interval.lo, 2) << ", " << fmt(poi.interval.hi, 2) << "] |\n";
+  }
+  md << "\n";
+  return md.str();
+}
+
 }  // namespace
 
 double scaled_test_score(double method_score, double host_score) {
@@ -289,6 +484,9 @@ void write_sweep_report(const ReportOptions& opt) {
     }
     if (fs::exists(rd / "episodes.csv")) read_episodes(d, rd / "episodes.csv");
     if (fs::exists(rd / "eval.csv")) d.best_eval = best_eval(rd / "eval.csv");
+    if (!d.agent.empty()) {
+      if (const auto t = test_score(rd, d.agent)) d.test = *t;
+    }
     if (fs::exists(rd / "summary.json")) {
       try {
         const auto j = nlohmann::json::parse(read_text_file(rd / "summary.json"));
@@ -455,57 +653,7 @@ void write_sweep_report(const ReportOptions& opt) {
     md << "\n";
   }
 
-  // Table 6: each method's best-model score scaled by its host's (same agent, the
-  // expected-value critic) on the same task.
-  std::ostringstream t6;
-  int t6_rows = 0;
-  for (const auto& task : tasks) {
-    for (const char* host_agent : {"ddpg", "sac"}) {
-      const RunData* host_run = nullptr;
-      std::string host_method;
-      for (const auto& d : runs) {
-        if (d.run.task == task && d.agent == host_agent && d.head == "expected") {
-          host_run = &d;
-          host_method = d.method;
-          break;
-        }
-      }
-      if (!host_run) continue;
-      std::vector<double> host_scores;
-      for (const RunData* d : runs_of(task, host_method)) {
-        if (std::isfinite(d->best_eval)) host_scores.push_back(d->best_eval);
-      }
-      const MeanSe host = mean_se(host_scores);
-      for (const auto& method : methods[task]) {
-        if (method == host_method) continue;
-        const auto rs = runs_of(task, method);
-        if (rs.empty() || rs.front()->agent != host_agent) continue;
-        std::vector<double> scores;
-        for (const RunData* d : rs) {
-          if (std::isfinite(d->best_eval)) scores.push_back(d->best_eval);
-        }
-        const MeanSe m = mean_se(scores);
-        std::string ours = "-";
-        if (m.n > 0 && host.n > 0 && host.mean != 0.0) ours = fmt(scaled_test_score(m.mean, host.mean), 3);
-        const auto paper = paper_table6(paper_task(task), paper_method(rs.front()->head));
-        t6 << "| " << task << " | " << method << " | " << ours << " | " << (paper ? fmt(*paper, 3) : "-") << " | "
-           << (m.n > 0 ? fmt(m.mean, 1) + " (" + std::to_string(m.n) + ")" : "-") << " | "
-           << (host.n > 0 ? fmt(host.mean, 1) + " (" + std::to_string(host.n) + ")" : "-") << " |\n";
-        ++t6_rows;
-      }
-    }
-  }
-  if (t6_rows > 0) {
-    md << "## Scaled test scores (Table 6, Eq. 20)\n\n"
-       << "Each method's raw test score (the mean over seeds of its best evaluation) divided by its host's "
-       << "(the same agent with the expected-value critic: plain DDPG or SAC) on the same task. The paper tests "
-       << "each best model again afterwards (DDPG for 0.125 million frames, SAC for 2,500 episodes); here the "
-       << "best evaluation made during training stands in for that test. The paper's value is Table 6's, "
-       << "averaged over its 4 seeds.\n\n"
-       << "| task | method | scaled score (ours) | paper (Table 6) | method's raw score (n) | host's raw score (n) |\n"
-       << "|---|---|---|---|---|---|\n"
-       << t6.str() << "\n";
-  }
+  md << table6_section(runs, sweep);
 
   // Values beside their bounds: a critic whose values run away shows here, not only in its
   // score.

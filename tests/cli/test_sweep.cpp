@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <set>
 #include <string>
@@ -253,6 +254,56 @@ seeds = 1
   fs::remove_all(d);
 }
 
+// The paper's test of the best models (A.3): `sweep --test DIR` plays each finished DDPG
+// and SAC run's best policy (here for 500 steps and 3 episodes instead of 125,000 and 2,500)
+// into RUN/test.json, leaves other agents' runs alone, and runs nothing the second time.
+TEST_F(Sweep, TestPlaysEachBestModelOnceIntoTestJson) {
+  const fs::path d = temp_dir("test");
+  const fs::path f = write(d / "t.toml", R"(seeds = 1
+[[group]]
+presets = ["ddpg/spl", "sac/qr"]
+tasks = ["PointReach"]
+[group.set]
+"run.steps" = 400
+"run.checkpoint_interval" = 200
+"run.eval_interval" = 200
+"run.eval_episodes" = 2
+"agent.learning_starts" = 100
+"agent.random_steps" = 60
+"agent.actor_hidden" = [16]
+"agent.critic_hidden" = [16]
+"head.num_bins" = 4
+"head.num_quantiles" = 4
+[[group]]
+presets = ["cartpole/qr"]
+[group.set]
+"run.episodes" = 3
+)");
+  const fs::path out = d / "out";
+  const Result tr = run("sweep " + f.string() + " --out " + out.string() + " --jobs 2");
+  ASSERT_EQ(tr.code, 0) << tr.output;
+  const Result t = run("sweep --test " + out.string() + " --jobs 2 --test-steps 500 --test-episodes 3");
+  ASSERT_EQ(t.code, 0) << t.output;
+  EXPECT_NE(t.output.find("0 test(s) current, 2 to run"), std::string::npos) << t.output;
+  const auto ddpg = nlohmann::json::parse(slurp(out / "runs/PointReach/ddpg/spl/seed0/test.json"));
+  EXPECT_EQ(ddpg.at("checkpoint"), "best");
+  EXPECT_EQ(ddpg.at("steps_asked"), 500);
+  EXPECT_GE(ddpg.at("steps").get<int64_t>(), 500);
+  const auto summary = nlohmann::json::parse(slurp(out / "runs/PointReach/ddpg/spl/seed0/summary.json"));
+  EXPECT_EQ(ddpg.at("checkpoint_episode"), summary.at("best_eval_episode"));
+  const auto sac = nlohmann::json::parse(slurp(out / "runs/PointReach/sac/qr/seed0/test.json"));
+  EXPECT_EQ(sac.at("episodes"), 3);
+  EXPECT_EQ(sac.at("steps_asked"), 0);
+  EXPECT_FALSE(fs::exists(out / "runs/cartpole/qr/seed0/test.json"));
+  const Result again = run("sweep --test " + out.string() + " --jobs 2 --test-steps 500 --test-episodes 3");
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("2 test(s) current, 0 to run"), std::string::npos) << again.output;
+  // Another protocol is not current: the paper's budgets would run both again.
+  const Result other = run("sweep --test " + out.string() + " --jobs 2 --test-steps 600 --test-episodes 3");
+  EXPECT_NE(other.output.find("1 test(s) current, 1 to run"), std::string::npos) << other.output;
+  fs::remove_all(d);
+}
+
 // Catches a population that trains a member with another's seed, budget or overrides, or
 // a sweep that counts a population's members wrong: --population (each preset's two seeds
 // as one process) gives the reference's bytes, and a second invocation trains nothing.
@@ -473,9 +524,12 @@ TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
             std::string::npos)
       << md;
   // Eq. 20: SPL's mean best evaluation (300 + 500) / 2 = 400 over the host's (100 + 300) / 2
-  // = 200 (each run's best evaluation, not its last), beside Table 6's 3.004.
-  EXPECT_NE(md.find("| HalfCheetahBullet | ddpg/spl | 2.000 | 3.004 | 400.0 (2) | 200.0 (2) |"), std::string::npos)
-      << md;
+  // = 200 (each run's best evaluation, not its last; no test.json yet: marked), beside Table
+  // 6's 3.004, with the exact bootstrap interval: the 16 resampled ratios run from
+  // 300 / 300 = 1 to 500 / 100 = 5, and with 16 the 2.5 % and 97.5 % quantiles are the
+  // smallest and the largest.
+  EXPECT_NE(md.find("| HalfCheetahBullet | 2.00 [1.00, 5.00] (†)<br>paper 3.004 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| HalfCheetahBullet | 200.0 ± 100.0 (2) (†) | 400.0 ± 100.0 (2) (†) |"), std::string::npos) << md;
   EXPECT_NE(md.find("| HalfCheetahBullet/ddpg/spl/seed1 | finished | 2 | 300 | 0.1 | 0.1 | 500.0 | 10 | 100 |"),
             std::string::npos)
       << md;
@@ -504,7 +558,10 @@ TEST(Report, SyntheticSweepHasTheExpectedCurvesTablesAndScaledScores) {
   EXPECT_NE(md2.find("1 unfinished runs are left out (--finished-only): HalfCheetahBullet/ddpg/spl/seed1."),
             std::string::npos)
       << md2;
-  EXPECT_NE(md2.find("| HalfCheetahBullet | ddpg/spl | 1.500 | 3.004 | 300.0 (1) | 200.0 (2) |"), std::string::npos)
+  // The unfinished run is left out, and the cell says so: 300 / 200 (exactly 1.5 in every
+  // resample of the one seed but the host's: 300 / 300 to 300 / 100).
+  EXPECT_NE(md2.find("| HalfCheetahBullet | 1.50 [1.00, 3.00] (1 of 2 runs done, †)<br>paper 3.004 |"),
+            std::string::npos)
       << md2;
   // A damaged file is named.
   write(d / "runs" / "cartpole" / "qr" / "seed0" / "episodes.csv", lead + "1,10,10,abc,0.3,10,0\n");

@@ -1,9 +1,13 @@
-// `splinerl spline-stats --run DIR`: for an SPL run, the shape of the learned splines and
-// the size of their gradients at states from the run's own replay buffer (the states its
-// updates were made on), one CSV row per (state, action) on stdout:
+// `splinerl spline-stats --run DIR`: for an SPL run (DQN, or a DDPG or SAC critic), the
+// shape of the learned splines and the size of their gradients at states from the run's
+// own replay buffer (the states its updates were made on), one CSV row per (state, action)
+// on stdout:
 //   state,action,alpha,range,beta,min_width,max_height,tail_height,max_slope,q_first,q_last,
 //   mean,jac_width,jac_height,jac_derivative,jac_alpha,jac_beta
-// range = exp(alpha) (or softplus(alpha)), the total height q(1) - q(0) (Eq. 13);
+// action: the action's index (DQN: every action of each state); for DDPG and SAC two rows
+// per state: "replay", the action stored with the state (the behaviour policy's), and
+// "policy", the evaluation policy's action at the state (what the actor climbs to).
+// range: the total height q(1) - q(0) (Eq. 13: exp(alpha), or the head's scale map);
 // min_width, max_height: the narrowest bin's width and the tallest bin's normalized
 // height; tail_height: the normalized height of the first and last bins together (what
 // lies outside every training fraction when they are narrow); max_slope: the largest
@@ -11,21 +15,24 @@
 // first and last training fractions; mean: the exact mean. jac_*: the Frobenius norm of
 // the Jacobian of the N training quantiles with respect to each group of the head's
 // packed outputs (K width logits, K height logits, K - 1 derivative logits, alpha, beta),
-// computed by the spline's own backward kernel. A closing line on stderr gives medians.
+// computed by the spline's own backward kernel. Closing lines on stderr give medians (per
+// action kind for DDPG and SAC).
 // --states picks that many transitions evenly from the stored ones (latest.pt's buffer).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "command.h"
 #include "splinerl/common/strings.h"
-#include "splinerl/agents/dqn.h"
+#include "splinerl/agents/agent.h"
 #include "splinerl/distributions/spline.h"
 #include "splinerl/heads/head.h"
+#include "splinerl/replay/replay.h"
 #include "splinerl/train/trainer.h"
 
 namespace {
@@ -42,12 +49,12 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
                                     [](CLI::App& sub) {
   auto run = std::make_shared<std::string>();
   auto checkpoint = std::make_shared<std::string>("latest");
-  auto states = std::make_shared<int64_t>(256);
+  auto states_wanted = std::make_shared<int64_t>(256);
   sub.add_option("--run", *run, "Run directory (head.kind = \"spl\")")->required();
   sub.add_option("--checkpoint", *checkpoint, "The network to inspect: latest, or best")
       ->check(CLI::IsMember({"latest", "best"}))
       ->capture_default_str();
-  sub.add_option("--states", *states, "Transitions taken evenly from the replay buffer")
+  sub.add_option("--states", *states_wanted, "Transitions taken evenly from the replay buffer")
       ->check(splinerl::cli::at_least(1))
       ->capture_default_str();
   return [=]() -> int {
@@ -57,35 +64,37 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
     if (cfg.head.kind != "spl") {
       throw std::runtime_error("spline-stats: run " + *run + " has head.kind = \"" + cfg.head.kind + "\", not spl");
     }
-    // States: the replay buffer of latest.pt (best.pt keeps only the policy).
-    torch::Tensor obs;
+    // States (and their stored actions): the replay buffer of latest.pt, the whole state a
+    // resume would continue from (best.pt keeps only the policy).
+    replay::Batch states;
     {
-      const std::string file = *run + "/checkpoints/latest.pt";
-      torch::serialize::InputArchive ar, agent_ar, rep;
-      splinerl::train::read_checkpoint(file, ar);  // its refusals name the file already
-      try {
-        ar.read("agent", agent_ar);
-        agent_ar.read("replay", rep);
-        rep.read("obs", obs);
-      } catch (const std::exception& e) {  // c10::Error or TorchScript's ErrorReport
-        throw std::runtime_error("spline-stats: cannot read the replay buffer of " + file + ": " +
-                                 splinerl::first_line(e.what()));
+      train::LoadedRun whole = train::load_run_state(*run);
+      if (whole.agent->replay_buffer().size() == 0) {
+        throw std::runtime_error("spline-stats: the replay buffer of " + *run + " is empty");
       }
+      states = whole.agent->replay_buffer().evenly(*states_wanted);
     }
-    const int64_t stored = obs.size(0), S = std::min(*states, stored);
-    if (stored == 0) throw std::runtime_error("spline-stats: the replay buffer of " + *run + " is empty");
-    obs = obs.index_select(0, torch::linspace(0, static_cast<double>(stored - 1), S).round().to(torch::kLong));
-
-    auto* dqn = dynamic_cast<agents::DqnAgent*>(r.agent.get());
-    if (!dqn) throw std::runtime_error("spline-stats: run " + *run + " is not a DQN run (run.agent = " + cfg.run.agent + ")");
-    auto& net = dqn->online();
-    auto lin = std::dynamic_pointer_cast<torch::nn::LinearImpl>(net->head->named_children()["out"]);
-    if (!lin) throw std::runtime_error("spline-stats: the SPL head has no 'out' layer");
-    const int64_t A = dqn->num_actions(), K = cfg.head.num_bins, N = cfg.head.num_quantiles, P = 3 * K + 1;
+    const int64_t S = states.obs.size(0);
+    const bool discrete = r.agent->action_space().discrete();
+    const int64_t K = cfg.head.num_bins, N = cfg.head.num_quantiles, P = 3 * K + 1;
+    // The packed spline parameters of every row: [S x A, P] (DQN) or [2 S, P] (the stored
+    // actions' rows, then the policy's).
+    std::vector<std::string> action_names;
     torch::Tensor v;
     {
       torch::NoGradGuard ng;
-      v = lin->forward(net->features(obs.to(torch::kFloat32))).view({S * A, P}).to(torch::kFloat64);
+      std::vector<torch::Tensor> parts;
+      for (int pass = 0; pass < (discrete ? 1 : 2); ++pass) {
+        const auto view = r.agent->critic_view(states.obs, discrete || pass == 1 ? torch::Tensor() : states.actions);
+        auto* spline = dynamic_cast<heads::SplineView*>(view.head.get());
+        if (!spline) throw std::runtime_error("spline-stats: the run's head does not show its spline");
+        parts.push_back(spline->spline_parameters(view.features).reshape({-1, P}).to(torch::kFloat64));
+      }
+      v = torch::cat(parts, 0);
+    }
+    const int64_t A = discrete ? v.size(0) / S : 1, rows = v.size(0);
+    for (int64_t row = 0; row < rows; ++row) {
+      action_names.push_back(discrete ? std::to_string(row % A) : row < S ? "replay" : "policy");
     }
     const torch::Tensor tau = heads::uniform_taus(N, v.options());
     const sd::SplineOptions& o = cfg.head.spline;
@@ -94,7 +103,7 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
     torch::Tensor leaf = v.clone().requires_grad_(true);
     sd::SplineQuantiles s = sd::spline_quantiles_packed(leaf, tau, o, q);
     // Jacobian rows: one backward per training fraction (rows are independent).
-    torch::Tensor jac = torch::zeros({S * A, N, P}, v.options());
+    torch::Tensor jac = torch::zeros({rows, N, P}, v.options());
     for (int64_t i = 0; i < N; ++i) {
       torch::Tensor g = torch::autograd::grad({s.quantiles.select(-1, i).sum()}, {leaf}, {}, /*retain_graph=*/true)[0];
       jac.select(1, i).copy_(g);
@@ -112,8 +121,12 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
     std::printf(
         "state,action,alpha,range,beta,min_width,max_height,tail_height,max_slope,q_first,q_last,mean,"
         "jac_width,jac_height,jac_derivative,jac_alpha,jac_beta\n");
-    std::vector<double> m_range, m_slope, m_jw, m_jh, m_jd, m_ja;
-    for (int64_t row = 0; row < S * A; ++row) {
+    // Medians per kind of action ("all" for DQN).
+    struct Medians {
+      std::vector<double> alpha, range, slope, jw, jh, jd, ja, mean;
+    };
+    std::map<std::string, Medians> by_kind;
+    for (int64_t row = 0; row < rows; ++row) {
       auto at = [&](const torch::Tensor& t) { return t[row].item<double>(); };
       const double vals[] = {at(alpha),
                              at(range),
@@ -130,22 +143,28 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
                              at(jd),
                              at(ja),
                              at(jb)};
-      std::printf("%lld,%lld", static_cast<long long>(row / A), static_cast<long long>(row % A));
+      const int64_t state = discrete ? row / A : row % S;
+      std::printf("%lld,%s", static_cast<long long>(state), action_names[static_cast<size_t>(row)].c_str());
       for (double x : vals) std::printf(",%.6g", x);
       std::printf("\n");
-      m_range.push_back(vals[1]);
-      m_slope.push_back(vals[6]);
-      m_jw.push_back(vals[10]);
-      m_jh.push_back(vals[11]);
-      m_jd.push_back(vals[12]);
-      m_ja.push_back(vals[13]);
+      Medians& m = by_kind[discrete ? std::string("all") : action_names[static_cast<size_t>(row)]];
+      m.alpha.push_back(vals[0]);
+      m.range.push_back(vals[1]);
+      m.slope.push_back(vals[6]);
+      m.mean.push_back(vals[9]);
+      m.jw.push_back(vals[10]);
+      m.jh.push_back(vals[11]);
+      m.jd.push_back(vals[12]);
+      m.ja.push_back(vals[13]);
     }
-    std::fprintf(stderr,
-                 "spline-stats %s (%s, episode %lld): medians over %lld rows: range %.4g, max slope %.4g, |J| width "
-                 "%.4g, height %.4g, derivative %.4g, alpha %.4g, beta %.4g\n",
-                 run->c_str(), checkpoint->c_str(), static_cast<long long>(r.episode),
-                 static_cast<long long>(S * A), median(m_range), median(m_slope), median(m_jw), median(m_jh),
-                 median(m_jd), median(m_ja), std::sqrt(static_cast<double>(N)));
+    for (const auto& [kind, m] : by_kind) {
+      std::fprintf(stderr,
+                   "spline-stats %s (%s, episode %lld): %s actions, medians over %lld rows: alpha %.4g, range %.4g, "
+                   "mean %.4g, max slope %.4g, |J| width %.4g, height %.4g, derivative %.4g, alpha %.4g, beta %.4g\n",
+                   run->c_str(), checkpoint->c_str(), static_cast<long long>(r.episode), kind.c_str(),
+                   static_cast<long long>(m.range.size()), median(m.alpha), median(m.range), median(m.mean),
+                   median(m.slope), median(m.jw), median(m.jh), median(m.jd), median(m.ja), std::sqrt(static_cast<double>(N)));
+    }
     return 0;
   };
 }});

@@ -398,6 +398,11 @@ Tensor DqnAgent::q_values(const Tensor& obs) {
   return online()->head->forward(online()->features(obs.to(torch::kFloat32)), heads::Pass::Act).mean;
 }
 
+Agent::CriticView DqnAgent::critic_view(const Tensor& obs, const Tensor&) {
+  QNetwork& net = critic_->online();
+  return {net->features(obs.to(torch::kFloat32)), net->head};
+}
+
 void DqnAgent::save_policy(torch::serialize::OutputArchive& ar) const { critic_->save_online(ar); }
 
 void DqnAgent::load_policy(torch::serialize::InputArchive& ar) { critic_->load_online(ar); }

@@ -225,6 +225,17 @@ Tensor SacAgent::values(const Tensor& obs, const Tensor& actions) {
   return net->head->forward(net->features(critic_input(o, a)), heads::Pass::Act).mean;
 }
 
+Agent::CriticView SacAgent::critic_view(const Tensor& obs, const Tensor& unit_actions) {
+  const Tensor o = obs.to(torch::kFloat32);
+  Tensor a;
+  {
+    torch::NoGradGuard ng;
+    a = unit_actions.defined() ? unit_actions.to(torch::kFloat32) : actor_->mean_action(o);
+  }
+  QNetwork& net = critics_[0]->online();
+  return {net->features(critic_input(o, a)), net->head};
+}
+
 void SacAgent::save_policy(torch::serialize::OutputArchive& ar) const {
   torch::serialize::OutputArchive actor, critic;
   actor_->save(actor);

@@ -26,7 +26,7 @@ namespace {
 
 namespace sd = splinerl::distributions;
 
-class SplHead : public HeadImpl {
+class SplHead : public HeadImpl, public SplineView {
  public:
   SplHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a), regime_(resolve_fractions(c)) {
     const int64_t K = c.num_bins, P = 3 * K + 1;
@@ -61,6 +61,12 @@ class SplHead : public HeadImpl {
     query_.slopes = false;
     query_.knots = false;
   }
+  torch::Tensor spline_parameters(const torch::Tensor& x) override {
+    const int64_t K = config_.num_bins;
+    torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, 3 * K + 1});
+    return alpha_gain_.defined() ? v * alpha_gain_.to(v.scalar_type()) : v;
+  }
+  const distributions::SplineOptions& spline_options() const override { return config_.spline; }
   // With `diagnostics`, also writes alpha_mean, alpha_max and beta_mean of the batch into it.
   // With `cvar`, also the lower-tail CVaR at that level (closed form, spline.h).
   sd::SplineQuantiles evaluate(const torch::Tensor& x, torch::Tensor tau, bool mean,

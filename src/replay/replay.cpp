@@ -106,3 +106,16 @@ void ReplayBuffer::load(torch::serialize::InputArchive& ar) {
 }
 
 }  // namespace splinerl::replay
+
+namespace splinerl::replay {
+
+Batch ReplayBuffer::evenly(int64_t n) const {
+  TORCH_CHECK(size_ > 0, "replay: the buffer is empty");
+  TORCH_CHECK(n >= 1, "replay: evenly needs n >= 1, got ", n);
+  const int64_t k = std::min(n, size_);
+  const torch::Tensor idx = torch::linspace(0, static_cast<double>(size_ - 1), k, torch::kDouble).round().to(torch::kLong);
+  return {obs_.index_select(0, idx), actions_.index_select(0, idx), rewards_.index_select(0, idx),
+          next_obs_.index_select(0, idx), terminated_.index_select(0, idx)};
+}
+
+}  // namespace splinerl::replay

@@ -323,6 +323,10 @@ class MemberAgent : public agents::Agent {
   torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) override {
     return inner_->values(obs, actions);
   }
+  CriticView critic_view(const torch::Tensor& obs, const torch::Tensor& actions) override {
+    return inner_->critic_view(obs, actions);
+  }
+  const replay::ReplayBuffer& replay_buffer() const override { return inner_->replay_buffer(); }
   void save(torch::serialize::OutputArchive& ar) const override { inner_->save(ar); }
   void load(torch::serialize::InputArchive& ar) override { inner_->load(ar); }
   void save_policy(torch::serialize::OutputArchive& ar) const override { inner_->save_policy(ar); }

@@ -822,7 +822,9 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   return write_summary(cfg, f, s, *agent, *env, loop);
 }
 
-LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, const std::string& risk) {
+namespace {
+LoadedRun load_run_impl(const std::string& run_dir, const std::string& checkpoint, const std::string& risk,
+                        bool whole_state) {
   if (checkpoint != "latest" && checkpoint != "best") {
     throw std::runtime_error("unknown checkpoint \"" + checkpoint + "\" (known: latest, best)");
   }
@@ -847,7 +849,11 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, co
   try {
     torch::serialize::InputArchive agent_ar;
     ar.read("agent", agent_ar);
-    run.agent->load_policy(agent_ar);
+    if (whole_state) {
+      run.agent->load(agent_ar);
+    } else {
+      run.agent->load_policy(agent_ar);
+    }
     torch::Tensor episode;  // best.pt: [episode]; latest.pt: [episode, total_steps]
     ar.read(checkpoint == "best" ? "episode" : "counters", episode);
     run.episode = episode[0].item<int64_t>();
@@ -856,6 +862,13 @@ LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, co
   }
   return run;
 }
+}  // namespace
+
+LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint, const std::string& risk) {
+  return load_run_impl(run_dir, checkpoint, risk, false);
+}
+
+LoadedRun load_run_state(const std::string& run_dir) { return load_run_impl(run_dir, "latest", "", true); }
 
 EvalResult evaluate(const std::string& run_dir, int64_t episodes, const std::string& checkpoint, int64_t steps,
                     const std::string& risk) {

@@ -13,6 +13,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <map>
+#include <set>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -581,4 +583,54 @@ TEST(Train, StabilityOptionsRunDeterministicallyAndResumeExactly) {
     EXPECT_FALSE(fs::exists(d / "episodes.csv")) << set;
     fs::remove_all(d);
   }
+}
+
+// `spline-stats`: one row per replay state and action for a DQN run (every action) and
+// for a DDPG critic (the stored action and the policy's, "replay" and "policy"); the
+// numbers hang together: range is exp(alpha) (alpha after head.alpha_lr_scale's gain),
+// the mean lies within the range above beta, and a policy row sits at the same state as
+// its replay row.
+TEST(SplineStats, PrintsTheSplinesOfDqnAndDdpgRuns) {
+  const fs::path dqn = fresh_dir("stats_dqn"), ddpg = fresh_dir("stats_ddpg");
+  ASSERT_EQ(run(quick() + " --set head.alpha_lr_scale=0.5 --episodes 6 --out " + dqn.string()).code, 0);
+  ASSERT_EQ(run(std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR +
+                "/configs/ddpg/spl.toml --set run.env=PointReach --set agent.learning_starts=100"
+                " --set agent.random_steps=60 --set agent.actor_hidden=[16] --set agent.critic_hidden=[16]"
+                " --set run.checkpoint_interval=60 --set head.num_bins=4 --set head.num_quantiles=4 --episodes 6 --out " +
+                ddpg.string())
+                .code,
+            0);
+  for (const auto& [dir, kinds] : std::vector<std::pair<fs::path, std::vector<std::string>>>{
+           {dqn, {"0", "1"}}, {ddpg, {"replay", "policy"}}}) {
+    const Result r = run("spline-stats --run " + dir.string() + " --states 10");
+    ASSERT_EQ(r.code, 0) << r.output;
+    std::istringstream all(r.output);  // the CSV on stdout, the medians on stderr, in any order
+    std::vector<std::string> lines;
+    for (std::string l; std::getline(all, l);) {
+      if (l.rfind("spline-stats ", 0) != 0) lines.push_back(l);
+    }
+    ASSERT_FALSE(lines.empty());
+    EXPECT_EQ(lines[0].rfind("state,action,alpha,range,beta,", 0), 0u) << lines[0];
+    std::map<std::string, int> per_kind;
+    std::map<std::string, std::set<std::string>> states_of;
+    for (size_t li = 1; li < lines.size(); ++li) {
+      const std::string& line = lines[li];
+      std::vector<std::string> c;
+      std::stringstream ss(line);
+      for (std::string x; std::getline(ss, x, ',');) c.push_back(x);
+      ASSERT_EQ(c.size(), 17u) << line;
+      ++per_kind[c[1]];
+      states_of[c[1]].insert(c[0]);
+      const double alpha = std::stod(c[2]), range = std::stod(c[3]), beta = std::stod(c[4]), mean = std::stod(c[11]);
+      EXPECT_NEAR(range, std::exp(alpha), 1e-4 * range) << line;
+      EXPECT_GE(mean, beta - 1e-4) << line;
+      EXPECT_LE(mean, beta + range + 1e-4) << line;
+    }
+    for (const auto& k : kinds) EXPECT_EQ(per_kind[k], 10) << dir << " " << k;
+    EXPECT_EQ(per_kind.size(), kinds.size()) << dir;
+    EXPECT_EQ(states_of[kinds[0]], states_of[kinds[1]]) << dir;
+    EXPECT_NE(r.output.find("medians over"), std::string::npos) << r.output;
+  }
+  fs::remove_all(dqn);
+  fs::remove_all(ddpg);
 }

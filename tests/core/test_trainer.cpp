@@ -123,6 +123,12 @@ class FakeAgent : public sa::Agent {
     return torch::zeros({obs.size(0), 2, taus.size(0)});
   }
   torch::Tensor values(const torch::Tensor& obs, const torch::Tensor&) override { return torch::zeros({obs.size(0), 2}); }
+  CriticView critic_view(const torch::Tensor&, const torch::Tensor&) override {
+    throw std::logic_error("the fake agent has no critic");
+  }
+  const splinerl::replay::ReplayBuffer& replay_buffer() const override {
+    throw std::logic_error("the fake agent has no replay buffer");
+  }
   void save(torch::serialize::OutputArchive& ar) const override {
     ar.write("updates", torch::tensor({updates_}, torch::kLong));
   }

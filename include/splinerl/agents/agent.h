@@ -19,6 +19,12 @@
 namespace splinerl::config {
 struct RunConfig;
 }
+namespace splinerl::heads {
+class HeadImpl;
+}
+namespace splinerl::replay {
+class ReplayBuffer;
+}
 
 namespace splinerl::agents {
 
@@ -77,6 +83,19 @@ class Agent {
                                           const torch::Tensor& taus) = 0;
   // The critic's mean (what the agent acts on), shaped as quantile_function's [B, A].
   virtual torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) = 0;
+
+  // The critic (SAC: critic 1) at observations [B, obs_dim], for studies of what it learned
+  // (`splinerl spline-stats`): its head and the features the head takes. DQN: the head gives
+  // every action; DDPG and SAC: the features of (obs, actions) [B, action_dim] in the units
+  // the replay buffer stores them, the actor's [-1, 1] (undefined: the evaluation policy's
+  // actions), for a one-output head.
+  struct CriticView {
+    torch::Tensor features;
+    std::shared_ptr<heads::HeadImpl> head;
+  };
+  virtual CriticView critic_view(const torch::Tensor& obs, const torch::Tensor& actions) = 0;
+  // The replay buffer (its transitions after load(): a full checkpoint's).
+  virtual const replay::ReplayBuffer& replay_buffer() const = 0;
 
   // Everything needed to continue exactly (networks, optimizers, replay, RNGs).
   virtual void save(torch::serialize::OutputArchive& archive) const = 0;

@@ -57,6 +57,8 @@ class DqnAgent : public Agent {
   torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor& actions,
                                   const torch::Tensor& taus) override;
   torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) override;
+  CriticView critic_view(const torch::Tensor& obs, const torch::Tensor& actions) override;
+  const replay::ReplayBuffer& replay_buffer() const override { return replay_; }
   void save(torch::serialize::OutputArchive& archive) const override;
   void load(torch::serialize::InputArchive& archive) override;
   void save_policy(torch::serialize::OutputArchive& archive) const override;  // online network only

@@ -165,6 +165,17 @@ class HeadImpl : public torch::nn::Module {
 
 using Head = std::shared_ptr<HeadImpl>;
 
+// What a head whose return distribution is a spline (spl) shows of it, for studies of what
+// it learned (`splinerl spline-stats`): the packed parameters the spline takes (Eq. 12-13's
+// logits, alpha and beta; after head.alpha_lr_scale's gain) and the spline's options.
+class SplineView {
+ public:
+  virtual ~SplineView() = default;
+  // features [B, F] -> [B, A, 3K + 1], with gradient.
+  virtual torch::Tensor spline_parameters(const torch::Tensor& features) = 0;
+  virtual const distributions::SplineOptions& spline_options() const = 0;
+};
+
 // Builds a head by config.kind; raises std::invalid_argument naming the bad field.
 Head make_head(const HeadConfig& config, int64_t feature_dim, int64_t num_actions);
 // The head kinds make_head knows, in a stable order.

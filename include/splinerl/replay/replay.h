@@ -25,6 +25,9 @@ class ReplayBuffer {
   void add(const std::vector<double>& obs, const std::vector<double>& action, double reward,
            const std::vector<double>& next_obs, bool terminated);
   Batch sample(int64_t batch_size);
+  // min(n, size()) stored transitions taken evenly over the buffer's slots, without
+  // drawing from its RNG (for studies of a trained run's states).
+  Batch evenly(int64_t n) const;
   int64_t size() const { return size_; }
   int64_t capacity() const { return capacity_; }
   int64_t position() const { return pos_; }

@@ -104,6 +104,9 @@ struct LoadedRun {
 // `risk`, when not empty, replaces the run's agent.risk (the policy then acts on that
 // measure of the same critic; a bad measure raises config::ConfigError naming agent.risk).
 LoadedRun load_run(const std::string& run_dir, const std::string& checkpoint = "latest", const std::string& risk = "");
+// The same with the whole state of checkpoints/latest.pt loaded (networks, optimizers, the
+// replay buffer, RNGs): what a resume would continue from, for studies of a run's replay.
+LoadedRun load_run_state(const std::string& run_dir);
 
 // Runs the policy saved in a run directory for `episodes` episodes (epsilon from
 // exploration.eval_epsilon, 0 = greedy) on env seeds independent of training and of the

@@ -97,7 +97,11 @@ splinerl::cli::RegisterCommand reg({"spline-stats", "Print an SPL run's spline s
       action_names.push_back(discrete ? std::to_string(row % A) : row < S ? "replay" : "policy");
     }
     const torch::Tensor tau = heads::uniform_taus(N, v.options());
-    const sd::SplineOptions& o = cfg.head.spline;
+    // The options the head computes with (what the task filled in included).
+    const sd::SplineOptions o = [&] {
+      const auto view = r.agent->critic_view(states.obs.narrow(0, 0, 1), torch::Tensor());
+      return dynamic_cast<heads::SplineView*>(view.head.get())->spline_options();
+    }();
     sd::SplineQuery q;
     q.slopes = false;
     torch::Tensor leaf = v.clone().requires_grad_(true);

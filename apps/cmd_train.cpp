@@ -16,7 +16,7 @@ struct TrainArgs;
 int train_population(const TrainArgs& a, const splinerl::config::RunConfig& cfg);
 
 struct TrainArgs {
-  std::string config, out, seeds;
+  std::string config, out, seeds, env;
   int64_t seed = -1, episodes = -1, steps = -1;
   std::vector<std::string> sets;
   bool resume = false, quiet = false, resume_existing = false;
@@ -35,6 +35,7 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
   sub.add_option("--steps", a->steps, "Env steps to train (overrides run.steps)")
       ->check(splinerl::cli::at_least(1))
       ->excludes(ep);
+  sub.add_option("--env", a->env, "Task to train on (overrides run.env; `splinerl envs` lists them)");
   sub.add_option("--set", a->sets, "Override a config value: section.key=value (repeatable)");
   sub.add_option("--out", a->out, "Run directory (default runs/<env>-<head>-seed<seed>)");
   auto* resume = sub.add_flag("--resume", a->resume, "Continue the run in --out from its latest checkpoint");
@@ -45,6 +46,10 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
   return [a]() -> int {
     using namespace splinerl;
     std::vector<std::string> sets = a->sets;
+    if (!a->env.empty()) {
+      if (a->resume) throw std::runtime_error("--env goes with --config: a resumed run keeps the task it was trained on");
+      sets.insert(sets.begin(), "run.env=" + a->env);
+    }
     if (a->seed >= 0) sets.push_back("run.seed=" + std::to_string(a->seed));
     if (a->episodes > 0) sets.push_back("run.episodes=" + std::to_string(a->episodes));
     if (a->episodes > 0) sets.push_back("run.steps=0");

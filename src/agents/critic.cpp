@@ -18,6 +18,10 @@ Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_
   target_ = QNetwork(o.input_dim, o.num_actions, o.hidden, head, o.activation, o.layer_norm);
   nets::hard_update(*target_, *online_);
   for (auto& p : target_->parameters()) p.set_requires_grad(false);
+  if (o.generator.defined()) {
+    online_->head->set_generator(o.generator);
+    target_->head->set_generator(o.generator);
+  }
   // The body and the head's main parameters go to Adam; an auxiliary network (FQF's
   // fraction proposal) gets its own RMSProp (Appendix A.2).
   std::vector<Tensor> main = online_->body->parameters();

@@ -91,7 +91,8 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
       risk_(heads::parse_risk(config.risk)) {
   space_.kind = envs::ActionSpace::Kind::Discrete;
   space_.n = static_cast<int>(num_actions);
-  torch::manual_seed(derive_seed(seed, 3));
+  gen_ = nets::make_generator(derive_seed(seed, 3));
+  nets::DrawFrom draw(gen_);  // the networks' initial weights from the agent's own stream
   CriticOptions co;
   co.input_dim = obs_dim;
   co.num_actions = num_actions;
@@ -101,6 +102,7 @@ DqnAgent::DqnAgent(const DqnConfig& config, const heads::HeadConfig& head, int64
   co.adam_eps = config.adam_eps;
   co.max_grad_norm = config.max_grad_norm;
   co.layer_norm = config.layer_norm;
+  co.generator = gen_;
   critic_ = std::make_unique<Critic>(co, head);
   stat_specs_ = {{"loss", Reduce::Mean, "the head's loss, mean over the batch"},
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of the main gradient before any clip"}};
@@ -171,78 +173,6 @@ bool DqnAgent::ready() const {
   return replay_.size() >= std::max(config_.learning_starts, config_.batch_size) && steps_ % config_.train_every == 0;
 }
 
-Tensor bellman_target_reference(const Tensor& rewards, const Tensor& terminated, double gamma, const Tensor& next_values,
-                      const Tensor& chooser) {
-  TORCH_CHECK(next_values.dim() == 3, "bellman_target: next_values must be [B, A, M], got ", next_values.sizes());
-  const int64_t B = next_values.size(0), A = next_values.size(1), M = next_values.size(2);
-  TORCH_CHECK(chooser.dim() == 2 && chooser.size(0) == B && chooser.size(1) == A,
-              "bellman_target: chooser must be [B, A] = [", B, ", ", A, "], got ", chooser.sizes());
-  TORCH_CHECK(rewards.dim() == 1 && rewards.size(0) == B && terminated.dim() == 1 && terminated.size(0) == B,
-              "bellman_target: rewards and terminated must be [B] = [", B, "], got ", rewards.sizes(), " and ",
-              terminated.sizes());
-  Tensor best = chooser.argmax(1).view({B, 1, 1}).expand({B, 1, M});
-  Tensor z = next_values.gather(1, best).squeeze(1);
-  return rewards.unsqueeze(1) + gamma * (1.0 - terminated).unsqueeze(1) * z;
-}
-
-namespace {
-
-// torch::argmax's choice along a row: the first largest value, or the first NaN.
-template <typename T>
-int64_t argmax_like_aten(const T* row, int64_t n) {
-  int64_t best = 0;
-  for (int64_t a = 1; a < n; ++a) {
-    if (std::isnan(row[best])) break;
-    if (std::isnan(row[a]) || row[a] > row[best]) best = a;
-  }
-  return best;
-}
-
-}  // namespace
-
-// One loop instead of about a dozen tensor operations (issue 19), rounding as
-// bellman_target_reference's operations do: gamma (1 - t) once per row (float), times z,
-// plus r; a* as argmax picks it. test_update_path holds the two together bit for bit.
-Tensor bellman_target(const Tensor& rewards, const Tensor& terminated, double gamma, const Tensor& next_values,
-                      const Tensor& chooser) {
-  const auto type = next_values.scalar_type();
-  const bool plain = next_values.dim() == 3 && chooser.dim() == 2 && rewards.dim() == 1 && terminated.dim() == 1 &&
-                     (type == torch::kFloat32 || type == torch::kFloat64) && chooser.scalar_type() == type &&
-                     rewards.scalar_type() == type && terminated.scalar_type() == type &&
-                     next_values.device().is_cpu() &&
-                     !(torch::autograd::GradMode::is_enabled() &&
-                       (next_values.requires_grad() || rewards.requires_grad() || chooser.requires_grad()));
-  if (!plain) return bellman_target_reference(rewards, terminated, gamma, next_values, chooser);
-  const int64_t B = next_values.size(0), A = next_values.size(1), M = next_values.size(2);
-  TORCH_CHECK(chooser.size(0) == B && chooser.size(1) == A, "bellman_target: chooser must be [B, A] = [", B, ", ",
-              A, "], got ", chooser.sizes());
-  TORCH_CHECK(rewards.size(0) == B && terminated.size(0) == B, "bellman_target: rewards and terminated must be [B] = [",
-              B, "], got ", rewards.sizes(), " and ", terminated.sizes());
-  const Tensor z = next_values.contiguous(), c = chooser.contiguous(), r = rewards.contiguous(),
-               t = terminated.contiguous();
-  Tensor out = torch::empty({B, M}, z.options());
-  AT_DISPATCH_FLOATING_TYPES(type, "bellman_target", [&] {
-    using T = scalar_t;
-    const T g = static_cast<T>(gamma);
-    const T* zp = z.data_ptr<T>();
-    const T* cp = c.data_ptr<T>();
-    const T* rp = r.data_ptr<T>();
-    const T* tp = t.data_ptr<T>();
-    T* op = out.data_ptr<T>();
-    for (int64_t b = 0; b < B; ++b) {
-      const int64_t best = argmax_like_aten(cp + b * A, A);
-      const volatile T keep = T(1) - tp[b];  // 1.0 - terminated
-      const volatile T scale = g * keep;     // gamma * (...)
-      const T* row = zp + (b * A + best) * M;
-      for (int64_t j = 0; j < M; ++j) {
-        const volatile T bootstrap = scale * row[j];  // (...) * z, rounded before the add
-        op[b * M + j] = rp[b] + bootstrap;             // rewards.unsqueeze(1) + (...)
-      }
-    }
-  });
-  return out;
-}
-
 Tensor DqnAgent::td_target(const replay::Batch& b) {
   // a* = argmax of the target head's mean (of the online head's with agent.double_q, van
   // Hasselt et al. 2016), or of its agent.risk measure, so that the target is the return
@@ -288,12 +218,13 @@ UpdateStats DqnAgent::finish_update(double loss, double grad_norm, double aux_lo
   stats.grad_norm = grad_norm;
   stats.loss = loss;
   stats.auxiliary_loss = aux_loss;
-  stats.values = {stats.loss, stats.grad_norm};
-  if (critic_->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
-  for (double v : value_summary(values)) stats.values.push_back(v);
-  for (double v : diagnostics) stats.values.push_back(v);
-  TORCH_CHECK(stats.values.size() == stat_specs_.size(), "DqnAgent: the update has ", stats.values.size(),
-              " statistics but declares ", stat_specs_.size(), " (the head's diagnostics do not match its specs)");
+  StatRow row(stat_specs_);
+  row.set("loss", stats.loss).set("grad_norm", stats.grad_norm);
+  if (critic_->has_auxiliary()) row.set("aux_loss", stats.auxiliary_loss);
+  const std::vector<double> v = value_summary(values);  // mean, min, max, largest |value|
+  row.set("q_mean", v[0]).set("q_min", v[1]).set("q_max", v[2]).set("q_absmax", v[3]);
+  row.set_all(online()->head->diagnostic_specs(), diagnostics);
+  stats.values = row.values();
   ++updates_;
   if (config_.target_update_tau > 0) {
     critic_->soft_update(config_.target_update_tau);

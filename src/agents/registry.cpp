@@ -1,6 +1,7 @@
 // run.agent -> the agent that implements it (the trainer and the CLI build agents here
 // and never by name).
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -44,11 +45,8 @@ bool population_batches(const config::RunConfig& c) {
       c.agent.risk != "mean" || c.agent.layer_norm) {
     return false;
   }
-  const std::string& k = c.head.kind;
-  if (k == "expected" || k == "qr" || k == "ncqr" || k == "mm") return true;
-  if (k != "spl") return false;
   try {
-    return heads::resolve_fractions(c.head) == heads::Fractions::Uniform;
+    return heads::head_kind(c.head.kind).row_wise && heads::resolve_fractions(c.head) == heads::Fractions::Uniform;
   } catch (const std::exception&) {
     return false;
   }
@@ -56,30 +54,24 @@ bool population_batches(const config::RunConfig& c) {
 
 config::RunConfig resolve_for_task(const config::RunConfig& config, const envs::Env& env) {
   config::RunConfig c = config;
-  auto& spline = c.head.spline;
-  if (c.head.kind == "spl" && spline.scale_map == distributions::ScaleMap::Bounded && spline.max_range == 0) {
-    const auto range = env.reward_range();
-    const double gamma = config::discount(c);
-    std::ostringstream where;
-    if (!range) {
-      where << env.name() << "'s rewards have no fixed range";
-    } else {
-      const auto b = envs::value_bounds(*range, gamma);
-      spline.max_range = b.second - b.first;
-      if (!std::isfinite(spline.max_range)) where << "gamma = " << gamma << " leaves " << env.name() << "'s values unbounded";
+  const heads::HeadKind& kind = heads::head_kind(c.head.kind);
+  if (!kind.resolve) return c;
+  heads::TaskValues t;
+  t.task = env.name();
+  const double gamma = config::discount(c);
+  if (const auto range = env.reward_range()) {
+    const auto b = envs::value_bounds(*range, gamma);
+    t.range = b.second - b.first;
+    if (!std::isfinite(t.range)) {
+      std::ostringstream why;
+      why << "gamma = " << gamma << " leaves " << env.name() << "'s values unbounded";
+      t.why_unbounded = why.str();
     }
-    if (!where.str().empty()) {
-      throw std::invalid_argument("head.scale_map = \"bounded\" needs head.max_range on " + env.name() + ": " +
-                                  where.str() + ", so no bound can be taken from the task; set head.max_range "
-                                  "to the largest spread of returns the task allows");
-    }
-    if (!(spline.max_range > 1)) {
-      std::ostringstream m;
-      m << "head.scale_map = \"bounded\": " << env.name() << "'s value bounds allow a range of " << spline.max_range
-        << ", and the bounded map needs more than 1; set head.max_range";
-      throw std::invalid_argument(m.str());
-    }
+  } else {
+    t.range = std::numeric_limits<double>::quiet_NaN();
+    t.why_unbounded = env.name() + "'s rewards have no fixed range";
   }
+  kind.resolve(c.head, t);
   return c;
 }
 

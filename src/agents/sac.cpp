@@ -3,6 +3,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "splinerl/agents/targets.h"
 #include "splinerl/config/config.h"
 
 namespace splinerl::agents {
@@ -25,32 +26,24 @@ const SacConfig& check_config(const SacConfig& c) {
   }
   return c;
 }
+// The settings ContinuousAgent takes, from a configuration already checked.
+ContinuousAgent::Shared shared_settings(const SacConfig& c) {
+  return {"sac", c.replay_capacity, c.learning_starts, c.batch_size, c.train_every, c.random_steps, c.risk};
+}
 }  // namespace
 
 SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64_t obs_dim,
                    const envs::ActionSpace& space, uint64_t seed)
-    : config_(check_config(config)),
+    : ContinuousAgent(shared_settings(check_config(config)), obs_dim, space, seed),
+      config_(config),
       paper_(config.variant == "paper"),
-      obs_dim_(obs_dim),
-      box_(space, "sac"),
-      action_dim_(space.n),
-      space_(space),
-      target_entropy_(-config.target_entropy_scale * static_cast<double>(space.n)),
-      replay_(config.replay_capacity, obs_dim, space.n, derive_seed(seed, 1)),
-      explore_rng_(derive_seed(seed, 2)),
-      risk_(heads::parse_risk(config_.risk)) {
-  torch::manual_seed(derive_seed(seed, 3));
+      target_entropy_(-config.target_entropy_scale * static_cast<double>(space.n)) {
+  nets::DrawFrom draw(gen_);  // the networks' initial weights from the agent's own stream
   actor_ = nets::GaussianActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
+  actor_->set_generator(gen_);
   actor_optimizer_ = std::make_unique<nets::FusedAdam>(actor_->parameters(), adam_options(config.actor_lr, config.adam_eps));
-  CriticOptions co;
-  co.input_dim = obs_dim + action_dim_;
-  co.num_actions = 1;
-  co.hidden = config.critic_hidden;
-  co.activation = config.activation;
-  co.lr = config.critic_lr;
-  co.adam_eps = config.adam_eps;
-  co.max_grad_norm = config.max_grad_norm;
-  co.layer_norm = config.layer_norm;
+  const CriticOptions co = critic_options(config.critic_hidden, config.activation, config.critic_lr, config.adam_eps,
+                                          config.max_grad_norm, config.layer_norm);
   for (auto& c : critics_) c = std::make_unique<Critic>(co, head);
   if (paper_) {
     value_ = ValueNetwork(obs_dim, config.critic_hidden, config.activation);
@@ -68,37 +61,18 @@ SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64
   stat_specs_.push_back({"actor_loss", Reduce::Mean, "alpha log pi - min_i E[Z_i] (or min_i of agent.risk), over the batch"});
   stat_specs_.push_back({"alpha", Reduce::Mean, "the temperature"});
   stat_specs_.push_back({"entropy", Reduce::Mean, "-log pi(a|s) of the batch's policy samples"});
-  stat_specs_.push_back({"q_mean", Reduce::Mean, "mean predicted value (critic 1, all states and quantiles)"});
-  stat_specs_.push_back({"q_min", Reduce::Min, "smallest predicted value"});
-  stat_specs_.push_back({"q_max", Reduce::Max, "largest predicted value"});
-  stat_specs_.push_back({"q_absmax", Reduce::Max, "largest absolute predicted value"});
-  for (auto& d : critics_[0]->online()->head->diagnostic_specs()) stat_specs_.push_back(d);
+  declare_value_watch();
 }
 
-double SacAgent::exploration() const { return steps_ < config_.random_steps ? 1.0 : alpha(); }
+double SacAgent::exploration() const { return warming_up() ? 1.0 : alpha(); }
 
 envs::Action SacAgent::act(const envs::Observation& obs, ActMode mode) {
-  TORCH_CHECK(static_cast<int64_t>(obs.size()) == obs_dim_, "observation has ", obs.size(),
-              " elements, the agent expects ", obs_dim_);
-  if (mode == ActMode::Explore && steps_ < config_.random_steps) return box_.to_task(box_.random_unit(explore_rng_));
+  const Tensor o = obs_tensor(obs);
+  if (auto warm = warm_up_action(mode)) return *warm;
   torch::NoGradGuard ng;
-  Tensor o = torch::empty({1, obs_dim_}, torch::kFloat32);
-  for (int64_t i = 0; i < obs_dim_; ++i) o[0][i] = static_cast<float>(obs[i]);
   const Tensor a =
       (mode == ActMode::Explore ? actor_->sample(o).action : actor_->mean_action(o)).to(torch::kDouble).contiguous();
   return box_.to_task(std::vector<double>(a.data_ptr<double>(), a.data_ptr<double>() + action_dim_));
-}
-
-void SacAgent::observe(const envs::Observation& obs, const envs::Action& action, double reward,
-                       const envs::Observation& next_obs, bool terminated) {
-  TORCH_CHECK(static_cast<int64_t>(action.size()) == action_dim_, "SacAgent: action has ", action.size(),
-              " numbers, the task's have ", action_dim_);
-  replay_.add(obs, box_.to_unit(action), reward, next_obs, terminated);
-  ++steps_;
-}
-
-bool SacAgent::ready() const {
-  return replay_.size() >= std::max(config_.learning_starts, config_.batch_size) && steps_ % config_.train_every == 0;
 }
 
 Tensor SacAgent::min_value(const Tensor& obs, const Tensor& a, const heads::RiskMeasure& risk) {
@@ -114,8 +88,7 @@ Tensor SacAgent::min_value(const Tensor& obs, const Tensor& a, const heads::Risk
 
 Tensor SacAgent::critic_target(const replay::Batch& b) {
   torch::NoGradGuard ng;
-  const Tensor notdone = (1.0 - b.terminated).unsqueeze(1);
-  if (paper_) return b.rewards.unsqueeze(1) + config_.gamma * notdone * target_value_->forward(b.next_obs).unsqueeze(1);
+  if (paper_) return value_bootstrap_target(b.rewards, b.terminated, config_.gamma, target_value_->forward(b.next_obs));
   const auto next = actor_->sample(b.next_obs);
   const Tensor in = critic_input(b.next_obs, next.action);
   heads::ReturnSamples z[2];
@@ -127,14 +100,14 @@ Tensor SacAgent::critic_target(const replay::Batch& b) {
   const Tensor pick = (z[1].mean.select(1, 0) < z[0].mean.select(1, 0)).unsqueeze(1);
   const Tensor samples = torch::where(pick, z[1].values.select(1, 0), z[0].values.select(1, 0));
   const double alpha = log_alpha_.exp().item<double>();
-  return b.rewards.unsqueeze(1) + config_.gamma * notdone * (samples - alpha * next.log_prob.unsqueeze(1));
+  return soft_bellman_target(b.rewards, b.terminated, config_.gamma, samples, next.log_prob, alpha);
 }
 
 Tensor SacAgent::value_target(const Tensor& obs) {
   torch::NoGradGuard ng;
   const double alpha = log_alpha_.exp().item<double>();
   const auto s = actor_->sample(obs);
-  return min_value(obs, s.action, heads::RiskMeasure{}) - alpha * s.log_prob;
+  return soft_value_target(min_value(obs, s.action, heads::RiskMeasure{}), s.log_prob, alpha);
 }
 
 UpdateStats SacAgent::update() { return update(replay_.sample(config_.batch_size)); }
@@ -196,62 +169,14 @@ UpdateStats SacAgent::update(const replay::Batch& b) {
   }
   ++updates_;
 
-  stats.values = {stats.loss, stats.grad_norm};
-  if (critics_[0]->has_auxiliary()) stats.values.push_back(stats.auxiliary_loss);
-  if (paper_) stats.values.push_back(value_loss);
-  stats.values.push_back(actor_loss.item<double>());
-  stats.values.push_back(alpha);
-  stats.values.push_back(-log_prob.mean().item<double>());
-  for (double v : value_summary(first.values)) stats.values.push_back(v);
-  for (double v : first.diagnostics) stats.values.push_back(v);
-  TORCH_CHECK(stats.values.size() == stat_specs_.size(), "SacAgent: the update has ", stats.values.size(),
-              " statistics but declares ", stat_specs_.size());
+  StatRow row(stat_specs_);
+  row.set("loss", stats.loss).set("grad_norm", stats.grad_norm);
+  if (critics_[0]->has_auxiliary()) row.set("aux_loss", stats.auxiliary_loss);
+  if (paper_) row.set("value_loss", value_loss);
+  row.set("actor_loss", actor_loss.item<double>()).set("alpha", alpha).set("entropy", -log_prob.mean().item<double>());
+  set_value_watch(row, first.values, first.diagnostics);
+  stats.values = row.values();
   return stats;
-}
-
-Tensor SacAgent::quantile_function(const Tensor& obs, const Tensor& actions, const Tensor& taus) {
-  torch::NoGradGuard ng;
-  const Tensor o = obs.to(torch::kFloat32);
-  const Tensor a = actions.defined() ? box_.to_unit(actions.to(torch::kFloat32)) : actor_->mean_action(o);
-  QNetwork& net = critics_[0]->online();
-  return net->head->quantile_function(net->features(critic_input(o, a)), taus.to(torch::kFloat32));
-}
-
-Tensor SacAgent::values(const Tensor& obs, const Tensor& actions) {
-  torch::NoGradGuard ng;
-  const Tensor o = obs.to(torch::kFloat32);
-  const Tensor a = actions.defined() ? box_.to_unit(actions.to(torch::kFloat32)) : actor_->mean_action(o);
-  QNetwork& net = critics_[0]->online();
-  return net->head->forward(net->features(critic_input(o, a)), heads::Pass::Act).mean;
-}
-
-Agent::CriticView SacAgent::critic_view(const Tensor& obs, const Tensor& unit_actions) {
-  const Tensor o = obs.to(torch::kFloat32);
-  Tensor a;
-  {
-    torch::NoGradGuard ng;
-    a = unit_actions.defined() ? unit_actions.to(torch::kFloat32) : actor_->mean_action(o);
-  }
-  QNetwork& net = critics_[0]->online();
-  return {net->features(critic_input(o, a)), net->head};
-}
-
-void SacAgent::save_policy(torch::serialize::OutputArchive& ar) const {
-  torch::serialize::OutputArchive actor, critic;
-  actor_->save(actor);
-  ar.write("actor", actor);
-  critics_[0]->save_online(critic);
-  ar.write("critic", critic);
-}
-
-void SacAgent::load_policy(torch::serialize::InputArchive& ar) {
-  torch::serialize::InputArchive actor, critic;
-  ar.read("actor", actor);
-  actor_->load(actor);
-  // best.pt (save_policy) names critic 1 "critic"; a full checkpoint (save, latest.pt)
-  // "critic1". Both hold its online network under "online".
-  if (!ar.try_read("critic", critic)) ar.read("critic1", critic);
-  critics_[0]->load_online(critic);
 }
 
 void SacAgent::save(torch::serialize::OutputArchive& ar) const {

@@ -20,11 +20,6 @@ namespace {
 
 [[noreturn]] void fail(const std::string& msg) { throw ConfigError(msg); }
 
-const char* scale_map_name(distributions::ScaleMap m) {
-  if (m == distributions::ScaleMap::Softplus) return "softplus";
-  if (m == distributions::ScaleMap::Bounded) return "bounded";
-  return "exp";
-}
 
 std::string type_name(const toml::node& n) {
   switch (n.type()) {
@@ -49,6 +44,7 @@ class Section {
     return t_ ? t_->get(key) : nullptr;
   }
   std::string key(const std::string& k) const { return name_ + "." + k; }
+  bool present(const std::string& k) const { return t_ && t_->contains(k); }
 
   void str(const std::string& k, std::string& out, const std::vector<std::string>& allowed = {}) {
     const toml::node* n = get(k);
@@ -332,6 +328,54 @@ const toml::table* section(const toml::table& root, const char* name) {
   return n->as_table();
 }
 
+// Reads a head's own keys (heads::OptionKey) from [head] into its options struct.
+void read_option_keys(Section& s, heads::HeadOptions& options, const std::vector<heads::OptionKey>& keys) {
+  using T = heads::OptionKey::Type;
+  for (const auto& k : keys) {
+    if (!s.present(k.name)) {
+      s.get(k.name);  // seen
+      continue;
+    }
+    switch (k.type) {
+      case T::Number: {
+        double v = std::get<double>(k.get(options));
+        s.number(k.name, v, k.lo, k.hi, k.lo_open, k.hi_open);
+        k.set(options, v);
+        break;
+      }
+      case T::Integer: {
+        int64_t v = std::get<int64_t>(k.get(options));
+        s.integer(k.name, v, static_cast<int64_t>(k.lo), static_cast<int64_t>(k.hi));
+        k.set(options, v);
+        break;
+      }
+      case T::Boolean: {
+        bool v = std::get<bool>(k.get(options));
+        s.boolean(k.name, v);
+        k.set(options, v);
+        break;
+      }
+      case T::String: {
+        std::string v = std::get<std::string>(k.get(options));
+        s.str(k.name, v, k.choices);
+        k.set(options, v);
+        break;
+      }
+    }
+  }
+}
+
+// The registered heads for which `has` holds, as "a, b and c".
+std::string kinds_with(bool (*has)(const heads::HeadKind&)) {
+  std::vector<std::string> names;
+  for (const heads::HeadKind* k : heads::head_registry()) {
+    if (has(*k)) names.push_back(k->name);
+  }
+  std::string out;
+  for (size_t i = 0; i < names.size(); ++i) out += (i == 0 ? "" : i + 1 == names.size() ? " and " : ", ") + names[i];
+  return out;
+}
+
 void apply_override(toml::table& root, const std::string& ov) {
   const auto eq = ov.find('=');
   const auto dot = ov.find('.');
@@ -428,6 +472,9 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     if (e.epsilon_min > e.epsilon_start) fail("exploration.epsilon_min must be <= exploration.epsilon_start");
   }
   {
+    // [head]: the keys every head has, then those of head.kind's own options (declared by
+    // the head, heads/head.h HeadKind). Another head's key is accepted only at its default
+    // (config.toml files once listed every head's keys).
     Section s(section(root, "head"), "head");
     auto& h = c.head;
     s.str("kind", h.kind, heads::head_kinds());
@@ -437,76 +484,47 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.str("mean", h.mean, {"default", "exact", "quantiles"});
     s.number("huber_kappa", h.huber_kappa, 0, 1e12, true);
     s.integer("embedding_dim", h.embedding_dim, 1, 1 << 16);
-    s.integer("mean_fractions", h.mean_fractions, 1, 1 << 16);
-    s.number("fraction_lr", h.fraction_lr, 0, 1, true);
-    s.number("initial_spread", h.initial_spread, 0, 1e6);
-    s.number("min_fraction_width", h.min_fraction_width, 0, 1, false, true);
-    s.number("min_bin_width", h.spline.min_bin_width, 0, 1, true, true);
-    s.number("min_bin_height", h.spline.min_bin_height, 0, 1, true, true);
-    s.number("min_derivative", h.spline.min_derivative, 0, 1e6);
-    s.number("boundary_derivative", h.spline.boundary_derivative, 0, 1e6, true);
-    s.integer("quadrature_order", h.spline.quadrature_order, 1, 64);
-    std::string scale_map = scale_map_name(h.spline.scale_map);
-    s.str("scale_map", scale_map, {"exp", "softplus", "bounded"});
-    h.spline.scale_map = scale_map == "softplus"  ? distributions::ScaleMap::Softplus
-                         : scale_map == "bounded" ? distributions::ScaleMap::Bounded
-                                                  : distributions::ScaleMap::Exp;
-    s.number("max_range", h.spline.max_range, 0, 1e12);
-    s.number("alpha_lr_scale", h.alpha_lr_scale, 0, 1, true);
-    std::string dscale = h.spline.derivative_scale == distributions::DerivativeScale::Absolute ? "absolute" : "range";
-    s.str("derivative_scale", dscale, {"range", "absolute"});
-    h.spline.derivative_scale =
-        dscale == "absolute" ? distributions::DerivativeScale::Absolute : distributions::DerivativeScale::Range;
-    s.boolean("float64", h.float64);
-    s.str("shift", h.shift, {"start", "mean"});
+    const heads::HeadKind& kind = heads::head_kind(h.kind);
+    if (kind.defaults) {
+      std::shared_ptr<heads::HeadOptions> options = kind.defaults();
+      read_option_keys(s, *options, kind.keys);
+      h.options = options;
+    }
+    for (const heads::HeadKind* other : heads::head_registry()) {
+      if (other == &kind || !other->defaults) continue;
+      std::shared_ptr<heads::HeadOptions> theirs = other->defaults();
+      const std::shared_ptr<heads::HeadOptions> defaults = other->defaults();
+      for (const auto& k : other->keys) {
+        bool ours = false;
+        for (const auto& mine : kind.keys) ours |= mine.name == k.name;
+        if (ours || !s.present(k.name)) continue;
+        read_option_keys(s, *theirs, {k});
+        if (k.get(*theirs) != k.get(*defaults)) {
+          std::string owners;
+          for (const heads::HeadKind* o : heads::head_registry()) {
+            for (const auto& ok : o->keys) {
+              if (ok.name == k.name) owners += (owners.empty() ? "" : " and ") + o->name;
+            }
+          }
+          fail("head." + k.name + " is available for " + owners + " only (head.kind = \"" + h.kind + "\")");
+        }
+      }
+    }
     s.finish();
-    if (h.spline.derivative_scale != distributions::DerivativeScale::Range && h.kind != "spl") {
-      fail("head.derivative_scale is available for spl only (head.kind = \"" + h.kind + "\")");
+    if (h.mean == "exact" && !kind.exact_mean) {
+      fail("head.mean = \"exact\" is available for " + kinds_with([](const heads::HeadKind& k) { return k.exact_mean; }) +
+           " only (head.kind = \"" + h.kind + "\")");
     }
-    if (h.shift != "start" && h.kind != "spl") fail("head.shift is available for spl only (head.kind = \"" + h.kind + "\")");
-    if (h.float64 && h.kind != "spl") fail("head.float64 is available for spl only (head.kind = \"" + h.kind + "\")");
-    if (h.spline.scale_map != distributions::ScaleMap::Exp && h.kind != "spl") {
-      fail("head.scale_map is available for spl only (head.kind = \"" + h.kind + "\")");
-    }
-    if (h.spline.max_range != 0 && h.spline.scale_map != distributions::ScaleMap::Bounded) {
-      fail("head.max_range is used only with head.scale_map = \"bounded\" (head.scale_map = \"" +
-           std::string(scale_map_name(h.spline.scale_map)) + "\")");
-    }
-    if (h.spline.scale_map == distributions::ScaleMap::Bounded && h.spline.max_range != 0 && !(h.spline.max_range > 1)) {
-      fail("head.max_range must be > 1 (the largest range q(1) - q(0), in units of the return), or 0 to take it "
-           "from the task's value bounds; got " + [&] {
-             std::ostringstream m;
-             m << h.spline.max_range;
-             return m.str();
-           }());
-    }
-    if (h.alpha_lr_scale != 1.0 && h.kind != "spl") {
-      fail("head.alpha_lr_scale is available for spl only (head.kind = \"" + h.kind + "\")");
-    }
-    if (h.kind == "spl") {
-      if (h.spline.min_bin_width * h.num_bins >= 1) fail("head.min_bin_width * head.num_bins must be < 1");
-      if (h.spline.min_bin_height * h.num_bins >= 1) fail("head.min_bin_height * head.num_bins must be < 1");
-    }
-    if (h.kind == "fqf" && h.num_quantiles < 2) fail("head.num_quantiles must be >= 2 for fqf");
-    if (h.min_fraction_width > 0 && h.kind != "fqf") {
-      fail("head.min_fraction_width is available for fqf only (head.kind = \"" + h.kind + "\")");
-    }
-    if (h.min_fraction_width * h.num_quantiles >= 1) fail("head.min_fraction_width * head.num_quantiles must be < 1");
-    if (h.initial_spread > 0 && h.kind != "ndqfn") {
-      fail("head.initial_spread is available for ndqfn only (head.kind = \"" + h.kind + "\")");
-    }
-    if (h.mean == "exact" && h.kind != "spl" && h.kind != "ndqfn") {
-      fail("head.mean = \"exact\" is available for spl and ndqfn only (head.kind = \"" + h.kind + "\")");
-    }
-    if (h.mean == "quantiles" && h.kind != "spl" && h.kind != "ndqfn" && h.kind != "qr" && h.kind != "ncqr") {
-      fail("head.mean = \"quantiles\" is available for spl, ndqfn, qr and ncqr only (head.kind = \"" + h.kind +
-           "\")");
+    if (h.mean == "quantiles" && !kind.midpoint_mean) {
+      fail("head.mean = \"quantiles\" is available for " +
+           kinds_with([](const heads::HeadKind& k) { return k.midpoint_mean; }) + " only (head.kind = \"" + h.kind + "\")");
     }
     const std::string& risk = c.run.agent == "ddpg" ? c.ddpg.risk : c.run.agent == "sac" ? c.sac.risk : c.agent.risk;
-    if (risk != "mean" && h.kind == "expected") {
-      fail("agent.risk = \"" + risk + "\" needs a return distribution; head.kind = \"expected\" has only a mean");
+    if (risk != "mean" && !kind.distribution) {
+      fail("agent.risk = \"" + risk + "\" needs a return distribution; head.kind = \"" + h.kind + "\" has only a mean");
     }
     try {
+      if (kind.validate) kind.validate(h);
       heads::resolve_fractions(h);
     } catch (const std::invalid_argument& e) {
       fail(e.what());
@@ -574,22 +592,18 @@ std::string to_toml(const RunConfig& c) {
                                           {"random_steps", e.random_steps},
                                           {"eval_epsilon", e.eval_epsilon}});
   const auto& h = c.head;
-  root.insert("head", toml::table{{"kind", h.kind}, {"num_quantiles", h.num_quantiles}, {"num_bins", h.num_bins},
-                                   {"fractions", h.fractions}, {"mean", h.mean}, {"huber_kappa", h.huber_kappa},
-                                   {"embedding_dim", h.embedding_dim}, {"mean_fractions", h.mean_fractions},
-                                   {"fraction_lr", h.fraction_lr}, {"initial_spread", h.initial_spread},
-                                   {"min_fraction_width", h.min_fraction_width},
-                                   {"min_bin_width", h.spline.min_bin_width},
-                                   {"min_bin_height", h.spline.min_bin_height},
-                                   {"min_derivative", h.spline.min_derivative},
-                                   {"boundary_derivative", h.spline.boundary_derivative},
-                                   {"quadrature_order", h.spline.quadrature_order},
-                                   {"scale_map", scale_map_name(h.spline.scale_map)},
-                                   {"max_range", h.spline.max_range}, {"alpha_lr_scale", h.alpha_lr_scale},
-                                   {"derivative_scale", h.spline.derivative_scale == distributions::DerivativeScale::Absolute
-                                                            ? "absolute"
-                                                            : "range"},
-                                   {"float64", h.float64}, {"shift", h.shift}});
+  toml::table head{{"kind", h.kind}, {"num_quantiles", h.num_quantiles}, {"num_bins", h.num_bins},
+                   {"fractions", h.fractions}, {"mean", h.mean}, {"huber_kappa", h.huber_kappa},
+                   {"embedding_dim", h.embedding_dim}};
+  const heads::HeadKind& kind = heads::head_kind(h.kind);
+  if (kind.defaults) {
+    const std::shared_ptr<heads::HeadOptions> defaults = kind.defaults();
+    const heads::HeadOptions& o = h.options ? *h.options : *defaults;
+    for (const auto& k : kind.keys) {
+      std::visit([&](const auto& v) { head.insert(k.name, v); }, k.get(o));
+    }
+  }
+  root.insert("head", head);
   std::ostringstream out;
   out << "# Resolved configuration written by splinerl train.\n" << root << "\n";
   return out.str();

@@ -36,5 +36,16 @@ class ExpectedHead : public HeadImpl {
 };
 
 }  // namespace
-Head make_expected(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<ExpectedHead>(c, f, a); }
+const HeadKind& expected_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "expected";
+    h.summary = "plain DQN/DDPG/SAC: one expected value per action, the Huber loss";
+    h.row_wise = true;
+    h.distribution = false;
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<ExpectedHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

@@ -4,7 +4,7 @@
 // Algorithm 2 line 14) and its own RMSProp optimizer (lr 2.5e-9, Appendix A.2); the
 // quantile network never sends gradient into P, and P sees the features detached.
 #include "cosine_embedding.h"
-#include "splinerl/heads/head.h"
+#include "splinerl/heads/fqf.h"
 #include "splinerl/losses/losses.h"
 
 #include <algorithm>
@@ -21,7 +21,7 @@ class FqfHead : public HeadImpl {
   // [B, N+1] fractions with tau_0 = 0 and tau_N = 1 exactly.
   torch::Tensor propose(const torch::Tensor& x) {
     torch::Tensor p = torch::softmax(proposal_->forward(x.detach()), -1);
-    const double m = config_.min_fraction_width;
+    const double m = config_.options_of<FqfOptions>().min_fraction_width;
     if (m > 0) p = m + (1.0 - m * static_cast<double>(config_.num_quantiles)) * p;
     torch::Tensor inner = p.cumsum(-1).narrow(-1, 0, config_.num_quantiles - 1);
     return torch::cat({torch::zeros({x.size(0), 1}, x.options()), inner, torch::ones({x.size(0), 1}, x.options())}, -1);
@@ -62,7 +62,7 @@ class FqfHead : public HeadImpl {
     return r.values.gather(-1, idx.unsqueeze(1).expand({B, num_actions_, T}));
   }
   std::vector<torch::Tensor> auxiliary_parameters() override { return proposal_->parameters(); }
-  double auxiliary_lr() const override { return config_.fraction_lr; }
+  double auxiliary_lr() const override { return config_.options_of<FqfOptions>().fraction_lr; }
   torch::Tensor auxiliary_loss(const torch::Tensor& x, const torch::Tensor& actions,
                                const ReturnSamples& train) override {
     const int64_t N = config_.num_quantiles;
@@ -84,5 +84,29 @@ class FqfHead : public HeadImpl {
 };
 
 }  // namespace
-Head make_fqf(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<FqfHead>(c, f, a); }
+const HeadKind& fqf_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "fqf";
+    h.summary = "FQF (Yang et al. 2019): quantiles at fractions a proposal network chooses";
+    h.own_fractions = Fractions::Proposed;
+    h.keys = {number_key<FqfOptions>("fraction_lr", "RMSProp learning rate of the fraction proposal network (A.2)", 0, 1,
+                                     [](FqfOptions& o) -> double& { return o.fraction_lr; }, true),
+              number_key<FqfOptions>("min_fraction_width",
+                                     "the smallest width of a proposed fraction (0: FQF as published)", 0, 1,
+                                     [](FqfOptions& o) -> double& { return o.min_fraction_width; }, false, true)};
+    h.defaults = [] { return std::make_shared<FqfOptions>(); };
+    h.validate = [](const HeadConfig& c) {
+      if (c.num_quantiles < 2) throw std::invalid_argument("head.num_quantiles must be >= 2 for fqf");
+      const FqfOptions& o = c.options_of<FqfOptions>();
+      if (!(o.fraction_lr > 0)) throw std::invalid_argument("head.fraction_lr must be > 0");
+      if (o.min_fraction_width * c.num_quantiles >= 1) {
+        throw std::invalid_argument("head.min_fraction_width * head.num_quantiles must be < 1");
+      }
+    };
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<FqfHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

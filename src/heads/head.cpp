@@ -79,8 +79,10 @@ Tensor uniform_taus(int64_t n, torch::TensorOptions options) {
   return (torch::arange(n, options) + 0.5) / static_cast<double>(n);
 }
 
-Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::TensorOptions options) {
-  if (regime == Fractions::Random) return torch::rand({batch, n}, options);
+Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::TensorOptions options, const at::Generator& gen) {
+  if (regime == Fractions::Random) {
+    return gen.defined() ? torch::rand({batch, n}, gen, options) : torch::rand({batch, n}, options);
+  }
   return uniform_taus(n, options).unsqueeze(0);
 }
 
@@ -91,36 +93,35 @@ Tensor step_quantile_function(const Tensor& values, const Tensor& q) {
 }
 
 Fractions resolve_fractions(const HeadConfig& c) {
-  Fractions own = Fractions::Uniform;
-  if (c.kind == "iqn" || c.kind == "ndqfn") own = Fractions::Random;
-  if (c.kind == "fqf") own = Fractions::Proposed;
-  if (c.fractions == "default") return own;
+  const HeadKind& k = head_kind(c.kind);
+  if (c.fractions == "default") return k.own_fractions;
   if (c.fractions == "uniform" || c.fractions == "random") {
     const Fractions f = c.fractions == "uniform" ? Fractions::Uniform : Fractions::Random;
-    const bool continuous = c.kind == "iqn" || c.kind == "ndqfn" || c.kind == "spl";
-    if (!continuous && f != own) {
-      throw std::invalid_argument("head.fractions = \"" + c.fractions + "\" is not available for head '" +
-                                  c.kind + "' (it outputs a fixed set of quantiles; use \"default\")");
+    if (!k.any_fractions && f != k.own_fractions) {
+      throw std::invalid_argument("head.fractions = \"" + c.fractions + "\" is not available for head '" + c.kind +
+                                  "' (it outputs a fixed set of quantiles; use \"default\")");
     }
     return f;
   }
-  throw std::invalid_argument("head.fractions must be one of default, uniform, random; got \"" +
-                              c.fractions + "\"");
+  throw std::invalid_argument("head.fractions must be one of default, uniform, random; got \"" + c.fractions + "\"");
 }
 
-// Factories defined in the head files.
-Head make_expected(const HeadConfig&, int64_t, int64_t);
-Head make_qr(const HeadConfig&, int64_t, int64_t);
-Head make_iqn(const HeadConfig&, int64_t, int64_t);
-Head make_fqf(const HeadConfig&, int64_t, int64_t);
-Head make_ncqr(const HeadConfig&, int64_t, int64_t);
-Head make_mm(const HeadConfig&, int64_t, int64_t);
-Head make_ndqfn(const HeadConfig&, int64_t, int64_t);
-Head make_spl(const HeadConfig&, int64_t, int64_t);
+const HeadKind& head_kind(const std::string& name) {
+  for (const HeadKind* k : head_registry()) {
+    if (k->name == name) return *k;
+  }
+  std::string known;
+  for (const auto& k : head_kinds()) known += (known.empty() ? "" : ", ") + k;
+  throw std::invalid_argument("head.kind \"" + name + "\" is unknown (known: " + known + ")");
+}
 
 const std::vector<std::string>& head_kinds() {
-  static const std::vector<std::string> k = {"expected", "qr", "iqn", "fqf", "ncqr", "mm", "ndqfn", "spl"};
-  return k;
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (const HeadKind* k : head_registry()) n.push_back(k->name);
+    return n;
+  }();
+  return names;
 }
 
 Head make_head(const HeadConfig& c, int64_t feature_dim, int64_t num_actions) {
@@ -132,28 +133,10 @@ Head make_head(const HeadConfig& c, int64_t feature_dim, int64_t num_actions) {
   }
   if (!(c.huber_kappa > 0)) throw std::invalid_argument("head.huber_kappa must be > 0");
   if (c.embedding_dim < 1) throw std::invalid_argument("head.embedding_dim must be >= 1");
-  if (c.mean_fractions < 1) throw std::invalid_argument("head.mean_fractions must be >= 1");
-  if (!(c.fraction_lr > 0)) throw std::invalid_argument("head.fraction_lr must be > 0");
-  if (c.kind == "fqf" && c.num_quantiles < 2) throw std::invalid_argument("head.num_quantiles must be >= 2 for fqf");
-  if (c.kind == "spl") {
-    try {
-      c.spline.validate(c.num_bins);
-    } catch (const c10::Error& e) {
-      throw std::invalid_argument(std::string("head.") + e.what_without_backtrace());
-    }
-  }
+  const HeadKind& k = head_kind(c.kind);
+  if (k.validate) k.validate(c);
   resolve_fractions(c);
-  if (c.kind == "expected") return make_expected(c, feature_dim, num_actions);
-  if (c.kind == "qr") return make_qr(c, feature_dim, num_actions);
-  if (c.kind == "iqn") return make_iqn(c, feature_dim, num_actions);
-  if (c.kind == "fqf") return make_fqf(c, feature_dim, num_actions);
-  if (c.kind == "ncqr") return make_ncqr(c, feature_dim, num_actions);
-  if (c.kind == "mm") return make_mm(c, feature_dim, num_actions);
-  if (c.kind == "ndqfn") return make_ndqfn(c, feature_dim, num_actions);
-  if (c.kind == "spl") return make_spl(c, feature_dim, num_actions);
-  std::string known;
-  for (const auto& k : head_kinds()) known += (known.empty() ? "" : ", ") + k;
-  throw std::invalid_argument("head.kind \"" + c.kind + "\" is unknown (known: " + known + ")");
+  return k.make(c, feature_dim, num_actions);
 }
 
 }  // namespace splinerl::heads

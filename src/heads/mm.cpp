@@ -36,5 +36,15 @@ class MmHead : public HeadImpl {
 };
 
 }  // namespace
-Head make_mm(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<MmHead>(c, f, a); }
+const HeadKind& mm_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "mm";
+    h.summary = "MM-DQN (Nguyen et al. 2021): N samples, the MMD loss with the unrectified kernel, Eq. 9";
+    h.row_wise = true;
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<MmHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

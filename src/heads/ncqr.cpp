@@ -149,5 +149,16 @@ class NcqrHead : public HeadImpl {
 };
 
 }  // namespace
-Head make_ncqr(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<NcqrHead>(c, f, a); }
+const HeadKind& ncqr_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "ncqr";
+    h.summary = "NC-QR-DQN (Zhou et al. 2020): non-crossing quantiles, Eq. 8";
+    h.row_wise = true;
+    h.midpoint_mean = true;
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<NcqrHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

@@ -4,7 +4,7 @@
 // fractions drawn from U[0, 1] (or uniform midpoints, NDQFN-uni). The mean used for
 // acting is the exact integral of the piecewise-linear function (trapezoids), or with
 // head.mean = "quantiles" the average at the N uniform midpoints.
-#include "splinerl/heads/head.h"
+#include "splinerl/heads/ndqfn.h"
 #include "splinerl/losses/losses.h"
 
 #include "ndqfn_kernels.h"
@@ -95,10 +95,10 @@ class NdqfnHead : public HeadImpl {
  public:
   NdqfnHead(const HeadConfig& c, int64_t f, int64_t a) : HeadImpl(c, f, a), regime_(resolve_fractions(c)) {
     out_ = register_module("out", torch::nn::Linear(f, a * (c.num_bins + 1)));
-    if (c.initial_spread > 0) {
-      // softplus(b) = spread / K for every increment (see HeadConfig::initial_spread).
+    if (c.options_of<NdqfnOptions>().initial_spread > 0) {
+      // softplus(b) = spread / K for every increment (see NdqfnOptions::initial_spread).
       torch::NoGradGuard ng;
-      const double inc = c.initial_spread / c.num_bins;
+      const double inc = c.options_of<NdqfnOptions>().initial_spread / c.num_bins;
       const double b = inc > 20 ? inc : std::log(std::expm1(inc));
       out_->bias.view({a, c.num_bins + 1}).narrow(1, 1, c.num_bins).fill_(b);
     }
@@ -200,7 +200,7 @@ class NdqfnHead : public HeadImpl {
     const torch::Tensor y = knots_fused(o3);
     if (pass == Pass::Train) r.diagnostics = base_and_spread(y);
     if (pass != Pass::Act) {
-      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
+      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options(), generator_);
       const bool need_grad = torch::autograd::GradMode::is_enabled() && o.requires_grad();
       torch::Tensor lo, frac;
       r.values = interpolate_fused(y, r.taus, need_grad ? &lo : nullptr, need_grad ? &frac : nullptr);
@@ -257,7 +257,7 @@ class NdqfnHead : public HeadImpl {
   // The reference's values and mean from knots y (r.diagnostics already set).
   void from_knots(const torch::Tensor& y, const torch::Tensor& x, Pass pass, ReturnSamples& r) {
     if (pass != Pass::Act) {
-      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
+      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options(), generator_);
       r.values = interpolate(y, r.taus);
     }
     if (pass != Pass::Train) {
@@ -281,5 +281,22 @@ class NdqfnHead : public HeadImpl {
 };
 
 }  // namespace
-Head make_ndqfn(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<NdqfnHead>(c, f, a); }
+const HeadKind& ndqfn_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "ndqfn";
+    h.summary = "NDQFN (Zhou et al. 2021): a baseline and K non-negative increments, linear in between";
+    h.own_fractions = Fractions::Random;
+    h.any_fractions = true;
+    h.exact_mean = true;
+    h.midpoint_mean = true;
+    h.keys = {number_key<NdqfnOptions>("initial_spread",
+                                       "when > 0, the untrained quantile function's rise over [0, 1] for zero features",
+                                       0, 1e6, [](NdqfnOptions& o) -> double& { return o.initial_spread; })};
+    h.defaults = [] { return std::make_shared<NdqfnOptions>(); };
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<NdqfnHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

@@ -31,5 +31,16 @@ class QrHead : public HeadImpl {
 };
 
 }  // namespace
-Head make_qr(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<QrHead>(c, f, a); }
+const HeadKind& qr_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "qr";
+    h.summary = "QR-DQN (Dabney et al. 2018b): N quantiles at the fixed midpoints, Eq. 5-7";
+    h.row_wise = true;
+    h.midpoint_mean = true;
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<QrHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

@@ -17,8 +17,10 @@
 #include <cmath>
 #include <mutex>
 #include <optional>
+#include <sstream>
+#include <stdexcept>
 
-#include "splinerl/heads/head.h"
+#include "splinerl/heads/spl.h"
 #include "splinerl/losses/losses.h"
 
 namespace splinerl::heads {
@@ -49,9 +51,9 @@ class SplHead : public HeadImpl, public SplineView {
     w.narrow(1, 3 * K - 1, 2).copy_(scale->weight.view({a, 2, f}));
     b.narrow(1, 0, 3 * K - 1).copy_(knots->bias.view({a, 3 * K - 1}));
     b.narrow(1, 3 * K - 1, 2).copy_(scale->bias.view({a, 2}));
-    if (c.alpha_lr_scale != 1.0) {
+    if (c.options_of<SplOptions>().alpha_lr_scale != 1.0) {
       // head.alpha_lr_scale = g: the raw output a = alpha / g starts at the paper's alpha / g.
-      const double g = c.alpha_lr_scale;
+      const double g = c.options_of<SplOptions>().alpha_lr_scale;
       w.narrow(1, 3 * K - 1, 1).div_(g);
       b.narrow(1, 3 * K - 1, 1).div_(g);
       alpha_gain_ = torch::ones({P});
@@ -66,7 +68,7 @@ class SplHead : public HeadImpl, public SplineView {
     torch::Tensor v = out_->forward(x).view({x.size(0), num_actions_, 3 * K + 1});
     return alpha_gain_.defined() ? v * alpha_gain_.to(v.scalar_type()) : v;
   }
-  const distributions::SplineOptions& spline_options() const override { return config_.spline; }
+  const distributions::SplineOptions& spline_options() const override { return opts().spline; }
   // With `diagnostics`, also writes alpha_mean, alpha_max and beta_mean of the batch into it.
   // With `cvar`, also the lower-tail CVaR at that level (closed form, spline.h).
   sd::SplineQuantiles evaluate(const torch::Tensor& x, torch::Tensor tau, bool mean,
@@ -83,17 +85,17 @@ class SplHead : public HeadImpl, public SplineView {
     sd::SplineQuery q = query_;
     q.mean = mean;
     q.cvar_alpha = cvar;
-    if (config_.float64) {
+    if (opts().float64) {
       v = v.to(torch::kDouble);
       tau = tau.to(torch::kDouble);
     }
-    if (config_.shift != "mean") return sd::spline_quantiles_packed(v, tau, config_.spline, q);
+    if (opts().shift != "mean") return sd::spline_quantiles_packed(v, tau, opts().spline, q);
     // head.shift = "mean": the spline with shift 0, then moved so that its mean is beta.
     const int64_t P = 3 * K + 1;
     torch::Tensor beta = v.narrow(-1, P - 1, 1);                                   // [B, A, 1]
     torch::Tensor v0 = torch::cat({v.narrow(-1, 0, P - 1), torch::zeros_like(beta)}, -1);
     q.mean = true;
-    sd::SplineQuantiles s = sd::spline_quantiles_packed(v0, tau, config_.spline, q);
+    sd::SplineQuantiles s = sd::spline_quantiles_packed(v0, tau, opts().spline, q);
     torch::Tensor offset = beta - s.mean.unsqueeze(-1);                             // [B, A, 1]
     s.quantiles = s.quantiles + offset;
     s.mean = beta.squeeze(-1);
@@ -150,7 +152,7 @@ class SplHead : public HeadImpl, public SplineView {
       r.taus = uniform_;
       query = uniform_query_;  // [N]
     } else {
-      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options());
+      r.taus = training_taus(regime_, x.size(0), config_.num_quantiles, x.options(), generator_);
       query = r.taus.unsqueeze(1);  // [B, 1, N]
     }
     auto s = evaluate(x, query, pass != Pass::Train && !midpoint_mean,
@@ -205,6 +207,7 @@ class SplHead : public HeadImpl, public SplineView {
   }
 
  private:
+  const SplOptions& opts() const { return config_.options_of<SplOptions>(); }
   Fractions regime_;
   torch::nn::Linear out_{nullptr};
   torch::Tensor alpha_gain_;  // head.alpha_lr_scale != 1: [3K + 1] ones with g at alpha's place
@@ -213,5 +216,99 @@ class SplHead : public HeadImpl, public SplineView {
 };
 
 }  // namespace
-Head make_spl(const HeadConfig& c, int64_t f, int64_t a) { return std::make_shared<SplHead>(c, f, a); }
+static const char* scale_map_name(sd::ScaleMap m) {
+  return m == sd::ScaleMap::Softplus ? "softplus" : m == sd::ScaleMap::Bounded ? "bounded" : "exp";
+}
+
+const HeadKind& spl_head_kind() {
+  static const HeadKind k = [] {
+    HeadKind h;
+    h.name = "spl";
+    h.summary = "SPL-DQN: a monotonic rational-quadratic spline quantile function, Eq. 10-13";
+    h.any_fractions = true;
+    h.row_wise = true;  // at uniform fractions
+    h.exact_mean = true;
+    h.midpoint_mean = true;
+    using O = SplOptions;
+    h.keys = {
+        number_key<O>("min_bin_width", "smallest normalized bin width (widths m + (1 - K m) softmax)", 0, 1,
+                      [](O& o) -> double& { return o.spline.min_bin_width; }, true, true),
+        number_key<O>("min_bin_height", "smallest normalized bin height", 0, 1,
+                      [](O& o) -> double& { return o.spline.min_bin_height; }, true, true),
+        number_key<O>("min_derivative", "added to softplus of the inner derivative logits", 0, 1e6,
+                      [](O& o) -> double& { return o.spline.min_derivative; }),
+        number_key<O>("boundary_derivative", "the fixed end slopes d_0 = d_K (Section 3.1)", 0, 1e6,
+                      [](O& o) -> double& { return o.spline.boundary_derivative; }, true),
+        integer_key<O>("quadrature_order", "Gauss-Legendre nodes for the bin a CVaR level cuts", 1, 64,
+                       [](O& o) -> int& { return o.spline.quadrature_order; }),
+        string_key<O>(
+            "scale_map", "alpha -> the range: exp (Eq. 13), softplus, or bounded (R sigmoid(alpha - log(R - 1)))",
+            {"exp", "softplus", "bounded"}, [](const O& o) { return scale_map_name(o.spline.scale_map); },
+            [](O& o, const std::string& v) {
+              o.spline.scale_map = v == "softplus" ? sd::ScaleMap::Softplus : v == "bounded" ? sd::ScaleMap::Bounded
+                                                                                              : sd::ScaleMap::Exp;
+            }),
+        number_key<O>("max_range", "the bounded map's largest range R; 0: the task's value bound", 0, 1e12,
+                      [](O& o) -> double& { return o.spline.max_range; }),
+        string_key<O>(
+            "derivative_scale", "what the derivative logits are derivatives of: range (the unit square's) or absolute",
+            {"range", "absolute"},
+            [](const O& o) { return o.spline.derivative_scale == sd::DerivativeScale::Absolute ? "absolute" : "range"; },
+            [](O& o, const std::string& v) {
+              o.spline.derivative_scale = v == "absolute" ? sd::DerivativeScale::Absolute : sd::DerivativeScale::Range;
+            }),
+        boolean_key<O>("float64", "the spline's outputs and the loss in float64", [](O& o) -> bool& { return o.float64; }),
+        string_key<O>("shift", "beta: start (q(0), Eq. 13) or mean", {"start", "mean"},
+                      [](const O& o) { return o.shift; }, [](O& o, const std::string& v) { o.shift = v; }),
+        number_key<O>("alpha_lr_scale", "alpha's learning rate relative to the network's (1: the paper's)", 0, 1,
+                      [](O& o) -> double& { return o.alpha_lr_scale; }, true),
+    };
+    h.defaults = [] { return std::make_shared<SplOptions>(); };
+    h.validate = [](const HeadConfig& c) {
+      const SplOptions& o = c.options_of<SplOptions>();
+      if (o.spline.min_bin_width * c.num_bins >= 1) {
+        throw std::invalid_argument("head.min_bin_width * head.num_bins must be < 1");
+      }
+      if (o.spline.min_bin_height * c.num_bins >= 1) {
+        throw std::invalid_argument("head.min_bin_height * head.num_bins must be < 1");
+      }
+      if (o.spline.max_range != 0 && o.spline.scale_map != sd::ScaleMap::Bounded) {
+        throw std::invalid_argument(std::string("head.max_range is used only with head.scale_map = \"bounded\" "
+                                                "(head.scale_map = \"") + scale_map_name(o.spline.scale_map) + "\")");
+      }
+      if (o.spline.scale_map == sd::ScaleMap::Bounded && o.spline.max_range != 0 && !(o.spline.max_range > 1)) {
+        std::ostringstream m;
+        m << "head.max_range must be > 1 (the largest range q(1) - q(0), in units of the return), or 0 to take it "
+             "from the task's value bounds; got "
+          << o.spline.max_range;
+        throw std::invalid_argument(m.str());
+      }
+      if (o.spline.scale_map == sd::ScaleMap::Bounded && o.spline.max_range == 0) return;  // filled in for the task
+      try {
+        o.spline.validate(c.num_bins);
+      } catch (const c10::Error& e) {
+        throw std::invalid_argument(std::string("head.") + e.what_without_backtrace());
+      }
+    };
+    h.resolve = [](HeadConfig& c, const TaskValues& t) {
+      const SplOptions& o = c.options_of<SplOptions>();
+      if (o.spline.scale_map != sd::ScaleMap::Bounded || o.spline.max_range != 0) return;
+      if (!std::isfinite(t.range)) {
+        throw std::invalid_argument("head.scale_map = \"bounded\" needs head.max_range on " + t.task + ": " +
+                                    t.why_unbounded + ", so no bound can be taken from the task; set head.max_range "
+                                    "to the largest spread of returns the task allows");
+      }
+      if (!(t.range > 1)) {
+        std::ostringstream m;
+        m << "head.scale_map = \"bounded\": " << t.task << "'s value bounds allow a range of " << t.range
+          << ", and the bounded map needs more than 1; set head.max_range";
+        throw std::invalid_argument(m.str());
+      }
+      c.edit_options<SplOptions>().spline.max_range = t.range;
+    };
+    h.make = [](const HeadConfig& c, int64_t f, int64_t a) -> Head { return std::make_shared<SplHead>(c, f, a); };
+    return h;
+  }();
+  return k;
+}
 }  // namespace splinerl::heads

@@ -112,7 +112,7 @@ GaussianActorImpl::Sample GaussianActorImpl::sample(const torch::Tensor& obs) {
     Tensor ls = torch::empty({B, A}, opts);
     kernels::log_std_clamp(r_c.data_ptr<float>(), n, ls.data_ptr<float>());
     sigma = at::exp(ls);
-    eps = torch::randn_like(m_c);
+    eps = standard_normal_like(m_c);
     Tensor u = torch::empty({B, A}, opts), normal_terms = torch::empty({B, A}, opts);
     w = torch::empty({B, A}, opts);
     kernels::squashed_gaussian_terms(m_c.data_ptr<float>(), sigma.data_ptr<float>(), eps.data_ptr<float>(),
@@ -149,7 +149,7 @@ GaussianActorImpl::Sample GaussianActorImpl::sample_reference_from(const torch::
   // log sigma clamped to [-20, 2], as in Haarnoja et al.'s implementation.
   const torch::Tensor log_std = raw.clamp(-20.0, 2.0);
   const torch::Tensor std = log_std.exp();
-  const torch::Tensor eps = torch::randn_like(mu);
+  const torch::Tensor eps = standard_normal_like(mu);
   const torch::Tensor u = mu + std * eps;
   const torch::Tensor a = torch::tanh(u);
   // log N(u; mu, std) - sum log(1 - tanh(u)^2), the latter as 2 (log 2 - u - softplus(-2u)).
@@ -157,6 +157,12 @@ GaussianActorImpl::Sample GaussianActorImpl::sample_reference_from(const torch::
   const torch::Tensor log_normal = (-0.5 * eps.pow(2) - log_std - half_log_2pi).sum(-1);
   const torch::Tensor correction = (2.0 * (0.6931471805599453 - u - torch::softplus(-2.0 * u))).sum(-1);
   return {a, log_normal - correction};
+}
+
+torch::Tensor GaussianActorImpl::standard_normal_like(const torch::Tensor& t) {
+  // randn_like is randn on the default generator: the same kernel, the same bits from the
+  // same state.
+  return generator_.defined() ? torch::randn(t.sizes(), generator_, t.options()) : torch::randn_like(t);
 }
 
 torch::Tensor GaussianActorImpl::mean_action(const torch::Tensor& obs) {

@@ -1,6 +1,5 @@
 #include "splinerl/train/population.h"
 
-#include <ATen/CPUGeneratorImpl.h>
 
 #include <chrono>
 #include <exception>
@@ -96,10 +95,7 @@ namespace {
 // machine (a futex wake and a reschedule per member per update).
 class Turns {
  public:
-  Turns(size_t n, std::chrono::milliseconds slice) : members_(n), slice_(slice) {
-    switch_out(0);  // every member starts from the generator as it is now
-    for (auto& m : members_) m.generator = members_[0].generator;
-  }
+  Turns(size_t n, std::chrono::milliseconds slice) : members_(n), slice_(slice) {}
   ~Turns() {
     for (auto& m : members_) {
       if (m.stack) munmap(m.stack, kStack);
@@ -146,8 +142,8 @@ class Turns {
     members_[k].dqn = d && d->batchable() ? d : nullptr;  // decided by the configuration alone
   }
   // In member k: waits until every member still training has asked for an update, then
-  // returns k's. A member whose updates cannot be batched updates at once, on its own
-  // generator (which is the global one while it runs), and hands the turn on only once
+  // returns k's. A member whose updates cannot be batched updates at once (drawing from its
+  // agent's own generator), and hands the turn on only once
   // it has run for the slice: switching members at every update cost 3-8 % (the
   // scheduler's round trip, and the members' networks evicting one another from the
   // caches).
@@ -180,11 +176,6 @@ class Turns {
   static constexpr size_t kStack = size_t(16) << 20;  // reserved, touched as used
   // Waiting: not started; Yielded: handed the turn on between two of its own updates.
   enum class State { Waiting, Running, Asked, Yielded, Done };
-  struct Generator {
-    at::mt19937 engine;
-    c10::optional<float> next_float;
-    c10::optional<double> next_double;
-  };
   struct Member {
     State state = State::Waiting;
     bool answered = false;
@@ -192,7 +183,6 @@ class Turns {
     std::exception_ptr error;
     agents::Agent* agent = nullptr;
     agents::DqnAgent* dqn = nullptr;  // the agent when its updates batch, else nullptr
-    Generator generator;  // the global torch generator's state while this member is out
     ucontext_t context;
     void* stack = nullptr;
     void* fake_stack = nullptr;  // AddressSanitizer's, while this member is switched out
@@ -211,33 +201,10 @@ class Turns {
     Member& m = members_[k];
     if (m.state == State::Waiting || m.state == State::Yielded) m.state = State::Running;
     m.slice_end = std::chrono::steady_clock::now() + slice_;
-    switch_in(k);
     void* fake = nullptr;
     fiber_leaving(&fake, m.stack, kStack);
     swapcontext(&scheduler_, &m.context);
     fiber_arrived(fake, nullptr, nullptr);
-    switch_out(k);
-  }
-
-  // The global torch generator is each member's own while it runs: its engine and cached
-  // normal samples are swapped in and out (a copy of a few kilobytes; get_state/set_state
-  // serialize and cost far more).
-  static at::CPUGeneratorImpl& global_generator() {
-    return *at::check_generator<at::CPUGeneratorImpl>(at::detail::getDefaultCPUGenerator());
-  }
-  void switch_in(size_t k) {
-    at::Generator gen = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> g(gen.mutex());
-    const Generator& s = members_[k].generator;
-    global_generator().set_engine(s.engine);
-    global_generator().set_next_float_normal_sample(s.next_float);
-    global_generator().set_next_double_normal_sample(s.next_double);
-  }
-  void switch_out(size_t k) {
-    at::Generator gen = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> g(gen.mutex());
-    members_[k].generator = {global_generator().engine(), global_generator().next_float_normal_sample(),
-                             global_generator().next_double_normal_sample()};
   }
 
   bool everyone_asked() const {
@@ -327,6 +294,8 @@ class MemberAgent : public agents::Agent {
     return inner_->critic_view(obs, actions);
   }
   const replay::ReplayBuffer& replay_buffer() const override { return inner_->replay_buffer(); }
+  torch::Tensor generator_state() const override { return inner_->generator_state(); }
+  void set_generator_state(const torch::Tensor& state) override { inner_->set_generator_state(state); }
   void save(torch::serialize::OutputArchive& ar) const override { inner_->save(ar); }
   void load(torch::serialize::InputArchive& ar) override { inner_->load(ar); }
   void save_policy(torch::serialize::OutputArchive& ar) const override { inner_->save_policy(ar); }

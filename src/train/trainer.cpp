@@ -181,7 +181,7 @@ void save_checkpoint(const fs::path& dir, const config::RunConfig& cfg, const ag
   agent.save(agent_ar);
   ar.write("agent", agent_ar);
   ar.write("env_state", c10::IValue(env.save_state()));
-  ar.write("torch_rng", at::detail::getDefaultCPUGenerator().get_state());
+  ar.write("torch_rng", agent.generator_state());  // the agent's own torch generator
   ar.write("counters", torch::tensor({s.episode, s.total_steps}, torch::kLong));
   ar.write("stats", torch::tensor({s.running_score, s.best_running_score, s.wall_seconds, s.last_loss, s.best_eval,
                                    static_cast<double>(s.best_eval_episode), s.q_absmax},
@@ -230,8 +230,7 @@ void load_checkpoint(const fs::path& file, const config::RunConfig& cfg, agents:
     env.load_state(env_state.toStringRef());
     torch::Tensor rng, counters, stats;
     ar.read("torch_rng", rng);
-    at::Generator gen = at::detail::getDefaultCPUGenerator();
-    gen.set_state(rng);
+    agent.set_generator_state(rng);
     ar.read("counters", counters);
     ar.read("stats", stats);
     s.episode = counters[0].item<int64_t>();
@@ -372,19 +371,17 @@ EvalResult stats_of(const std::vector<double>& returns) {
 
 // An evaluation during training: `episodes` episodes of the agent's evaluation policy on
 // an env and an evaluation RNG seeded from (run seed, episode), so a resumed run repeats it
-// exactly. The default torch generator (which heads such as IQN draw their acting
-// fractions from) is restored afterwards: a run trains the same with evaluations as
-// without.
+// exactly. The agent's torch generator (anything the evaluation policy draws) is restored
+// afterwards: a run trains the same with evaluations as without.
 EvalResult evaluate_during_training(const config::RunConfig& cfg, const TrainOptions& opt, agents::Agent& agent,
                                     int64_t episode) {
-  at::Generator gen = at::detail::getDefaultCPUGenerator();
-  const torch::Tensor saved = gen.get_state();
+  const torch::Tensor saved = agent.generator_state();
   const uint64_t seed = derive_seed(derive_seed(cfg.run.seed, 30), static_cast<uint64_t>(episode));
   auto env = opt.make_env ? opt.make_env(cfg) : envs::make_env(cfg.run.env, cfg.env);
   env->seed(derive_seed(seed, 0));
   agent.seed_evaluation(derive_seed(seed, 1));
   const std::vector<double> returns = play_episodes(*env, cfg.run.eval_episodes, agent);
-  gen.set_state(saved);
+  agent.set_generator_state(saved);
   return stats_of(returns);
 }
 

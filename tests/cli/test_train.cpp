@@ -544,7 +544,7 @@ TEST(Train, ContinuousAgentsAreDeterministicAndResumeExactly) {
 TEST(Train, StabilityOptionsRunDeterministicallyAndResumeExactly) {
   const std::string stable = " --set head.scale_map=bounded --set head.alpha_lr_scale=0.25 --set agent.layer_norm=true";
   const std::string ddpg = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR +
-                           "/configs/ddpg/spl.toml --set run.env=PointReach --set agent.learning_starts=100"
+                           "/configs/ddpg/spl.toml --env PointReach --set agent.learning_starts=100"
                            " --set agent.random_steps=60 --set agent.actor_hidden=[16] --set agent.critic_hidden=[16]"
                            " --set run.checkpoint_interval=60 --set head.num_bins=4 --set head.num_quantiles=4";
   for (const auto& [name, args, whole_n, cut_n] : std::vector<std::tuple<std::string, std::string, int, int>>{
@@ -574,7 +574,8 @@ TEST(Train, StabilityOptionsRunDeterministicallyAndResumeExactly) {
            {" --set head.alpha_lr_scale=1.5", "head.alpha_lr_scale"},
            {" --set head.kind=qr --set head.alpha_lr_scale=0.5", "head.alpha_lr_scale is available for spl only"},
            {" --set head.scale_map=bounded --set agent.gamma=1", "head.scale_map = \"bounded\" needs head.max_range on CartPole"},
-           {" --set agent.layer_norm=2", "agent.layer_norm"}}) {
+           {" --set agent.layer_norm=2", "agent.layer_norm"},
+           {" --env NoSuchTask", "NoSuchTask"}}) {
     fs::path d = fresh_dir("stable_bad");
     fs::remove_all(d);
     Result r = run(cartpole + set + " --out " + d.string());

@@ -6,6 +6,7 @@
 #include "splinerl/agents/agent.h"
 #include "splinerl/config/config.h"
 #include "splinerl/envs/env.h"
+#include "splinerl/heads/spl.h"
 
 #include <stdexcept>
 #include <string>
@@ -93,18 +94,18 @@ TEST(Config, EvaluationDuringTrainingIsOffByDefaultAndSurvivesToToml) {
   // A run directory's config.toml from before these keys still parses (defaults).
   EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.eval_episodes, 10);
   EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").run.interval_unit, "episodes");
-  EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").head.shift, "start");
-  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config("[head]\nshift = \"mean\"\n"))).head.shift, "mean");
+  EXPECT_EQ(sc::parse_config("[run]\nepisodes = 5\n").head.options_of<splinerl::heads::SplOptions>().shift, "start");
+  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config("[head]\nshift = \"mean\"\n"))).head.options_of<splinerl::heads::SplOptions>().shift, "mean");
   EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config("[run]\ninterval_unit = \"steps\"\n"))).run.interval_unit, "steps");
 }
 
 TEST(Config, SplineScaleMapIsExpByDefaultAndSurvivesToToml) {
   namespace sd = splinerl::distributions;
-  EXPECT_EQ(sc::parse_config("").head.spline.scale_map, sd::ScaleMap::Exp);
+  EXPECT_EQ(sc::parse_config("").head.options_of<splinerl::heads::SplOptions>().spline.scale_map, sd::ScaleMap::Exp);
   const auto c = sc::parse_config("[head]\nkind = \"spl\"\nscale_map = \"softplus\"\n");
-  EXPECT_EQ(c.head.spline.scale_map, sd::ScaleMap::Softplus);
-  EXPECT_EQ(sc::parse_config(sc::to_toml(c)).head.spline.scale_map, sd::ScaleMap::Softplus);
-  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config(""))).head.spline.scale_map, sd::ScaleMap::Exp);
+  EXPECT_EQ(c.head.options_of<splinerl::heads::SplOptions>().spline.scale_map, sd::ScaleMap::Softplus);
+  EXPECT_EQ(sc::parse_config(sc::to_toml(c)).head.options_of<splinerl::heads::SplOptions>().spline.scale_map, sd::ScaleMap::Softplus);
+  EXPECT_EQ(sc::parse_config(sc::to_toml(sc::parse_config(""))).head.options_of<splinerl::heads::SplOptions>().spline.scale_map, sd::ScaleMap::Exp);
   // "exp" is accepted for every head (it is the default), softplus only for spl.
   EXPECT_NO_THROW(sc::parse_config("[head]\nkind = \"qr\"\nscale_map = \"exp\"\n"));
 }
@@ -175,13 +176,13 @@ TEST(Config, BoundedRangeIsTakenFromTheTaskOrRefused) {
     return sc::parse_config("", sets);
   };
   auto cartpole = splinerl::envs::make_env("CartPole");
-  EXPECT_NEAR(sa::resolve_for_task(bounded("CartPole"), *cartpole).head.spline.max_range, 100.0, 1e-9);
-  EXPECT_DOUBLE_EQ(sa::resolve_for_task(bounded("CartPole", {"head.max_range=30"}), *cartpole).head.spline.max_range,
+  EXPECT_NEAR(sa::resolve_for_task(bounded("CartPole"), *cartpole).head.options_of<splinerl::heads::SplOptions>().spline.max_range, 100.0, 1e-9);
+  EXPECT_DOUBLE_EQ(sa::resolve_for_task(bounded("CartPole", {"head.max_range=30"}), *cartpole).head.options_of<splinerl::heads::SplOptions>().spline.max_range,
                    30.0);
-  EXPECT_DOUBLE_EQ(sa::resolve_for_task(sc::parse_config(""), *cartpole).head.spline.max_range, 0.0);
+  EXPECT_DOUBLE_EQ(sa::resolve_for_task(sc::parse_config(""), *cartpole).head.options_of<splinerl::heads::SplOptions>().spline.max_range, 0.0);
   auto reach = splinerl::envs::make_env("PointReach");
   const auto ddpg = bounded("PointReach", {"run.agent=ddpg"});
-  EXPECT_NEAR(sa::resolve_for_task(ddpg, *reach).head.spline.max_range, 200.0, 1e-9);
+  EXPECT_NEAR(sa::resolve_for_task(ddpg, *reach).head.options_of<splinerl::heads::SplOptions>().spline.max_range, 200.0, 1e-9);
   auto grid = splinerl::envs::make_env("WindyGridworld");
   for (const auto& [cfg, env] : std::vector<std::pair<sc::RunConfig, splinerl::envs::Env*>>{
            {bounded("WindyGridworld", {"agent.gamma=1"}), grid.get()}, {bounded("CartPole", {"agent.gamma=1"}), cartpole.get()}}) {
@@ -193,13 +194,13 @@ TEST(Config, BoundedRangeIsTakenFromTheTaskOrRefused) {
     }
   }
   EXPECT_DOUBLE_EQ(sa::resolve_for_task(bounded("WindyGridworld", {"agent.gamma=1", "head.max_range=200"}), *grid)
-                       .head.spline.max_range,
+                       .head.options_of<splinerl::heads::SplOptions>().spline.max_range,
                    200.0);
   // Parsed and written back.
   const auto c = bounded("CartPole", {"head.max_range=42.5", "head.alpha_lr_scale=0.5", "agent.layer_norm=true"});
-  EXPECT_EQ(c.head.spline.scale_map, splinerl::distributions::ScaleMap::Bounded);
+  EXPECT_EQ(c.head.options_of<splinerl::heads::SplOptions>().spline.scale_map, splinerl::distributions::ScaleMap::Bounded);
   const auto again = sc::parse_config(sc::to_toml(c));
-  EXPECT_DOUBLE_EQ(again.head.spline.max_range, 42.5);
-  EXPECT_DOUBLE_EQ(again.head.alpha_lr_scale, 0.5);
+  EXPECT_DOUBLE_EQ(again.head.options_of<splinerl::heads::SplOptions>().spline.max_range, 42.5);
+  EXPECT_DOUBLE_EQ(again.head.options_of<splinerl::heads::SplOptions>().alpha_lr_scale, 0.5);
   EXPECT_TRUE(again.agent.layer_norm);
 }

@@ -11,6 +11,7 @@
 
 #include "core/head_passes.h"
 #include "splinerl/heads/head.h"
+#include "splinerl/heads/iqn.h"
 
 namespace {
 
@@ -30,7 +31,7 @@ TEST(CosineFused, GivesTheReferencesBitsInEveryPass) {
         c.kind = kind;
         c.num_quantiles = N;
         c.embedding_dim = E;
-        c.mean_fractions = 6;
+        if (kind == "iqn") c.edit_options<splinerl::heads::IqnOptions>().mean_fractions = 6;
         if (kind == "fqf" && N == 1) c.num_quantiles = 2;  // FQF needs two fractions
         const int64_t F = 12, A = 3, Nq = c.num_quantiles;
         sh::Head head = sh::make_head(c, F, A);

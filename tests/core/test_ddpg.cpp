@@ -94,9 +94,9 @@ TEST(Ddpg, CriticTargetIsTheBellmanTargetOfTheTargetNetworks) {
     sa::DdpgAgent agent(small(), head(kind), 3, box(2, -2.0, 2.0), 3);
     const auto b = hand_batch();
     for (int i = 0; i < 5; ++i) agent.update(b);  // online and target networks now differ
-    torch::manual_seed(11);
+    const Tensor rng = agent.generator_state();
     const Tensor got = agent.critic_target(b);
-    torch::manual_seed(11);  // IQN draws its target fractions from the global generator
+    agent.set_generator_state(rng);  // IQN draws its target fractions from the agent's generator
     torch::NoGradGuard ng;
     const Tensor a2 = agent.target_actor()->forward(b.next_obs);
     auto& tgt = agent.critic().target();
@@ -107,7 +107,7 @@ TEST(Ddpg, CriticTargetIsTheBellmanTargetOfTheTargetNetworks) {
     // ... and not the online networks' (they have moved away from the targets).
     auto& on = agent.critic().online();
     const Tensor a_on = agent.actor()->forward(b.next_obs);
-    torch::manual_seed(11);
+    agent.set_generator_state(rng);
     const Tensor z_on = on->head->forward(on->features(torch::cat({b.next_obs, a_on}, 1)), sh::Pass::Target).values.select(1, 0);
     EXPECT_GT((z_on - z).abs().max().item<double>(), 1e-6) << kind;
   }

@@ -8,6 +8,8 @@
 
 #include "splinerl/agents/dqn.h"
 #include "splinerl/heads/head.h"
+#include "splinerl/heads/ndqfn.h"
+#include "splinerl/heads/spl.h"
 #include "splinerl/nets/mlp.h"
 #include "splinerl/nets/optim.h"
 
@@ -63,7 +65,7 @@ TEST(Heads, NdqfnInitialSpreadSetsTheUntrainedWidth) {
   EXPECT_GT(width0.min().item<double>(), 30 * 0.57);
   EXPECT_LT(width0.max().item<double>(), 30 * 0.83);
   for (double spread : {1.0, 0.05, 1000.0}) {
-    c.initial_spread = spread;
+    c.edit_options<sh::NdqfnOptions>().initial_spread = spread;
     Tensor q = sh::make_head(c, F, A)->quantile_function(zero, t);
     Tensor steps = q.narrow(-1, 1, 30) - q.narrow(-1, 0, 30);
     EXPECT_TRUE(torch::allclose(steps, torch::full_like(steps, spread / 30), 1e-4, 1e-6)) << spread << " " << steps;
@@ -131,7 +133,8 @@ TEST(Heads, InvalidConfigurationsRaise) {
   EXPECT_THROW(bad([](auto& c) { c.kind = "c51"; })(), std::invalid_argument);
   EXPECT_THROW(bad([](auto& c) { c.kind = "qr"; c.fractions = "random"; })(), std::invalid_argument);
   EXPECT_THROW(bad([](auto& c) { c.num_quantiles = 0; })(), std::invalid_argument);
-  EXPECT_THROW(bad([](auto& c) { c.spline.min_bin_width = 0.2; c.num_bins = 8; })(), std::invalid_argument);
+  EXPECT_THROW(bad([](auto& c) { c.template edit_options<sh::SplOptions>().spline.min_bin_width = 0.2; c.num_bins = 8; })(),
+               std::invalid_argument);
   EXPECT_THROW(bad([](auto& c) { c.kind = "fqf"; c.num_quantiles = 1; })(), std::invalid_argument);
 }
 
@@ -255,7 +258,7 @@ TEST(Heads, SplCentredShiftMakesBetaTheMean) {
   auto c = config_for("spl");
   torch::manual_seed(7);
   auto start = sh::make_head(c, F, A);
-  c.shift = "mean";
+  c.edit_options<sh::SplOptions>().shift = "mean";
   torch::manual_seed(7);
   auto centred = sh::make_head(c, F, A);
   // The packed layout's last output is beta: read it through the module's parameters.
@@ -396,7 +399,7 @@ TEST(Heads, SplAlphaLearningRateScale) {
   double d_alpha[2], d_beta[2];
   for (int k = 0; k < 2; ++k) {
     auto c = config_for("spl");
-    c.alpha_lr_scale = k == 0 ? 1.0 : g;
+    c.edit_options<sh::SplOptions>().alpha_lr_scale = k == 0 ? 1.0 : g;
     torch::manual_seed(9);
     auto head = sh::make_head(c, F, A);
     start[k] = head->quantile_function(x, taus).detach();

@@ -95,9 +95,9 @@ TEST(Sac, TwinVariantTakesTheSmallerTargetCriticMinusTheEntropyTerm) {
   sa::SacAgent agent(small("twin"), head("qr"), 3, box(2), 5);
   const auto b = hand_batch();
   for (int i = 0; i < 3; ++i) agent.update(b);
-  torch::manual_seed(21);
+  const Tensor rng = agent.generator_state();
   const Tensor got = agent.critic_target(b);
-  torch::manual_seed(21);
+  agent.set_generator_state(rng);  // the same policy sample again, from the agent's generator
   torch::NoGradGuard ng;
   const auto s = agent.actor()->sample(b.next_obs);
   const Tensor in = torch::cat({b.next_obs, s.action}, 1);
@@ -125,9 +125,9 @@ TEST(Sac, ValueTargetIsTheSmallerCriticMeanMinusAlphaLogPi) {
     sa::SacAgent agent(small("paper"), head(kind), 3, box(2), 9);
     const auto b = hand_batch();
     for (int i = 0; i < 4; ++i) agent.update(b);
-    torch::manual_seed(33);
+    const Tensor rng = agent.generator_state();
     const Tensor got = agent.value_target(b.obs);
-    torch::manual_seed(33);
+    agent.set_generator_state(rng);
     torch::NoGradGuard ng;
     const auto s = agent.actor()->sample(b.obs);
     const Tensor in = torch::cat({b.obs, s.action}, 1);

@@ -126,6 +126,8 @@ class FakeAgent : public sa::Agent {
   CriticView critic_view(const torch::Tensor&, const torch::Tensor&) override {
     throw std::logic_error("the fake agent has no critic");
   }
+  torch::Tensor generator_state() const override { return torch::zeros({1}); }
+  void set_generator_state(const torch::Tensor&) override {}
   const splinerl::replay::ReplayBuffer& replay_buffer() const override {
     throw std::logic_error("the fake agent has no replay buffer");
   }

@@ -274,10 +274,9 @@ TEST(UpdatePath, UpdateStatisticsMatchTheirSpecs) {
     Tensor values, packed;
     std::vector<double> diagnostics;
     {
-      // The Train pass of the update, computed here first on a copy of the RNG state.
+      // The Train pass of the update, computed here first on a copy of the agent's RNG state.
       torch::NoGradGuard ng;
-      at::Generator gen = at::detail::getDefaultCPUGenerator();
-      const Tensor state = gen.get_state();
+      const Tensor state = agent.generator_state();
       sh::ReturnSamples online = agent.online()->head->forward(agent.online()->features(b.obs), sh::Pass::Train);
       values = online.values.to(torch::kFloat64);
       diagnostics = online.diagnostics;
@@ -286,7 +285,7 @@ TEST(UpdatePath, UpdateStatisticsMatchTheirSpecs) {
         ASSERT_TRUE(lin);
         packed = lin->forward(agent.online()->features(b.obs)).view({4, 2, 13}).to(torch::kFloat64);
       }
-      gen.set_state(state);
+      agent.set_generator_state(state);
     }
     const sa::UpdateStats s = agent.update(b);
     const auto& specs = agent.stat_specs();
@@ -399,4 +398,37 @@ TEST(UpdatePath, ReplaySaveLoadAfterWrapAndCapacityMismatch) {
     EXPECT_NE(std::string(e.what()).find("capacity"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("6/2/1"), std::string::npos) << e.what();
   }
+}
+
+// Each agent draws from a torch generator of its own, seeded from its seed: IQN's random
+// fractions and SAC's policy samples of one agent do not depend on what else in the
+// process draws from LibTorch's global generator, or on another agent's draws, and the
+// global generator is left as it was by building an agent.
+TEST(UpdatePath, EachAgentDrawsFromItsOwnGenerator) {
+  const splinerl::replay::Batch b = hand_batch();
+  auto losses = [&](bool disturb) {
+    torch::manual_seed(1);
+    sa::DqnAgent a(small_config(), head("iqn"), 2, 2, 9);
+    sa::DqnAgent other(small_config(), head("iqn"), 2, 2, 9);
+    std::vector<double> out;
+    for (int i = 0; i < 5; ++i) {
+      if (disturb) {
+        torch::rand({17});  // the global generator moves
+        other.update(b);    // another agent draws from its own
+      }
+      out.push_back(a.update(b).loss);
+    }
+    return out;
+  };
+  EXPECT_EQ(losses(false), losses(true));
+  torch::manual_seed(5);
+  const Tensor before = torch::rand({3});
+  torch::manual_seed(5);
+  { sa::DqnAgent a(small_config(), head("iqn"), 2, 2, 9); }
+  EXPECT_TRUE(torch::equal(torch::rand({3}), before)) << "building an agent must not move the global generator";
+  // Two agents of the same seed start with the same networks and the same stream.
+  sa::DqnAgent x(small_config(), head("spl"), 2, 2, 4), y(small_config(), head("spl"), 2, 2, 4);
+  EXPECT_TRUE(torch::equal(x.generator_state(), y.generator_state()));
+  auto px = x.online()->parameters(), py = y.online()->parameters();
+  for (size_t i = 0; i < px.size(); ++i) EXPECT_TRUE(torch::equal(px[i], py[i])) << i;
 }

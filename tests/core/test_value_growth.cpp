@@ -34,6 +34,7 @@
 
 #include "splinerl/agents/dqn.h"
 #include "splinerl/config/config.h"
+#include "splinerl/heads/spl.h"
 
 namespace {
 
@@ -118,7 +119,7 @@ TEST(ValueGrowth, CentredShiftClimbsNoFasterThanTheBackupsAllowAtFastTargets) {
   const int updates = 20000;
   auto cfg = preset("spl");
   cfg.agent.target_update_interval = 100;
-  cfg.head.shift = "mean";
+  cfg.head.edit_options<splinerl::heads::SplOptions>().shift = "mean";
   for (const uint64_t seed : {1, 2}) {
     const Growth g = run_toy(cfg.agent, cfg.head, updates, seed);
     const int64_t copies = updates / cfg.agent.target_update_interval;

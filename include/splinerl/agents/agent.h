@@ -97,7 +97,13 @@ class Agent {
   // The replay buffer (its transitions after load(): a full checkpoint's).
   virtual const replay::ReplayBuffer& replay_buffer() const = 0;
 
-  // Everything needed to continue exactly (networks, optimizers, replay, RNGs).
+  // The state of the agent's own torch generator (every draw the agent and its networks make:
+  // initial weights, random fractions, policy samples), which checkpoints carry beside save().
+  virtual torch::Tensor generator_state() const = 0;
+  virtual void set_generator_state(const torch::Tensor& state) = 0;
+
+  // Everything needed to continue exactly (networks, optimizers, replay, RNGs; the torch
+  // generator's state is generator_state()).
   virtual void save(torch::serialize::OutputArchive& archive) const = 0;
   virtual void load(torch::serialize::InputArchive& archive) = 0;
   // The policy alone (what evaluation and the CLI's queries load).

@@ -39,6 +39,7 @@ struct CriticOptions {
   double adam_eps = 1e-8;
   double weight_decay = 0.0;             // Adam's L2 weight decay (DDPG's critic: 1e-2)
   double max_grad_norm = 0.0;            // gradient-norm clip before the step; 0: none
+  at::Generator generator;               // the heads' random fractions; undefined: LibTorch's global
 };
 
 class Critic {

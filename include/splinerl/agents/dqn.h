@@ -12,8 +12,10 @@
 
 #include "splinerl/agents/agent.h"
 #include "splinerl/agents/critic.h"
+#include "splinerl/agents/targets.h"
 #include "splinerl/config/agent_config.h"
 #include "splinerl/heads/head.h"
+#include "splinerl/nets/generator.h"
 #include "splinerl/nets/mlp.h"
 #include "splinerl/replay/replay.h"
 
@@ -59,6 +61,8 @@ class DqnAgent : public Agent {
   torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) override;
   CriticView critic_view(const torch::Tensor& obs, const torch::Tensor& actions) override;
   const replay::ReplayBuffer& replay_buffer() const override { return replay_; }
+  torch::Tensor generator_state() const override { return gen_.get_state(); }
+  void set_generator_state(const torch::Tensor& state) override { gen_.set_state(state); }
   void save(torch::serialize::OutputArchive& archive) const override;
   void load(torch::serialize::InputArchive& archive) override;
   void save_policy(torch::serialize::OutputArchive& archive) const override;  // online network only
@@ -114,20 +118,10 @@ class DqnAgent : public Agent {
   heads::RiskMeasure risk_;  // agent.risk
   const heads::RiskMeasure& training_risk() const;  // the mean before agent.risk_after steps
   int64_t updates_ = 0, steps_ = 0, episodes_ = 0;
+  at::Generator gen_;  // every torch draw of the agent and its networks (nets/generator.h)
   std::vector<StatSpec> stat_specs_;
 };
 
-// The distributional Bellman target (Eq. 3 with the greedy a*, Appendix B):
-//   target[b] = rewards[b] + gamma (1 - terminated[b]) next_values[b, a*_b, :],
-//   a*_b = argmax_a chooser[b, a]   (ties: the lowest index).
-// rewards, terminated [B]; next_values [B, A, M]; chooser [B, A] -> [B, M]. A pure function
-// that every agent's critic shares.
-torch::Tensor bellman_target(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
-                             const torch::Tensor& next_values, const torch::Tensor& chooser);
-// The same with tensor operations (the reference of the fused loop above, and what any
-// input that needs a gradient takes).
-torch::Tensor bellman_target_reference(const torch::Tensor& rewards, const torch::Tensor& terminated, double gamma,
-                                       const torch::Tensor& next_values, const torch::Tensor& chooser);
 // values [B, A, N] at the taken actions [B] (int64) -> [B, N], with the value and gradient
 // bits of values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1).
 torch::Tensor take_actions(const torch::Tensor& values, const torch::Tensor& actions);

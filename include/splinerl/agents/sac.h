@@ -25,11 +25,12 @@
 #include <vector>
 
 #include "splinerl/agents/agent.h"
-#include "splinerl/agents/box_actions.h"
+#include "splinerl/agents/continuous.h"
 #include "splinerl/agents/critic.h"
 #include "splinerl/config/agent_config.h"
 #include "splinerl/heads/head.h"
 #include "splinerl/nets/actor.h"
+#include "splinerl/nets/generator.h"
 #include "splinerl/nets/mlp.h"
 #include "splinerl/replay/replay.h"
 
@@ -49,44 +50,28 @@ class ValueNetworkImpl : public torch::nn::Module {
 };
 TORCH_MODULE(ValueNetwork);
 
-class SacAgent : public Agent {
+class SacAgent : public ContinuousAgent {
  public:
   SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64_t obs_dim, const envs::ActionSpace& space,
            uint64_t seed);
 
   std::string name() const override { return "sac"; }
-  int64_t obs_dim() const override { return obs_dim_; }
-  const envs::ActionSpace& action_space() const override { return space_; }
   envs::Action act(const envs::Observation& obs, ActMode mode) override;
-  void observe(const envs::Observation& obs, const envs::Action& action, double reward,
-               const envs::Observation& next_obs, bool terminated) override;
   void end_episode() override {}
-  void set_progress(int64_t steps, int64_t episodes) override { steps_ = steps; }
   double exploration() const override;  // the temperature alpha (1 during the random warm-up)
-  void seed_evaluation(uint64_t) override {}  // the evaluation policy is deterministic
-  bool ready() const override;
   UpdateStats update() override;
   UpdateStats update(const replay::Batch& batch);
-  int64_t updates() const override { return updates_; }
   // loss (the two critics' mean), grad_norm (critic 1's), aux_loss (FQF), value_loss
   // (paper variant), actor_loss, alpha, entropy (-log pi of the batch's policy samples),
   // q_mean, q_min, q_max, q_absmax (critic 1's Train pass), then its head's own.
-  const std::vector<StatSpec>& stat_specs() const override { return stat_specs_; }
-  torch::Tensor quantile_function(const torch::Tensor& obs, const torch::Tensor& actions,
-                                  const torch::Tensor& taus) override;  // critic 1
-  torch::Tensor values(const torch::Tensor& obs, const torch::Tensor& actions) override;
-  CriticView critic_view(const torch::Tensor& obs, const torch::Tensor& actions) override;
-  const replay::ReplayBuffer& replay_buffer() const override { return replay_; }
   void save(torch::serialize::OutputArchive& archive) const override;
   void load(torch::serialize::InputArchive& archive) override;
-  void save_policy(torch::serialize::OutputArchive& archive) const override;  // policy and critic 1
-  void load_policy(torch::serialize::InputArchive& archive) override;
 
   // The critics' target samples for a batch (no gradient): [B, 1] (paper) or [B, M] (twin).
   torch::Tensor critic_target(const replay::Batch& batch);
   // The value network's regression target (paper variant, Algorithm 4 line 10), no
   // gradient: min_i E[Z_i(s, a)] - alpha log pi(a|s) for one policy sample a ~ pi(s) per
-  // row [B], drawn from the global generator.
+  // row [B], drawn from the agent's generator.
   torch::Tensor value_target(const torch::Tensor& obs);
   nets::GaussianActor& actor() { return actor_; }
   Critic& critic(int i) { return *critics_[i]; }
@@ -95,31 +80,23 @@ class SacAgent : public Agent {
   double alpha() const { return log_alpha_.exp().item<double>(); }
 
  private:
-  torch::Tensor critic_input(const torch::Tensor& obs, const torch::Tensor& unit_actions) const {
-    return torch::cat({obs, unit_actions}, 1);
-  }
-  // min over the two critics of their means at (s, a) [B].
-  // The smaller of the two critics' measure `risk` (the mean, or agent.risk) at (obs, a).
+  // The smaller of the two critics' measure `risk` (the mean, or agent.risk) at (obs, a) [B].
   torch::Tensor min_value(const torch::Tensor& obs, const torch::Tensor& unit_actions,
                           const heads::RiskMeasure& risk);
+  torch::Tensor policy_actions(const torch::Tensor& obs) override { return actor_->mean_action(obs); }
+  torch::nn::Module& policy() override { return *actor_; }
+  const torch::nn::Module& policy() const override { return *actor_; }
+  Critic& first_critic() override { return *critics_[0]; }
+  const Critic& first_critic() const override { return *critics_[0]; }
 
   SacConfig config_;
   bool paper_;
-  int64_t obs_dim_;
-  BoxActions box_;
-  int64_t action_dim_;
-  envs::ActionSpace space_;
   double target_entropy_;
   nets::GaussianActor actor_{nullptr};
   std::array<std::unique_ptr<Critic>, 2> critics_;
   ValueNetwork value_{nullptr}, target_value_{nullptr};  // paper variant only
   torch::Tensor log_alpha_;
   std::unique_ptr<nets::FusedAdam> actor_optimizer_, value_optimizer_, alpha_optimizer_;
-  replay::ReplayBuffer replay_;
-  std::mt19937_64 explore_rng_;
-  heads::RiskMeasure risk_;  // agent.risk: the policy objective's measure
-  int64_t updates_ = 0, steps_ = 0;
-  std::vector<StatSpec> stat_specs_;
 };
 
 }  // namespace splinerl::agents

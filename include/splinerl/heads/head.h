@@ -9,7 +9,10 @@
 
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
+#include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "splinerl/common/stats.h"
@@ -25,8 +28,17 @@ enum class Fractions {
   Proposed,  // proposed by a fraction network trained by its own loss    (FQF)
 };
 
+// A head's own settings beyond the common ones of HeadConfig: each head that has any
+// defines a struct deriving from this one beside its code (heads/spl.h, ...), declares its
+// [head] keys in its HeadKind, and reads it with HeadConfig::options_of.
+struct HeadOptions {
+  virtual ~HeadOptions() = default;
+  virtual std::shared_ptr<HeadOptions> clone() const = 0;
+};
+
+// What every head is configured by ([head]), and the kind's own options.
 struct HeadConfig {
-  std::string kind = "spl";         // expected | qr | iqn | fqf | ncqr | mm | ndqfn | spl
+  std::string kind = "spl";         // a registered head (head_kinds(): expected, qr, iqn, ...)
   int num_quantiles = 8;            // N: quantiles (or samples, MM) per action in the loss
   int num_bins = 8;                 // K: spline bins (spl) or linear pieces (ndqfn)
   std::string fractions = "default";  // uniform | random | default (the head's own, above)
@@ -38,38 +50,29 @@ struct HeadConfig {
   std::string mean = "default";
   double huber_kappa = 1.0;         // eta of Eq. 7
   int embedding_dim = 64;           // cosine embedding size (iqn, fqf)
-  int mean_fractions = 32;          // iqn: midpoint fractions used to estimate the mean
-  double fraction_lr = 2.5e-9;      // fqf: RMSProp learning rate of the fraction network (A.2)
-  // fqf: the smallest width tau_{i+1} - tau_i a proposed fraction can have; the widths are
-  // m + (1 - N m) softmax(.). 0 (the default) is FQF as published; a positive floor keeps a
-  // fraction from collapsing to width 0, where its quantile value is trained at tau ~ 0 or
-  // ~ 1 and can run away (docs/results/cartpole-spl-divergence/).
-  double min_fraction_width = 0.0;
-  // ndqfn: when > 0, the K increments' biases start at softplus^-1(initial_spread / K), so
-  // that for zero features the untrained quantile function rises by initial_spread over
-  // [0, 1]. 0 keeps the default initialization, under which each increment starts near
-  // softplus(0) = 0.69 and the whole function spans about 0.69 K (21 at K = 30).
-  double initial_spread = 0.0;
-  distributions::SplineOptions spline;  // spl: minimum width/height/derivative, end slopes
-  // spl: the spline's outputs (quantiles, mean) and so the loss in float64 instead of the
-  // network's float32 (the kernel computes in double either way; this keeps the results'
-  // precision through the loss and its gradient).
-  bool float64 = false;
-  // spl: alpha's learning rate relative to the rest of the network's, in (0, 1]. The head
-  // computes alpha = g a from a raw output a whose initial weights are those of alpha
-  // divided by g, so the initial network is the same; since Adam's step does not scale with
-  // the gradient, a step moves a's weights by about lr, so alpha's by about g lr: Adam with
-  // the learning rate g lr (and epsilon eps / g) on the Bin Scale Network's alpha outputs.
-  // 1 (the default) is the paper's.
-  double alpha_lr_scale = 1.0;
-  // spl: what the Bin Scale Network's beta is. "start" (the default, Eq. 13 as published):
-  // q(tau) = exp(alpha) f(tau) + beta, so beta = q(0), the bottom of the distribution.
-  // "mean": q(tau) = exp(alpha) (f(tau) - integral of f) + beta, so beta is the mean. The
-  // same functions, parameterized so that dq/dalpha = q - beta is centred: a uniform shift
-  // of the targets is met by beta instead of by the range. It keeps the toy task of
-  // tests/core/test_value_growth.cpp bounded, but not CartPole's values
-  // (docs/results/cartpole-spl-divergence/); no preset uses it.
-  std::string shift = "start";
+
+  // The kind's own options (its HeadOptions struct); empty: its defaults.
+  std::shared_ptr<const HeadOptions> options;
+  // The options as T, the kind's struct: the stored ones, or T's defaults when none are
+  // stored. Raises std::logic_error when another kind's options are stored.
+  template <class T>
+  const T& options_of() const {
+    static const T defaults{};
+    if (!options) return defaults;
+    const T* t = dynamic_cast<const T*>(options.get());
+    if (!t) throw std::logic_error("head \"" + kind + "\": its options are another head's");
+    return *t;
+  }
+  // The options as T to change: a copy of the stored ones (or T's defaults) that this
+  // config then holds alone (other configs that shared them keep theirs).
+  template <class T>
+  T& edit_options() {
+    std::shared_ptr<HeadOptions> copy = options ? options->clone() : std::make_shared<T>();
+    T* t = dynamic_cast<T*>(copy.get());
+    if (!t) throw std::logic_error("head \"" + kind + "\": its options are another head's");
+    options = copy;
+    return *t;
+  }
 };
 
 // A batch of return distributions for every action, as quantile values (or samples).
@@ -142,6 +145,10 @@ class HeadImpl : public torch::nn::Module {
   // Parameters trained by the main optimizer (all but the auxiliary ones).
   std::vector<torch::Tensor> main_parameters();
 
+  // The generator the head draws its random fractions from (IQN, NDQFN, SPL-rnd; the
+  // agent's own, nets/generator.h); undefined, the default: LibTorch's global one.
+  void set_generator(at::Generator g) { generator_ = std::move(g); }
+
   const HeadConfig& config() const { return config_; }
   int64_t num_actions() const { return num_actions_; }
   int64_t feature_dim() const { return feature_dim_; }
@@ -154,6 +161,7 @@ class HeadImpl : public torch::nn::Module {
   HeadConfig config_;
   int64_t feature_dim_;
   int64_t num_actions_;
+  at::Generator generator_;
 
  private:
   // The last measure's fractions or weights as a tensor, kept between calls (acting asks
@@ -176,7 +184,56 @@ class SplineView {
   virtual const distributions::SplineOptions& spline_options() const = 0;
 };
 
-// Builds a head by config.kind; raises std::invalid_argument naming the bad field.
+// ---- What makes a head a head: its kind, registered once (heads/registry.cpp) ----------
+
+// One [head] key of a head's own options: its name, type, range and one-line doc, and how it
+// reads and writes the options struct. The config layer parses, writes and lists the keys of
+// head.kind's HeadKind without knowing the head.
+struct OptionKey {
+  enum class Type { Number, Integer, Boolean, String };
+  using Value = std::variant<double, int64_t, bool, std::string>;
+  std::string name, doc;
+  Type type = Type::Number;
+  double lo = 0.0, hi = 0.0;          // numbers and integers
+  bool lo_open = false, hi_open = false;
+  std::vector<std::string> choices;   // strings; empty: any
+  std::function<Value(const HeadOptions&)> get;
+  std::function<void(HeadOptions&, const Value&)> set;
+};
+
+// What a task tells a head about the values it can produce: the width of its value bounds
+// (max(r_hi, 0) - min(r_lo, 0)) / (1 - gamma), or NaN with the reason there is none.
+struct TaskValues {
+  std::string task;
+  double range = 0.0;
+  std::string why_unbounded;  // e.g. "HopperBullet's rewards have no fixed range"
+};
+
+struct HeadKind {
+  std::string name;                       // head.kind
+  std::string summary;                    // one line: what the head is
+  Fractions own_fractions = Fractions::Uniform;  // what head.fractions = "default" means
+  bool any_fractions = false;             // a quantile function at any fraction: uniform and random both
+  bool row_wise = false;                  // output_layers() at uniform fractions: batches in a population
+  bool exact_mean = false;                // head.mean = "exact" (the integral of its quantile function)
+  bool midpoint_mean = false;             // head.mean = "quantiles" (the average at the N midpoints)
+  bool distribution = true;               // false for expected: no risk measure but the mean
+  std::vector<OptionKey> keys;            // its own [head] keys (HeadOptions), beyond HeadConfig's
+  std::function<std::shared_ptr<HeadOptions>()> defaults;  // its options' defaults (none: no options)
+  // Rules across keys; raises std::invalid_argument naming the key (head.KEY).
+  std::function<void(const HeadConfig&)> validate;
+  // Fills in what the options leave to the task (spl: head.max_range = 0 with the bounded
+  // range); raises std::invalid_argument naming the key when the task cannot say.
+  std::function<void(HeadConfig&, const TaskValues&)> resolve;
+  std::function<Head(const HeadConfig&, int64_t feature_dim, int64_t num_actions)> make;
+};
+
+// Every registered head, in a stable order (heads/registry.cpp: one line a head).
+const std::vector<const HeadKind*>& head_registry();
+// The kind named `name`; raises std::invalid_argument naming the known ones.
+const HeadKind& head_kind(const std::string& name);
+// Builds a head by config.kind, after validating the common fields and the kind's own
+// rules; raises std::invalid_argument naming the bad field.
 Head make_head(const HeadConfig& config, int64_t feature_dim, int64_t num_actions);
 // The head kinds make_head knows, in a stable order.
 const std::vector<std::string>& head_kinds();
@@ -184,10 +241,67 @@ const std::vector<std::string>& head_kinds();
 // head cannot use (qr and ncqr output a fixed set of quantiles, so only uniform).
 Fractions resolve_fractions(const HeadConfig& config);
 
+// Helpers for a head's OptionKey list: a key bound to a member of its options struct O,
+// reached by `field` (a function from O& to the member's reference).
+template <class O, class F>
+OptionKey number_key(std::string name, std::string doc, double lo, double hi, F field, bool lo_open = false,
+                     bool hi_open = false) {
+  OptionKey k;
+  k.name = std::move(name);
+  k.doc = std::move(doc);
+  k.type = OptionKey::Type::Number;
+  k.lo = lo;
+  k.hi = hi;
+  k.lo_open = lo_open;
+  k.hi_open = hi_open;
+  k.get = [field](const HeadOptions& o) { return OptionKey::Value(static_cast<double>(field(const_cast<O&>(dynamic_cast<const O&>(o))))); };
+  k.set = [field](HeadOptions& o, const OptionKey::Value& v) { field(dynamic_cast<O&>(o)) = std::get<double>(v); };
+  return k;
+}
+template <class O, class F>
+OptionKey integer_key(std::string name, std::string doc, int64_t lo, int64_t hi, F field) {
+  OptionKey k;
+  k.name = std::move(name);
+  k.doc = std::move(doc);
+  k.type = OptionKey::Type::Integer;
+  k.lo = static_cast<double>(lo);
+  k.hi = static_cast<double>(hi);
+  k.get = [field](const HeadOptions& o) { return OptionKey::Value(static_cast<int64_t>(field(const_cast<O&>(dynamic_cast<const O&>(o))))); };
+  k.set = [field](HeadOptions& o, const OptionKey::Value& v) {
+    auto& m = field(dynamic_cast<O&>(o));
+    m = static_cast<std::remove_reference_t<decltype(m)>>(std::get<int64_t>(v));
+  };
+  return k;
+}
+template <class O, class F>
+OptionKey boolean_key(std::string name, std::string doc, F field) {
+  OptionKey k;
+  k.name = std::move(name);
+  k.doc = std::move(doc);
+  k.type = OptionKey::Type::Boolean;
+  k.get = [field](const HeadOptions& o) { return OptionKey::Value(static_cast<bool>(field(const_cast<O&>(dynamic_cast<const O&>(o))))); };
+  k.set = [field](HeadOptions& o, const OptionKey::Value& v) { field(dynamic_cast<O&>(o)) = std::get<bool>(v); };
+  return k;
+}
+// A string key; `read` and `write` convert between the text and the member (an enum, say).
+template <class O, class Read, class Write>
+OptionKey string_key(std::string name, std::string doc, std::vector<std::string> choices, Read read, Write write) {
+  OptionKey k;
+  k.name = std::move(name);
+  k.doc = std::move(doc);
+  k.type = OptionKey::Type::String;
+  k.choices = std::move(choices);
+  k.get = [read](const HeadOptions& o) { return OptionKey::Value(std::string(read(dynamic_cast<const O&>(o)))); };
+  k.set = [write](HeadOptions& o, const OptionKey::Value& v) { write(dynamic_cast<O&>(o), std::get<std::string>(v)); };
+  return k;
+}
+
 // Helpers shared by heads.
 torch::Tensor uniform_taus(int64_t n, torch::TensorOptions options);   // [n] midpoints
 // Training fractions for a batch of B rows: [1, N] midpoints or [B, N] uniform draws.
-torch::Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::TensorOptions options);
+// Random draws come from `gen` (undefined: LibTorch's global generator).
+torch::Tensor training_taus(Fractions regime, int64_t batch, int64_t n, torch::TensorOptions options,
+                            const at::Generator& gen = at::Generator());
 // The quantile function of N equally weighted quantiles values [B, A, N] (QR, NC-QR, MM)
 // at query fractions q [T]: value i on [i/N, (i+1)/N).
 torch::Tensor step_quantile_function(const torch::Tensor& values, const torch::Tensor& q);

@@ -42,6 +42,9 @@ class GaussianActorImpl : public torch::nn::Module {
   // The same in ATen operations, one autograd node each.
   Sample sample_reference(const torch::Tensor& obs);
   bool fused = true;
+  // The generator the samples' noise comes from (the agent's own, nets/generator.h);
+  // undefined, the default: LibTorch's global one.
+  void set_generator(at::Generator g) { generator_ = std::move(g); }
   // The mean action tanh(mu(s)), the evaluation policy.
   torch::Tensor mean_action(const torch::Tensor& obs);
 
@@ -49,6 +52,8 @@ class GaussianActorImpl : public torch::nn::Module {
   Sample sample_reference_from(const torch::Tensor& mu, const torch::Tensor& raw_log_std);
   Mlp body_{nullptr};
   torch::nn::Linear mu_{nullptr}, log_std_{nullptr};
+  at::Generator generator_;
+  torch::Tensor standard_normal_like(const torch::Tensor& t);  // N(0, 1) noise from generator_
 };
 TORCH_MODULE(GaussianActor);
 

@@ -14,6 +14,7 @@ option(SPLINERL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SPLINERL_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(SPLINERL_CCACHE "Use ccache when it is installed" ON)
 option(SPLINERL_CHECK_BLAS "Fail configuration when BLAS resolves to the reference implementation" ON)
+option(SPLINERL_FAST "Build the fast layer (src/fast/) where LibTorch is the version it was written against" ON)
 option(SPLINERL_PYTHON "Build the Python module (python/) when python3-torch and pybind11 are found" ON)
 
 option(SPLINERL_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang; every target instrumented)" OFF)
@@ -38,6 +39,24 @@ find_package(CLI11 QUIET)
 find_package(nlohmann_json REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+
+# The fast layer reproduces LibTorch 1.13's bits (its reductions' orders, its kernels'
+# roundings, its autograd's gradient order): on any other LibTorch it stays out, with a
+# message, and every run computes with the plain reference (include/splinerl/common/kernels.h).
+set(SPLINERL_FAST_TORCH "1.13")
+if(SPLINERL_FAST AND Torch_VERSION VERSION_GREATER_EQUAL "${SPLINERL_FAST_TORCH}" AND
+   Torch_VERSION VERSION_LESS "1.14")
+  set(SPLINERL_FAST_ENABLED ON)
+  message(STATUS "splinerl: the fast layer is built (LibTorch ${Torch_VERSION})")
+else()
+  set(SPLINERL_FAST_ENABLED OFF)
+  if(SPLINERL_FAST)
+    set(SPLINERL_FAST_NOTE "the fast layer is written for LibTorch ${SPLINERL_FAST_TORCH}.x and this is ${Torch_VERSION}")
+  else()
+    set(SPLINERL_FAST_NOTE "the fast layer is off (-DSPLINERL_FAST=OFF)")
+  endif()
+  message(STATUS "splinerl: ${SPLINERL_FAST_NOTE}: every run computes with the reference kernels")
+endif()
 
 include(cmake/CheckBlas.cmake)
 include(cmake/Tcmalloc.cmake)

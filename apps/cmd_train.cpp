@@ -46,6 +46,12 @@ splinerl::cli::RegisterCommand reg({"train", "Train an agent from a TOML config"
   return [a]() -> int {
     using namespace splinerl;
     std::vector<std::string> sets = a->sets;
+    if (cli::global_options().reference_kernels) {
+      if (a->resume) {
+        throw std::runtime_error("--reference-kernels sets run.kernels of a new run; a resumed run keeps its own");
+      }
+      sets.push_back("run.kernels=reference");
+    }
     if (!a->env.empty()) {
       if (a->resume) throw std::runtime_error("--env goes with --config: a resumed run keeps the task it was trained on");
       sets.insert(sets.begin(), "run.env=" + a->env);

@@ -14,7 +14,8 @@ namespace splinerl::cli {
 
 // Options shared by every subcommand (set in main.cpp before the subcommand runs).
 struct GlobalOptions {
-  int threads = 1;  // LibTorch intra-op threads (--threads)
+  int threads = 1;                 // LibTorch intra-op threads (--threads)
+  bool reference_kernels = false;  // the plain reference instead of the fast layer (--reference-kernels)
 };
 GlobalOptions& global_options();
 

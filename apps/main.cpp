@@ -12,6 +12,7 @@
 #include <c10/util/Exception.h>
 
 #include "command.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/common/runtime.h"
 #include "splinerl/common/strings.h"
 
@@ -42,6 +43,9 @@ int main(int argc, char** argv) {
   app.add_flag("--native-kernels", native_kernels,
                "Use the CPU's own OpenBLAS/ATen kernels instead of the pinned AVX2 ones (faster on some "
                "machines; the bytes of a run then depend on the CPU). Same as SPLINERL_NATIVE_KERNELS=1");
+  app.add_flag("--reference-kernels", g.reference_kernels,
+               "Compute with the plain reference implementation (LibTorch operations, autograd) instead of the "
+               "fast layer; a new run records it as run.kernels = \"reference\"");
   app.fallthrough();
 
   std::function<int()> action;
@@ -75,6 +79,7 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   splinerl::set_threads(g.threads);
+  if (g.reference_kernels) splinerl::use_kernels(splinerl::Kernels::Reference);
   try {
     return action ? action() : 0;
   } catch (const c10::Error& e) {

@@ -5,6 +5,11 @@ add_library(splinerl_envs STATIC ${SPLINERL_ENV_SOURCES})
 target_include_directories(splinerl_envs PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_options(splinerl_envs PRIVATE ${SPLINERL_WARNINGS})
 target_compile_definitions(splinerl_envs PUBLIC SPLINERL_MODEL_DIR="${PROJECT_SOURCE_DIR}/models")
+if(SPLINERL_FAST_ENABLED)
+  target_compile_definitions(splinerl_envs PUBLIC SPLINERL_FAST_KERNELS)
+else()
+  target_compile_definitions(splinerl_envs PRIVATE SPLINERL_FAST_KERNELS_NOTE="${SPLINERL_FAST_NOTE}")
+endif()
 target_link_libraries(splinerl_envs PUBLIC mujoco::mujoco fmt::fmt nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 
 # splinerl_core: everything that needs tensors.

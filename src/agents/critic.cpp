@@ -30,12 +30,12 @@ Critic::Critic(const CriticOptions& o, const heads::HeadConfig& head) : options_
   adam.lr = o.lr;
   adam.eps = o.adam_eps;
   adam.weight_decay = o.weight_decay;
-  optimizer_ = std::make_unique<nets::FusedAdam>(main, adam);
+  optimizer_ = std::make_unique<nets::Adam>(main, adam);
   auto aux = online_->head->auxiliary_parameters();
   if (!aux.empty()) {
     nets::FusedRmspropOptions rms;
     rms.lr = online_->head->auxiliary_lr();
-    aux_optimizer_ = std::make_unique<nets::FusedRmsprop>(aux, rms);
+    aux_optimizer_ = std::make_unique<nets::Rmsprop>(aux, rms);
   }
 }
 
@@ -46,7 +46,7 @@ double Critic::step(const Tensor& loss, bool want_norm) {
 }
 
 double Critic::apply_gradients(bool want_norm) {
-  optimizer_->flat().bind();  // the gradients into their slots (zero_grad released them)
+  if (auto* fused = optimizer_->fused()) fused->flat().bind();  // the gradients into their slots (zero_grad released them)
   const std::vector<Tensor>& params = optimizer_->params();
   double norm = 0.0;
   if (options_.max_grad_norm > 0) {

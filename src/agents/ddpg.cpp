@@ -37,7 +37,7 @@ DdpgAgent::DdpgAgent(const DdpgConfig& config, const heads::HeadConfig& head, in
   target_actor_ = nets::DeterministicActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
   nets::hard_update(*target_actor_, *actor_);
   for (auto& p : target_actor_->parameters()) p.set_requires_grad(false);
-  actor_optimizer_ = std::make_unique<nets::FusedAdam>(actor_->parameters(), adam_options(config.actor_lr, config.adam_eps));
+  actor_optimizer_ = std::make_unique<nets::Adam>(actor_->parameters(), adam_options(config.actor_lr, config.adam_eps));
   CriticOptions co = critic_options(config.critic_hidden, config.activation, config.critic_lr, config.adam_eps,
                                     config.max_grad_norm, config.layer_norm);
   co.weight_decay = config.critic_weight_decay;

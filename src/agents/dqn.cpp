@@ -1,4 +1,5 @@
 #include "splinerl/agents/dqn.h"
+#include "splinerl/common/kernels.h"
 
 #include "splinerl/config/config.h"
 #include "splinerl/losses/losses.h"
@@ -57,7 +58,7 @@ const DqnConfig& check_config(const DqnConfig& c) {
 // the gather itself.
 Tensor take_actions(const Tensor& values, const Tensor& actions) {
   const int64_t B = values.size(0), A = values.size(1), N = values.size(2);
-  if (values.scalar_type() != torch::kFloat32 || !values.is_contiguous() || !values.device().is_cpu() ||
+  if (!fast_kernels() || values.scalar_type() != torch::kFloat32 || !values.is_contiguous() || !values.device().is_cpu() ||
       actions.scalar_type() != torch::kLong || !actions.is_contiguous() || actions.dim() != 1) {
     return values.gather(1, actions.view({B, 1, 1}).expand({B, 1, N})).squeeze(1);
   }
@@ -236,7 +237,8 @@ UpdateStats DqnAgent::finish_update(double loss, double grad_norm, double aux_lo
 
 bool DqnAgent::batchable() const {
   auto& self = const_cast<DqnAgent&>(*this);
-  return nets::grouped_activation(self.online()->body->activation()) && !self.online()->body->layer_norm() &&
+  return fast_kernels() && nets::grouped_activation(self.online()->body->activation()) &&
+         !self.online()->body->layer_norm() &&
          !self.online()->head->output_layers().empty() &&
          !critic_->has_auxiliary() && risk_.is_mean();
 }

@@ -9,6 +9,7 @@
 #include "splinerl/agents/ddpg.h"
 #include "splinerl/agents/dqn.h"
 #include "splinerl/agents/sac.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/config/config.h"
 #include "splinerl/heads/head.h"
 
@@ -42,7 +43,7 @@ void load_rng(torch::serialize::InputArchive& ar, const std::string& key, std::m
 
 bool population_batches(const config::RunConfig& c) {
   if (c.run.agent != "dqn" || (c.agent.activation != "relu" && c.agent.activation != "leaky_relu") ||
-      c.agent.risk != "mean" || c.agent.layer_norm) {
+      c.agent.risk != "mean" || c.agent.layer_norm || c.run.kernels == "reference" || !fast_kernels_built()) {
     return false;
   }
   try {

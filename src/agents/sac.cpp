@@ -41,7 +41,7 @@ SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64
   nets::DrawFrom draw(gen_);  // the networks' initial weights from the agent's own stream
   actor_ = nets::GaussianActor(obs_dim, action_dim_, config.actor_hidden, config.activation);
   actor_->set_generator(gen_);
-  actor_optimizer_ = std::make_unique<nets::FusedAdam>(actor_->parameters(), adam_options(config.actor_lr, config.adam_eps));
+  actor_optimizer_ = std::make_unique<nets::Adam>(actor_->parameters(), adam_options(config.actor_lr, config.adam_eps));
   const CriticOptions co = critic_options(config.critic_hidden, config.activation, config.critic_lr, config.adam_eps,
                                           config.max_grad_norm, config.layer_norm);
   for (auto& c : critics_) c = std::make_unique<Critic>(co, head);
@@ -50,10 +50,10 @@ SacAgent::SacAgent(const SacConfig& config, const heads::HeadConfig& head, int64
     target_value_ = ValueNetwork(obs_dim, config.critic_hidden, config.activation);
     nets::hard_update(*target_value_, *value_);
     for (auto& p : target_value_->parameters()) p.set_requires_grad(false);
-    value_optimizer_ = std::make_unique<nets::FusedAdam>(value_->parameters(), adam_options(config.critic_lr, config.adam_eps));
+    value_optimizer_ = std::make_unique<nets::Adam>(value_->parameters(), adam_options(config.critic_lr, config.adam_eps));
   }
   log_alpha_ = torch::full({1}, std::log(config.initial_alpha), torch::kFloat32).requires_grad_(true);
-  alpha_optimizer_ = std::make_unique<nets::FusedAdam>(std::vector<Tensor>{log_alpha_}, adam_options(config.alpha_lr, config.adam_eps));
+  alpha_optimizer_ = std::make_unique<nets::Adam>(std::vector<Tensor>{log_alpha_}, adam_options(config.alpha_lr, config.adam_eps));
   stat_specs_ = {{"loss", Reduce::Mean, "the two critics' losses, averaged"},
                  {"grad_norm", Reduce::MeanAndMax, "L2 norm of critic 1's gradient before any clip"}};
   if (critics_[0]->has_auxiliary()) stat_specs_.push_back({"aux_loss", Reduce::Mean, "critic 1's auxiliary network loss"});

@@ -1,5 +1,6 @@
 // The Bellman targets: see include/splinerl/agents/targets.h.
 #include "splinerl/agents/targets.h"
+#include "splinerl/common/kernels.h"
 
 #include <cmath>
 
@@ -42,7 +43,7 @@ int64_t argmax_like_aten(const T* row, int64_t n) {
 Tensor bellman_target(const Tensor& rewards, const Tensor& terminated, double gamma, const Tensor& next_values,
                       const Tensor& chooser) {
   const auto type = next_values.scalar_type();
-  const bool plain = next_values.dim() == 3 && chooser.dim() == 2 && rewards.dim() == 1 && terminated.dim() == 1 &&
+  const bool plain = fast_kernels() && next_values.dim() == 3 && chooser.dim() == 2 && rewards.dim() == 1 && terminated.dim() == 1 &&
                      (type == torch::kFloat32 || type == torch::kFloat64) && chooser.scalar_type() == type &&
                      rewards.scalar_type() == type && terminated.scalar_type() == type &&
                      next_values.device().is_cpu() &&

@@ -431,6 +431,7 @@ RunConfig parse_config(const std::string& text, const std::vector<std::string>& 
     s.str("interval_unit", c.run.interval_unit, {"episodes", "steps"});
     s.boolean("stop_on_nonfinite", c.run.stop_on_nonfinite);
     s.number("max_abs_value", c.run.max_abs_value, 0, 1e300);
+    s.str("kernels", c.run.kernels, {"fast", "reference"});
     s.finish();
     if (c.run.episodes == 0 && c.run.steps == 0) fail("run.episodes and run.steps are both 0: set one of them");
   }
@@ -578,7 +579,7 @@ std::string to_toml(const RunConfig& c) {
                                   {"eval_episodes", c.run.eval_episodes},
                                   {"interval_unit", c.run.interval_unit},
                                   {"stop_on_nonfinite", c.run.stop_on_nonfinite},
-                                  {"max_abs_value", c.run.max_abs_value}});
+                                  {"max_abs_value", c.run.max_abs_value}, {"kernels", c.run.kernels}});
   toml::table env;
   for (const auto& [k, v] : c.env) env.insert(k, v);
   root.insert("env", env);

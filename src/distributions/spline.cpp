@@ -17,6 +17,9 @@
 // same groups (backward_lanes), with the bits of the one-row code they transliterate.
 #include "splinerl/distributions/spline.h"
 
+#include "spline_reference.h"
+#include "splinerl/common/kernels.h"
+
 #include "../common/vector_clones.h"
 
 #include <ATen/Parallel.h>
@@ -1576,6 +1579,7 @@ SplineQuantiles spline_quantiles_packed(const Tensor& params, const Tensor& tau,
       }
     });
   };
+  if (!fast_kernels()) return detail::spline_reference(p, batch, K, t, shared, options, query, report);
   return run(p, batch, K, t, shared, options, query, report);
 }
 
@@ -1637,6 +1641,7 @@ SplineQuantiles spline_quantiles(const Tensor& width_logits, const Tensor& heigh
       }
     });
   };
+  if (!fast_kernels()) return detail::spline_reference(packed, batch, K, t, shared, options, query, report);
   return run(packed, batch, K, t, shared, options, query, report);
 }
 

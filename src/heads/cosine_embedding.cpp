@@ -1,6 +1,7 @@
 // IQN's and FQF's fraction embedding (cosine_embedding.h), with its fused forward and
 // backward (issue 19).
 #include "cosine_embedding.h"
+#include "splinerl/common/kernels.h"
 
 #include "cosine_kernels.h"
 
@@ -72,7 +73,7 @@ Tensor FractionValueNetImpl::forward(const Tensor& features, const Tensor& taus)
   const bool fusable = (t == torch::kFloat32 || t == torch::kFloat64) && features.device().is_cpu() &&
                        taus.scalar_type() == t && taus.device().is_cpu() && features.dim() == 2 && taus.dim() == 2 &&
                        embed->weight.scalar_type() == t;
-  return fused && fusable ? forward_fused(features, taus) : forward_reference(features, taus);
+  return fast_kernels() && fusable ? forward_fused(features, taus) : forward_reference(features, taus);
 }
 
 Tensor FractionValueNetImpl::forward_reference(const Tensor& features, const Tensor& taus) {

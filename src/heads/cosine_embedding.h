@@ -22,7 +22,6 @@ struct FractionValueNetImpl : torch::nn::Module {
   torch::Tensor forward_fused(const torch::Tensor& features, const torch::Tensor& taus);
 
   int64_t embedding_dim;
-  bool fused = true;
   torch::nn::Linear embed{nullptr}, out{nullptr};
 
  private:

@@ -76,7 +76,6 @@ class FqfHead : public HeadImpl {
     }
     return losses::fqf_fraction(train.fractions, hats, inner);
   }
-  void set_fused(bool on) override { net_->fused = on; }
 
  private:
   torch::nn::Linear proposal_{nullptr};

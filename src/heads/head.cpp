@@ -116,11 +116,9 @@ const HeadKind& head_kind(const std::string& name) {
 }
 
 const std::vector<std::string>& head_kinds() {
-  static const std::vector<std::string> names = [] {
-    std::vector<std::string> n;
-    for (const HeadKind* k : head_registry()) n.push_back(k->name);
-    return n;
-  }();
+  static std::vector<std::string> names;
+  names.clear();
+  for (const HeadKind* k : head_registry()) names.push_back(k->name);
   return names;
 }
 

@@ -28,7 +28,6 @@ class IqnHead : public HeadImpl {
   torch::Tensor quantile_function(const torch::Tensor& x, const torch::Tensor& taus) override {
     return net_->forward(x, taus.unsqueeze(0));
   }
-  void set_fused(bool on) override { net_->fused = on; }
 
  private:
   Fractions regime_;

@@ -1,6 +1,7 @@
 // NC-QR-DQN (Eq. 8): theta_i = alpha * cumsum(softmax(Omega))_i + beta, with the
 // non-negative scale alpha = ReLU(.) that the paper discusses in Section 3.3.
 #include "splinerl/heads/head.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/losses/losses.h"
 
 #include "ncqr_kernels.h"
@@ -72,7 +73,7 @@ class NcqrHead : public HeadImpl {
     const auto type = o[0].scalar_type();
     const bool fusable = (type == torch::kFloat32 || type == torch::kFloat64) && o[1].scalar_type() == type &&
                          o[0].device().is_cpu() && o[1].device().is_cpu();
-    torch::Tensor v = fused_ && fusable ? values_fused(o[0], o[1]) : values_reference(o[0], ab);
+    torch::Tensor v = fast_kernels() && fusable ? values_fused(o[0], o[1]) : values_reference(o[0], ab);
     ReturnSamples r{v, uniform_taus(N, v.options()).unsqueeze(0), {}, {}, {}};
     if (pass != Pass::Train) r.mean = losses::mean_last_dim(v);
     if (pass == Pass::Train) r.diagnostics = grouped_diagnostics(ab, groups, scale_and_shift);
@@ -113,7 +114,6 @@ class NcqrHead : public HeadImpl {
     }
     return v;
   }
-  void set_fused(bool on) override { fused_ = on; }
   std::vector<StatSpec> diagnostic_specs() const override {
     return {{"scale_mean", Reduce::Mean, "mean range ReLU(alpha) of Eq. 8"},
             {"scale_max", Reduce::Max, "largest range ReLU(alpha) of the batch"},
@@ -145,7 +145,6 @@ class NcqrHead : public HeadImpl {
 
  private:
   torch::nn::Linear logits_{nullptr}, scale_{nullptr};
-  bool fused_ = true;
 };
 
 }  // namespace

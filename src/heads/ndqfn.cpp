@@ -5,6 +5,7 @@
 // acting is the exact integral of the piecewise-linear function (trapezoids), or with
 // head.mean = "quantiles" the average at the N uniform midpoints.
 #include "splinerl/heads/ndqfn.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/losses/losses.h"
 
 #include "ndqfn_kernels.h"
@@ -243,7 +244,7 @@ class NdqfnHead : public HeadImpl {
     return r;
   }
   ReturnSamples forward(const torch::Tensor& x, Pass pass) override {
-    if (fused_ && fusable(x)) return forward_fused(x, pass);
+    if (fast_kernels() && fusable(x)) return forward_fused(x, pass);
     return forward_reference(x, pass);
   }
   // knots() + interpolate() as LibTorch operations: the reference the fused pass is held
@@ -273,11 +274,9 @@ class NdqfnHead : public HeadImpl {
   }
 
  private:
-  void set_fused(bool on) override { fused_ = on; }
 
   Fractions regime_;
   torch::nn::Linear out_{nullptr};
-  bool fused_ = true;
 };
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "splinerl/losses/losses.h"
 
+#include "splinerl/common/kernels.h"
+
 #include "loss_kernels.h"
 #include "../common/nan_scan.h"
 #include "../common/probe_numbers.h"
@@ -72,7 +74,7 @@ bool has_nan(const Tensor& t) { return splinerl::has_nan(t.data_ptr<float>(), t.
 
 // Whether the last dimension of t (float32, contiguous, on the CPU) can be summed by the loop.
 bool loop_sums(const Tensor& t) {
-  return t.scalar_type() == torch::kFloat32 && t.device().is_cpu() && t.is_contiguous() && t.dim() >= 1 && t.size(-1) > 0 &&
+  return fast_kernels() && t.scalar_type() == torch::kFloat32 && t.device().is_cpu() && t.is_contiguous() && t.dim() >= 1 && t.size(-1) > 0 &&
          kernels::aten_order_known(t.size(-1)) && sum_loop_matches_aten();
 }
 
@@ -170,7 +172,7 @@ Tensor quantile_huber(const Tensor& pred, const Tensor& taus, const Tensor& targ
   const auto type = pred.scalar_type();
   // Mixed dtypes promote in the reference (a float64 tau makes the loss float64): those, and
   // anything but CPU floating point, take it.
-  if ((type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() ||
+  if (!fast_kernels() || (type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() ||
       t0.scalar_type() != type || target.scalar_type() != type) {
     return quantile_huber_reference(pred, taus, target, kappa);
   }
@@ -263,7 +265,8 @@ Tensor mmd_unrectified(const Tensor& pred, const Tensor& target) {
   TORCH_CHECK(target.dim() == 2 && target.size(0) == pred.size(0),
               "mmd_unrectified: target must be [B, M] with B = ", pred.size(0), ", got ", target.sizes());
   const auto type = pred.scalar_type();
-  if ((type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() || target.scalar_type() != type) {
+  if (!fast_kernels() || (type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() ||
+      target.scalar_type() != type) {
     return mmd_unrectified_reference(pred, target);
   }
   const Tensor p = pred.detach().contiguous(), t = target.detach().contiguous();
@@ -326,8 +329,8 @@ Tensor huber(const Tensor& pred, const Tensor& target, double kappa) {
   TORCH_CHECK(pred.sizes() == target.sizes(), "huber: pred ", pred.sizes(), " and target ",
               target.sizes(), " differ in shape");
   const auto type = pred.scalar_type();
-  if ((type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() || target.scalar_type() != type ||
-      pred.dim() < 1) {
+  if (!fast_kernels() || (type != torch::kFloat32 && type != torch::kFloat64) || !pred.device().is_cpu() ||
+      target.scalar_type() != type || pred.dim() < 1) {
     return huber_reference(pred, target, kappa);
   }
   const Tensor p = pred.detach().contiguous(), z = target.detach().contiguous();

@@ -1,4 +1,5 @@
 #include "splinerl/nets/actor.h"
+#include "splinerl/common/kernels.h"
 
 #include <torch/csrc/autograd/function.h>
 #include <torch/csrc/autograd/functions/utils.h>
@@ -97,7 +98,7 @@ GaussianActorImpl::Sample GaussianActorImpl::sample(const torch::Tensor& obs) {
   const Tensor mu = mu_->forward(h);
   const Tensor raw = log_std_->forward(h);
   // NaN goes to the reference, whose vectorized clamp and sums give a NaN's bits their own way.
-  if (!fused || mu.scalar_type() != torch::kFloat32 || raw.scalar_type() != torch::kFloat32 || !mu.device().is_cpu() ||
+  if (!fast_kernels() || mu.scalar_type() != torch::kFloat32 || raw.scalar_type() != torch::kFloat32 || !mu.device().is_cpu() ||
       mu.dim() != 2 || mu.sizes() != raw.sizes() || has_nan(mu) || has_nan(raw)) {
     return sample_reference_from(mu, raw);
   }

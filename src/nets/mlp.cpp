@@ -1,5 +1,7 @@
 #include "splinerl/nets/mlp.h"
 
+#include "splinerl/common/kernels.h"
+
 #include "splinerl/common/strings.h"
 #include "splinerl/nets/optim.h"
 
@@ -125,7 +127,7 @@ struct ReluMlpBackward : public torch::autograd::Node {
 }  // namespace
 
 torch::Tensor MlpImpl::forward(torch::Tensor x) {
-  if (norms_.empty() && activation_ == Activation::Relu && x.dim() == 2 && x.scalar_type() == torch::kFloat32 && x.device().is_cpu() &&
+  if (fast_kernels() && norms_.empty() && activation_ == Activation::Relu && x.dim() == 2 && x.scalar_type() == torch::kFloat32 && x.device().is_cpu() &&
       x.is_contiguous() && !(x.size(0) == 1 && x.size(1) == 1)) {
     return forward_relu_fused(x);
   }
@@ -290,7 +292,7 @@ double grad_norm(const std::vector<torch::Tensor>& params) {
   // One loop per gradient instead of an ATen call each (issue 19), with at::norm's bits
   // (the norm is logged in episodes.csv): only where the probe above found ATen's kernel,
   // and for contiguous float32 CPU gradients (the flat buffer's views); else ATen itself.
-  if (!norm_loop_matches_aten()) return grad_norm_aten(params);
+  if (!fast_kernels() || !norm_loop_matches_aten()) return grad_norm_aten(params);
   c10::SmallVector<float, 16> norms;
   for (const auto& p : params) {
     const Tensor& g = p.grad();

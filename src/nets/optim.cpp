@@ -1,5 +1,8 @@
 // Flat-buffer optimizers (optim.h); their loops are in optim_kernels.cpp.
 #include "splinerl/nets/optim.h"
+
+#include "splinerl/common/kernels.h"
+#include "splinerl/nets/mlp.h"
 #include "splinerl/nets/mlp.h"
 
 #include "optim_kernels.h"
@@ -363,6 +366,70 @@ void FusedRmsprop::load(torch::serialize::InputArchive& archive) {
     }
   }
   step_ = step;
+}
+
+Adam::Adam(std::vector<torch::Tensor> params, const FusedAdamOptions& o) : params_(params) {
+  if (fast_kernels()) {
+    fused_ = std::make_unique<FusedAdam>(std::move(params), o);
+  } else {
+    plain_ = std::make_unique<torch::optim::Adam>(
+        params_, torch::optim::AdamOptions(o.lr).betas({o.beta1, o.beta2}).eps(o.eps).weight_decay(o.weight_decay));
+  }
+}
+
+void Adam::zero_grad() {
+  if (fused_) return fused_->zero_grad();
+  plain_->zero_grad();
+}
+
+void Adam::step() {
+  if (fused_) return fused_->step();
+  plain_->step();
+}
+
+double Adam::step_with_grad_norm() {
+  if (fused_) return fused_->step_with_grad_norm();
+  const double norm = grad_norm(params_);
+  plain_->step();
+  return norm;
+}
+
+void Adam::save(torch::serialize::OutputArchive& ar) const {
+  if (fused_) return fused_->save(ar);
+  plain_->save(ar);
+}
+
+void Adam::load(torch::serialize::InputArchive& ar) {
+  if (fused_) return fused_->load(ar);
+  plain_->load(ar);
+}
+
+Rmsprop::Rmsprop(std::vector<torch::Tensor> params, const FusedRmspropOptions& o) {
+  if (fast_kernels()) {
+    fused_ = std::make_unique<FusedRmsprop>(std::move(params), o);
+  } else {
+    plain_ = std::make_unique<torch::optim::RMSprop>(params, torch::optim::RMSpropOptions(o.lr).alpha(o.alpha).eps(o.eps));
+  }
+}
+
+void Rmsprop::zero_grad() {
+  if (fused_) return fused_->zero_grad();
+  plain_->zero_grad();
+}
+
+void Rmsprop::step() {
+  if (fused_) return fused_->step();
+  plain_->step();
+}
+
+void Rmsprop::save(torch::serialize::OutputArchive& ar) const {
+  if (fused_) return fused_->save(ar);
+  plain_->save(ar);
+}
+
+void Rmsprop::load(torch::serialize::InputArchive& ar) {
+  if (fused_) return fused_->load(ar);
+  plain_->load(ar);
 }
 
 }  // namespace splinerl::nets

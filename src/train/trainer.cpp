@@ -1,5 +1,7 @@
 #include "splinerl/train/trainer.h"
 
+#include "splinerl/common/kernels.h"
+
 #include "splinerl/common/files.h"
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -89,6 +91,18 @@ std::unique_ptr<agents::Agent> build_agent(const config::RunConfig& c, const Tra
 }
 std::unique_ptr<agents::Agent> make_agent(const config::RunConfig& c, const envs::Env& env) {
   return build_agent(c, TrainOptions{}, env);
+}
+
+// run.kernels for this process (before any network or optimizer is built): the fast layer,
+// or the plain reference; where the fast layer is not built, the reference, said once.
+void apply_kernels(const config::RunConfig& c, bool quiet) {
+  const Kernels want = c.run.kernels == "reference" ? Kernels::Reference : Kernels::Fast;
+  use_kernels(want);
+  static bool said = false;
+  if (want == Kernels::Fast && !fast_kernels_built() && !quiet && !said) {
+    std::cerr << "splinerl: note: " << fast_kernels_note() << "; computing with the reference kernels\n";
+    said = true;
+  }
 }
 
 // Counters and statistics a checkpoint restores besides the agent and the env.
@@ -730,6 +744,7 @@ TrainSummary write_summary(const config::RunConfig& cfg, const RunFiles& f, cons
                       {"steps_per_second", sum.steps_per_second},
                       {"threads", torch::get_num_threads()},
                       {"malloc", malloc_in_use()},
+                      {"kernels", kernels_name(kernels())},
                       {"cpu_kernels", {{"in_use", kernels_in_use()},
                                        {"mode", cpu_kernels().mode},
                                        {"note", cpu_kernels().note}}}};
@@ -775,11 +790,13 @@ TrainSummary train(const config::RunConfig& requested, const TrainOptions& opt) 
   std::unique_ptr<envs::Env> env;
   std::unique_ptr<agents::Agent> agent;
   if (!opt.resume) {
+    apply_kernels(requested, opt.quiet);
     env = make_run_env(requested, opt, 10);
     agent = build_agent(requested, opt, *env);
   }
   const config::RunConfig cfg = open_run_directory(requested, opt, f, lock);
   if (opt.resume) {
+    apply_kernels(cfg, opt.quiet);
     env = make_run_env(cfg, opt, 10);
     agent = build_agent(cfg, opt, *env);
   }
@@ -831,6 +848,7 @@ LoadedRun load_run_impl(const std::string& run_dir, const std::string& checkpoin
   std::vector<std::string> overrides;
   if (!risk.empty()) overrides.push_back("agent.risk=" + risk);
   run.config = config::parse_config(read_text_file(dir / "config.toml"), overrides, (dir / "config.toml").string());
+  apply_kernels(run.config, true);
   auto env = make_run_env(run.config, 99);
   run.agent = make_agent(run.config, *env);
   const fs::path latest = dir / "checkpoints" / (checkpoint + ".pt");

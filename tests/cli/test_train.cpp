@@ -635,3 +635,36 @@ TEST(SplineStats, PrintsTheSplinesOfDqnAndDdpgRuns) {
   fs::remove_all(dqn);
   fs::remove_all(ddpg);
 }
+
+// --reference-kernels: the plain LibTorch implementation of everything trains a preset (here
+// SPL on CartPole and DDPG+SPL on PointReach), records it (run.kernels, summary.json), is
+// deterministic and resumes exactly under it; a resume cannot switch kernels.
+TEST(Train, ReferenceKernelsTrainDeterministicallyAndResumeExactly) {
+  const std::string ddpg = std::string("train --quiet --config ") + SPLINERL_SOURCE_DIR +
+                           "/configs/ddpg/spl.toml --env PointReach --set agent.learning_starts=100"
+                           " --set agent.random_steps=60 --set agent.actor_hidden=[16] --set agent.critic_hidden=[16]"
+                           " --set run.checkpoint_interval=60 --set head.num_bins=4 --set head.num_quantiles=4";
+  for (const auto& [name, args, whole_n, cut_n] : std::vector<std::tuple<std::string, std::string, int, int>>{
+           {"dqn", quick(), 16, 9}, {"ddpg", ddpg, 10, 5}}) {
+    fs::path whole = fresh_dir("ref_whole_" + name), again = fresh_dir("ref_again_" + name),
+             split = fresh_dir("ref_split_" + name), fast = fresh_dir("ref_fast_" + name);
+    const std::string ref = "--reference-kernels " + args;
+    ASSERT_EQ(run(ref + " --episodes " + std::to_string(whole_n) + " --out " + whole.string()).code, 0) << name;
+    ASSERT_EQ(run(ref + " --episodes " + std::to_string(whole_n) + " --out " + again.string()).code, 0) << name;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(again / "episodes.csv")) << name;
+    ASSERT_EQ(run(ref + " --episodes " + std::to_string(cut_n) + " --out " + split.string()).code, 0) << name;
+    const Result refused = run("--reference-kernels train --resume --quiet --episodes " + std::to_string(whole_n) +
+                               " --out " + split.string());
+    EXPECT_NE(refused.code, 0);
+    EXPECT_NE(refused.output.find("a resumed run keeps its own"), std::string::npos) << refused.output;
+    Result r = run("train --resume --quiet --episodes " + std::to_string(whole_n) + " --out " + split.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(slurp(whole / "episodes.csv"), slurp(split / "episodes.csv")) << name;
+    EXPECT_NE(slurp(whole / "config.toml").find("kernels = 'reference'"), std::string::npos);
+    EXPECT_NE(slurp(whole / "summary.json").find("\"kernels\": \"reference\""), std::string::npos);
+    // The fast layer's run of the same configuration says it ran fast.
+    ASSERT_EQ(run(args + " --episodes " + std::to_string(whole_n) + " --out " + fast.string()).code, 0) << name;
+    EXPECT_NE(slurp(fast / "summary.json").find("\"kernels\": \"fast\""), std::string::npos);
+    for (auto& d : {whole, again, split, fast}) fs::remove_all(d);
+  }
+}

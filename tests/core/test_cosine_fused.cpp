@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/head_passes.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/heads/head.h"
 #include "splinerl/heads/iqn.h"
 
@@ -50,11 +51,11 @@ TEST(CosineFused, GivesTheReferencesBitsInEveryPass) {
           for (const auto objective : {st::Objective::None, st::Objective::Values, st::Objective::Mean}) {
             if (objective == st::Objective::Mean && pass == sh::Pass::Train) continue;  // no mean in the Train pass
             if (objective == st::Objective::Values && pass == sh::Pass::Act && kind == "iqn") continue;  // no values
-            head->set_fused(true);
+            splinerl::use_kernels(splinerl::Kernels::Fast);
             const st::PassResult f = st::run_pass(*head, x, pass, objective, state, upstream, upstream_mean);
-            head->set_fused(false);
+            splinerl::use_kernels(splinerl::Kernels::Reference);
             const st::PassResult r = st::run_pass(*head, x, pass, objective, state, upstream, upstream_mean);
-            head->set_fused(true);
+            splinerl::use_kernels(splinerl::Kernels::Fast);
             const std::string what = name + " pass " + std::to_string(static_cast<int>(pass)) + " objective " +
                                      std::to_string(static_cast<int>(objective));
             st::expect_same(f, r, what);
@@ -66,11 +67,11 @@ TEST(CosineFused, GivesTheReferencesBitsInEveryPass) {
         }
         // The quantile function at fractions shared by the batch.
         const Tensor taus = torch::rand({5}, opts);
-        head->set_fused(true);
+        splinerl::use_kernels(splinerl::Kernels::Fast);
         const Tensor qf = head->quantile_function(x, taus).detach();
-        head->set_fused(false);
+        splinerl::use_kernels(splinerl::Kernels::Reference);
         const Tensor qr = head->quantile_function(x, taus).detach();
-        head->set_fused(true);
+        splinerl::use_kernels(splinerl::Kernels::Fast);
         st::expect_same(qf, qr, name + " quantile function");
       }
     }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/head_passes.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/heads/head.h"
 
 namespace {
@@ -43,11 +44,11 @@ TEST(NcqrFused, GivesTheReferencesBitsInEveryPass) {
       for (const auto pass : {sh::Pass::Train, sh::Pass::Target, sh::Pass::Act}) {
         for (const auto objective : {st::Objective::None, st::Objective::Values, st::Objective::Mean}) {
           if (objective == st::Objective::Mean && pass == sh::Pass::Train) continue;  // no mean in the Train pass
-          head->set_fused(true);
+          splinerl::use_kernels(splinerl::Kernels::Fast);
           const st::PassResult f = st::run_pass(*head, x, pass, objective, Tensor(), upstream, upstream_mean);
-          head->set_fused(false);
+          splinerl::use_kernels(splinerl::Kernels::Reference);
           const st::PassResult r = st::run_pass(*head, x, pass, objective, Tensor(), upstream, upstream_mean);
-          head->set_fused(true);
+          splinerl::use_kernels(splinerl::Kernels::Fast);
           const std::string what = name + " pass " + std::to_string(static_cast<int>(pass)) + " objective " +
                                    std::to_string(static_cast<int>(objective));
           st::expect_same(f, r, what);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/head_passes.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/heads/head.h"
 
 namespace {
@@ -47,14 +48,14 @@ TEST(NdqfnFused, GivesTheReferencesBitsInEveryPass) {
           for (const auto pass : {sh::Pass::Train, sh::Pass::Target, sh::Pass::Act}) {
             // The Train pass with the gradient of sum(values * upstream), the others without.
             const auto objective = pass == sh::Pass::Train ? st::Objective::Values : st::Objective::None;
-            head->set_fused(true);
+            splinerl::use_kernels(splinerl::Kernels::Fast);
             const st::PassResult f = st::run_pass(*head, x, pass, objective, state, upstream);
-            head->set_fused(false);
+            splinerl::use_kernels(splinerl::Kernels::Reference);
             const st::PassResult r = st::run_pass(*head, x, pass, objective, state, upstream);
             st::expect_same(f, r, name + " pass " + std::to_string(static_cast<int>(pass)));
             ++cases;
           }
-          head->set_fused(true);
+          splinerl::use_kernels(splinerl::Kernels::Fast);
         }
       }
     }
@@ -90,7 +91,7 @@ TEST(NdqfnFused, GradientsThroughTheMeanAndTheTargetValuesAreTheReferences) {
         for (const auto pass : {sh::Pass::Act, sh::Pass::Target}) {
           std::vector<Tensor> out[2];
           for (int fused = 0; fused < 2; ++fused) {
-            head->set_fused(fused == 1);
+            splinerl::use_kernels(fused == 1 ? splinerl::Kernels::Fast : splinerl::Kernels::Reference);
             const Tensor x = x0.clone().requires_grad_(true);
             for (auto& q : head->parameters()) q.mutable_grad() = Tensor();
             const sh::ReturnSamples r = head->forward(x, pass);
@@ -101,7 +102,7 @@ TEST(NdqfnFused, GradientsThroughTheMeanAndTheTargetValuesAreTheReferences) {
             if (pass == sh::Pass::Target) out[fused].push_back(r.values.detach());
             for (auto& q : head->parameters()) out[fused].push_back(q.grad().clone());
           }
-          head->set_fused(true);
+          splinerl::use_kernels(splinerl::Kernels::Fast);
           const std::string what = mean + " K=" + std::to_string(K) + " N=" + std::to_string(N) +
                                    (dtype == torch::kFloat32 ? " float" : " double") + " pass " +
                                    std::to_string(static_cast<int>(pass));

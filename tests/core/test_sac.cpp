@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "splinerl/agents/sac.h"
+#include "splinerl/common/kernels.h"
 #include "splinerl/config/config.h"
 #include "splinerl/nets/actor.h"
 #include "splinerl/train/trainer.h"
@@ -238,7 +239,7 @@ TEST(GaussianActor, FusedSampleGivesTheReferencesBits) {
           std::vector<Tensor> grads;
         };
         auto run = [&](bool fused) {
-          actor->fused = fused;
+          splinerl::KernelsScope scope(fused ? splinerl::Kernels::Fast : splinerl::Kernels::Reference);
           for (auto& p : actor->parameters()) p.mutable_grad().reset();
           torch::manual_seed(7);
           const auto smp = actor->sample(obs);

@@ -6,6 +6,7 @@
 #include <functional>
 #include <vector>
 
+#include "splinerl/common/kernels.h"
 #include "splinerl/distributions/spline.h"
 
 namespace sd = splinerl::distributions;
@@ -828,4 +829,78 @@ TEST(Spline, FourRowGroupsGiveTheBitsOfOneRowAtATime) {
   const Tensor mid = (torch::arange(7, torch::kFloat64) + 0.5) / 7.0;
   EXPECT_TRUE(same(run(series_rows, mid, so, true, true), run(series_rows, mid, so, true, false)));
   EXPECT_EQ(cases, 9 * 2 * 4 * 4 * 2);
+}
+
+// The reference (LibTorch operations, autograd) and the fast kernel compute the same spline:
+// every output and every input's gradient agree to float64 rounding (relative 1e-9 of the
+// largest entry) for random logits of every size, K from 1 up, fractions shared, per row and
+// on the knots, every option, the mean, the CVaR (a level inside a bin, on a knot, and 1),
+// and in float32 to float32 rounding.
+TEST(Spline, ReferenceAgreesWithTheFastKernel) {
+  using splinerl::Kernels;
+  auto run = [](Kernels k, const Tensor& params, const Tensor& tau, const sd::SplineOptions& o, double cvar) {
+    splinerl::KernelsScope scope(k);
+    Tensor p = params.detach().clone().requires_grad_();
+    Tensor t = tau.detach().clone().requires_grad_();
+    sd::SplineQuery q;
+    q.cvar_alpha = cvar;
+    auto r = sd::spline_quantiles_packed(p, t, o, q);
+    torch::manual_seed(5);
+    Tensor loss = (r.quantiles * torch::randn(r.quantiles.sizes(), r.quantiles.options())).sum() + 1.7 * r.mean.sum() +
+                  0.3 * r.cvar.sum() + (r.y * torch::randn(r.y.sizes(), r.y.options())).sum() +
+                  (r.d * torch::randn(r.d.sizes(), r.d.options())).sum() +
+                  (r.x * torch::randn(r.x.sizes(), r.x.options())).sum();
+    loss.backward();
+    return std::vector<Tensor>{r.quantiles.detach(), r.slopes, r.mean.detach(), r.cvar.detach(), r.x.detach(),
+                               r.y.detach(), r.d.detach(), p.grad(), t.grad()};
+  };
+  const char* names[] = {"quantiles", "slopes", "mean", "cvar", "x", "y", "d", "grad params", "grad tau"};
+  std::vector<sd::SplineOptions> options(5);
+  options[1].scale_map = sd::ScaleMap::Softplus;
+  options[2].scale_map = sd::ScaleMap::Bounded;
+  options[2].max_range = 30.0;
+  options[3].derivative_scale = sd::DerivativeScale::Absolute;
+  options[4].min_derivative = 0.0;
+  options[4].boundary_derivative = 1.0;
+  torch::manual_seed(31);
+  int cases = 0;
+  for (int64_t K : {1, 2, 3, 8, 17}) {
+    for (size_t oi = 0; oi < options.size(); ++oi) {
+      for (int tk = 0; tk < 3; ++tk) {
+        for (auto dt : {torch::kFloat64, torch::kFloat32}) {
+          const int64_t M = 6, N = 7;  // a batch of [2, 3] rows
+          Tensor params = torch::randn({2, 3, 3 * K + 1}, torch::kFloat64) * 2.5;
+          Tensor tau = tk == 0 ? torch::rand({N}, torch::kFloat64) : torch::rand({2, 3, N}, torch::kFloat64);
+          if (tk == 2) tau = torch::cat({torch::tensor({0.0, 1.0}, torch::kFloat64), tau.reshape({M, N}).select(0, 0)});
+          params = params.to(dt);
+          tau = tau.to(dt);
+          for (double cvar : {0.37, 1.0}) {
+            const auto fast = run(Kernels::Fast, params, tau, options[oi], cvar);
+            const auto ref = run(Kernels::Reference, params, tau, options[oi], cvar);
+            const double tol = dt == torch::kFloat64 ? 1e-9 : 2e-5;
+            for (size_t i = 0; i < fast.size(); ++i) {
+              const Tensor a = fast[i].to(torch::kFloat64), b = ref[i].to(torch::kFloat64);
+              ASSERT_EQ(a.sizes(), b.sizes()) << names[i];
+              const double scale = std::max(1.0, a.abs().max().item<double>());
+              EXPECT_LT((a - b).abs().max().item<double>(), tol * scale)
+                  << names[i] << ": K " << K << " options " << oi << " tau kind " << tk << " dtype " << dt << " cvar "
+                  << cvar;
+            }
+            ++cases;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(cases, 5 * 5 * 3 * 2 * 2);
+  // Non-finite inputs are refused by the reference as by the kernel, naming the entry.
+  splinerl::KernelsScope scope(Kernels::Reference);
+  Tensor bad = torch::zeros({2, 7}, torch::kFloat64);
+  bad[1][5] = std::nan("");
+  try {
+    sd::spline_quantiles_packed(bad, torch::tensor({0.5}, torch::kFloat64));
+    ADD_FAILURE() << "a NaN parameter was accepted";
+  } catch (const c10::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("log_scale of row 1"), std::string::npos) << e.what();
+  }
 }

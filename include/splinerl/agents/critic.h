@@ -61,7 +61,7 @@ class Critic {
   // agents/dqn.h): zero the gradients (in place: the population's grouped backward adds
   // into them itself); then, once they hold the loss's gradient, clip (when set) and step,
   // returning the norm before any clip.
-  void zero_grad_in_place() { optimizer_->zero_grad_in_place(); }
+  void zero_grad_in_place() { optimizer_->fused()->zero_grad_in_place(); }  // fast kernels only
   double apply_gradients(bool want_norm = true);
   // One RMSProp step of the head's auxiliary network on its loss for the Train pass
   // `train` (features detached inside); returns the loss, 0 without an auxiliary network.
@@ -79,8 +79,8 @@ class Critic {
  private:
   CriticOptions options_;
   QNetwork online_{nullptr}, target_{nullptr};
-  std::unique_ptr<nets::FusedAdam> optimizer_;
-  std::unique_ptr<nets::FusedRmsprop> aux_optimizer_;
+  std::unique_ptr<nets::Adam> optimizer_;
+  std::unique_ptr<nets::Rmsprop> aux_optimizer_;
 };
 
 // Adam with a learning rate and epsilon, LibTorch's defaults otherwise (the agents' actor,

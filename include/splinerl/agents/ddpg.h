@@ -67,7 +67,7 @@ class DdpgAgent : public ContinuousAgent {
 
   DdpgConfig config_;
   nets::DeterministicActor actor_{nullptr}, target_actor_{nullptr};
-  std::unique_ptr<nets::FusedAdam> actor_optimizer_;
+  std::unique_ptr<nets::Adam> actor_optimizer_;
   std::unique_ptr<Critic> critic_;
   OrnsteinUhlenbeck noise_;
 };

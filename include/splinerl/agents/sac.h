@@ -96,7 +96,7 @@ class SacAgent : public ContinuousAgent {
   std::array<std::unique_ptr<Critic>, 2> critics_;
   ValueNetwork value_{nullptr}, target_value_{nullptr};  // paper variant only
   torch::Tensor log_alpha_;
-  std::unique_ptr<nets::FusedAdam> actor_optimizer_, value_optimizer_, alpha_optimizer_;
+  std::unique_ptr<nets::Adam> actor_optimizer_, value_optimizer_, alpha_optimizer_;
 };
 
 }  // namespace splinerl::agents

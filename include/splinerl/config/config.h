@@ -41,6 +41,9 @@ struct RunSection {
   // stays as it was, summary.json says "stopped": "diverged" and what, and train exits 3.
   bool stop_on_nonfinite = true;
   double max_abs_value = 0.0;
+  // "fast": the fast layer where it is built (the default); "reference": the plain LibTorch
+  // implementation of everything (common/kernels.h). A run's bytes depend on the choice.
+  std::string kernels = "fast";
 };
 
 

@@ -131,9 +131,6 @@ class HeadImpl : public torch::nn::Module {
   virtual std::vector<torch::nn::Linear> output_layers() const { return {}; }
   virtual ReturnSamples from_outputs(const std::vector<torch::Tensor>& outputs, Pass pass, int64_t groups);
 
-  // Heads with a fused fast path (issue 19: ndqfn) compute with their LibTorch reference
-  // instead when given false, so that tests can hold the two together bit for bit.
-  virtual void set_fused(bool on) {}
 
   // A second network with its own optimizer (FQF's fraction proposal). Heads without
   // one return no parameters and a zero loss.
@@ -228,8 +225,13 @@ struct HeadKind {
   std::function<Head(const HeadConfig&, int64_t feature_dim, int64_t num_actions)> make;
 };
 
-// Every registered head, in a stable order (heads/registry.cpp: one line a head).
+// Every registered head, in a stable order (heads/registry.cpp: one line a head; then those
+// registered from outside the library, in the order they were).
 const std::vector<const HeadKind*>& head_registry();
+// Registers a head defined outside the library (`kind` must outlive its use: a static);
+// from then on head.kind = its name configures, builds and checkpoints it like any head.
+// Raises std::invalid_argument for a name that is taken. Not thread-safe: register at start.
+void register_head(const HeadKind& kind);
 // The kind named `name`; raises std::invalid_argument naming the known ones.
 const HeadKind& head_kind(const std::string& name);
 // Builds a head by config.kind, after validating the common fields and the kind's own

@@ -41,7 +41,6 @@ class GaussianActorImpl : public torch::nn::Module {
   Sample sample(const torch::Tensor& obs);
   // The same in ATen operations, one autograd node each.
   Sample sample_reference(const torch::Tensor& obs);
-  bool fused = true;
   // The generator the samples' noise comes from (the agent's own, nets/generator.h);
   // undefined, the default: LibTorch's global one.
   void set_generator(at::Generator g) { generator_ = std::move(g); }

@@ -21,6 +21,7 @@
 #include <torch/torch.h>
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace splinerl::nets {
@@ -150,6 +151,42 @@ class FusedRmsprop {
   FlatParameters flat_;
   torch::Tensor square_avg_;
   int64_t step_ = 0;
+};
+
+// The optimizers the agents use. Under the fast kernels (common/kernels.h), chosen when the
+// optimizer is built, the loops above (one pass over flat buffers, torch::optim's bits);
+// under the reference kernels LibTorch's own torch::optim::Adam / RMSprop. Checkpoints are
+// torch::optim's archive either way.
+class Adam {
+ public:
+  Adam(std::vector<torch::Tensor> params, const FusedAdamOptions& options);
+  void zero_grad();
+  void step();
+  // step(), returning the gradients' norm before it (nets::grad_norm's value).
+  double step_with_grad_norm();
+  void save(torch::serialize::OutputArchive& archive) const;
+  void load(torch::serialize::InputArchive& archive);
+  const std::vector<torch::Tensor>& params() const { return params_; }
+  // The fast layer's optimizer, or nullptr under the reference kernels.
+  FusedAdam* fused() { return fused_.get(); }
+
+ private:
+  std::vector<torch::Tensor> params_;
+  std::unique_ptr<FusedAdam> fused_;
+  std::unique_ptr<torch::optim::Adam> plain_;
+};
+
+class Rmsprop {
+ public:
+  Rmsprop(std::vector<torch::Tensor> params, const FusedRmspropOptions& options);
+  void zero_grad();
+  void step();
+  void save(torch::serialize::OutputArchive& archive) const;
+  void load(torch::serialize::InputArchive& archive);
+
+ private:
+  std::unique_ptr<FusedRmsprop> fused_;
+  std::unique_ptr<torch::optim::RMSprop> plain_;
 };
 
 }  // namespace splinerl::nets
